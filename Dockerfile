@@ -1,0 +1,18 @@
+# The fleet server image: the same package and CLI as the native demo.
+FROM python:3.11-slim-bookworm
+ENV PYTHONDONTWRITEBYTECODE=1 PYTHONUNBUFFERED=1
+WORKDIR /app
+COPY pyproject.toml README.md alembic.ini ./
+COPY domain ./domain
+COPY server ./server
+COPY edge_agent ./edge_agent
+COPY migrations ./migrations
+COPY web ./web
+RUN pip install --no-cache-dir -e .
+COPY docker/entrypoint.sh /usr/local/bin/frictionmap-entrypoint
+RUN useradd --system --uid 10001 frictionmap
+USER frictionmap
+EXPOSE 8000
+HEALTHCHECK --interval=10s --timeout=3s --retries=5 \
+  CMD python -c "import urllib.request,sys; urllib.request.urlopen('http://127.0.0.1:8000/health', timeout=2)" || exit 1
+ENTRYPOINT ["frictionmap-entrypoint"]

@@ -1,0 +1,31 @@
+# The two commands a newcomer needs:  make demo  and  make test.
+# Both set up what they need first (system packages when root, .venv, the database).
+
+.PHONY: demo test bootstrap lint typecheck pytest clean-db openapi
+
+demo:
+	@scripts/bootstrap.sh demo
+	.venv/bin/frictionmap demo
+
+test:
+	@scripts/bootstrap.sh test
+	.venv/bin/ruff check .
+	.venv/bin/ruff format --check .
+	.venv/bin/mypy
+	.venv/bin/pytest
+
+bootstrap:
+	@scripts/bootstrap.sh test
+
+lint:
+	.venv/bin/ruff check . && .venv/bin/ruff format --check .
+
+typecheck:
+	.venv/bin/mypy
+
+pytest:
+	.venv/bin/pytest
+
+clean-db:
+	-.venv/bin/frictionmap db stop
+	rm -rf .data/postgres

@@ -1,0 +1,41 @@
+# Deployment: PostGIS + the fleet server (+ optional simulated trucks, profile "demo").
+# The same programs and settings as the native `make demo`; see README "Configuration".
+name: frictionmap
+
+services:
+  db:
+    image: postgis/postgis:15-3.4
+    environment:
+      POSTGRES_USER: frictionmap
+      POSTGRES_PASSWORD: ${POSTGRES_PASSWORD:-frictionmap}
+      POSTGRES_DB: frictionmap
+    volumes:
+      - pgdata:/var/lib/postgresql/data
+    healthcheck:
+      test: ["CMD-SHELL", "pg_isready -U frictionmap -d frictionmap"]
+      interval: 5s
+      timeout: 3s
+      retries: 20
+    restart: unless-stopped
+
+  server:
+    build: .
+    depends_on:
+      db:
+        condition: service_healthy
+    environment:
+      DATABASE_URL: postgresql+psycopg://frictionmap:${POSTGRES_PASSWORD:-frictionmap}@db:5432/frictionmap
+      FRICTIONMAP_SECRET_KEY: ${FRICTIONMAP_SECRET_KEY:-change-me}
+      FRICTIONMAP_COOKIE_SECURE: ${FRICTIONMAP_COOKIE_SECURE:-false}
+      FRICTIONMAP_TILE_URL: ${FRICTIONMAP_TILE_URL:-https://tile.openstreetmap.org/{z}/{x}/{y}.png}
+    ports:
+      - "${FRICTIONMAP_PORT:-8000}:8000"
+    healthcheck:
+      test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8000/health', timeout=2)"]
+      interval: 10s
+      timeout: 3s
+      retries: 5
+    restart: unless-stopped
+
+volumes:
+  pgdata:

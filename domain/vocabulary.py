@@ -1,0 +1,48 @@
+"""The domain's fixed lists and defaults, defined once."""
+
+from __future__ import annotations
+
+from enum import StrEnum
+
+MU_THRESHOLD_DEFAULT = 0.4
+"""Friction coefficient below which the applicator is switched on (report §3.1)."""
+
+
+class SegmentKind(StrEnum):
+    """Kinds of treatment segment that get default applicator use (report §3.6)."""
+
+    CURVE = "curve"
+    GRADE = "grade"
+    STOP_SIGN = "stop_sign"
+    TRAFFIC_LIGHT = "traffic_light"
+    BRIDGE = "bridge"
+    INTERSECTION = "intersection"
+    WIND_DRIFT = "wind_drift"
+    CUSTOM = "custom"
+
+
+class ApplicatorReason(StrEnum):
+    """Why the applicator is on (or was switched)."""
+
+    FRICTION = "friction"
+    GIS = "gis"
+    LOOKAHEAD = "lookahead"
+    MANUAL = "manual"
+    NONE = "none"
+
+
+class ApplicatorKind(StrEnum):
+    """Applicator hardware (report §3.3)."""
+
+    ZERO_VELOCITY = "zero_velocity"
+    CONVENTIONAL = "conventional"
+
+
+class QualityFlag(StrEnum):
+    """Flags attached to a friction observation."""
+
+    NO_FIX = "no_fix"
+    DEAD_RECKONED = "dead_reckoned"
+    ACCEL_FALLBACK = "accel_fallback"
+    SENSOR_GAP = "sensor_gap"
+    CALIBRATED = "calibrated"

@@ -1,0 +1,1 @@
+"""Fleet server: receives truck uploads, stores them in PostGIS, serves friction maps."""

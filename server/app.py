@@ -1,0 +1,39 @@
+"""Application factory: builds the FastAPI app from a ``Settings`` object."""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+
+from fastapi import FastAPI
+
+from server.db import make_engine, make_session_factory
+from server.routers import api_router
+from server.settings import Settings, get_settings
+
+log = logging.getLogger(__name__)
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    """The server app; nothing heavy is created before this is called."""
+    settings = settings or get_settings()
+    engine = make_engine(settings.resolved_database_url())
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        yield
+        engine.dispose()
+
+    app = FastAPI(
+        title="frictionmap fleet server",
+        version="0.1.0",
+        description="Road friction maps, treatment segments and truck uploads "
+        "for winter road maintenance (after MN/RC 2010-07).",
+        lifespan=lifespan,
+    )
+    app.state.settings = settings
+    app.state.engine = engine
+    app.state.session_factory = make_session_factory(engine)
+    app.include_router(api_router)
+    return app

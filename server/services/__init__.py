@@ -1,0 +1,1 @@
+"""Domain logic of the server; routers call these, these talk to the database."""
