@@ -1,0 +1,1 @@
+"""The truck side: friction estimation, applicator control, recording and upload."""

@@ -1,0 +1,29 @@
+"""``edge-agent``: the truck's command line.
+
+Each command lives in its own module under ``edge_agent.commands`` and registers
+itself on ``app`` here, so the command list below is the table of contents.
+"""
+
+from __future__ import annotations
+
+import typer
+
+app = typer.Typer(
+    help="Snowplow edge agent: friction estimation, applicator control, recording, upload.",
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+)
+
+
+def _register() -> None:
+    # one line per command module; each defines register(app)
+    pass
+
+
+def main() -> None:
+    _register()
+    app()
+
+
+if __name__ == "__main__":
+    main()
