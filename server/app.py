@@ -7,10 +7,12 @@ from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
+from fastapi.staticfiles import StaticFiles
 
 from server.db import make_engine, make_session_factory
 from server.routers import api_router
 from server.settings import Settings, get_settings
+from server.web_assets import STATIC_PREFIX, WEB_DIR
 
 log = logging.getLogger(__name__)
 
@@ -36,4 +38,5 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.engine = engine
     app.state.session_factory = make_session_factory(engine)
     app.include_router(api_router)
+    app.mount(STATIC_PREFIX, StaticFiles(directory=WEB_DIR), name="static")
     return app
