@@ -1,0 +1,1 @@
+"""The ``edge-agent`` commands, one module each; every module defines ``register(app)``."""
