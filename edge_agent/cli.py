@@ -15,9 +15,17 @@ app = typer.Typer(
 )
 
 
+@app.callback()
+def _main() -> None:
+    """Snowplow edge agent: friction estimation, applicator control, recording, upload."""
+    # a callback keeps `edge-agent CMD` a command group even while only one is registered
+
+
 def _register() -> None:
     # one line per command module; each defines register(app)
-    pass
+    from edge_agent.commands import coverage
+
+    coverage.register(app)
 
 
 def main() -> None:
