@@ -1,0 +1,338 @@
+"""Curvature and grade of a recorded GPS track, and the ``auto`` treatment segments they imply.
+
+Report §3.6: "the software automatically calculates road curvature and road grade angle by
+use of recorded GPS measurements" and designates curved sections (and grades) as segments of
+default applicator use. Here the track (lon/lat from RMC/GGA, altitude from GGA) is
+
+1. projected to a local transverse Mercator centred on the track (pyproj), metres east/north;
+2. resampled at a fixed distance step, then re-parameterised by the arc length of a first
+   smoothing pass (raw chord lengths of a noisy track are too long by about σ²/spacing);
+3. differentiated with Savitzky-Golay filters over a window given in metres (scipy.signal):
+   curvature ``κ = (x'y'' − y'x'') / (x'² + y'²)^{3/2}`` (1/m, positive = left turn) and
+   grade ``100 · dz/ds`` (percent, positive = uphill in the direction of travel);
+4. thresholded: a curve where ``|κ| > 1 / curve_radius_max_m``, a grade where
+   ``|grade| > grade_min_pct``, kept when longer than a minimum length.
+
+Pure functions, no I/O.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from pyproj import Transformer
+from scipy.signal import savgol_filter
+
+from domain.vocabulary import SegmentKind
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class GeometryParams:
+    """Tuning of the curvature/grade estimate; distances in metres, grade in percent."""
+
+    step_m: float = 5.0
+    """resampling step along the track"""
+    curve_window_m: float = 200.0
+    """Savitzky-Golay window for position derivatives (σ_κ ≈ 5e-4 /m at 3 m GPS noise)"""
+    grade_window_m: float = 400.0
+    """Savitzky-Golay window for the altitude derivative (GGA altitude is noisier)"""
+    curve_radius_max_m: float = 400.0
+    """a stretch with a smaller radius than this is a curve segment"""
+    grade_min_pct: float = 4.0
+    """a stretch steeper than this (up or down) is a grade segment"""
+    min_curve_m: float = 30.0
+    min_grade_m: float = 60.0
+    merge_gap_m: float = 30.0
+    """segments of the same kind and sense closer than this are merged"""
+    hysteresis: float = 0.7
+    """a segment lasts while the value stays above this fraction of its threshold"""
+    min_spacing_m: float = 2.0
+    """fixes closer than this to the last kept one are dropped (truck standing still)"""
+
+    def __post_init__(self) -> None:
+        for name in ("step_m", "curve_window_m", "grade_window_m", "curve_radius_max_m"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        if self.grade_min_pct <= 0:
+            raise ValueError(f"grade_min_pct must be > 0, got {self.grade_min_pct}")
+
+
+class LocalProjection:
+    """Transverse Mercator centred on a point: metres east (x) and north (y) of it.
+
+    Scale error stays below 1e-4 within 60 km of the centre, plenty for a route.
+    """
+
+    def __init__(self, lon0_deg: float, lat0_deg: float) -> None:
+        if not (-180 <= lon0_deg <= 180 and -90 <= lat0_deg <= 90):
+            raise ValueError(f"centre out of range: lon={lon0_deg}, lat={lat0_deg}")
+        self.lon0_deg = lon0_deg
+        self.lat0_deg = lat0_deg
+        crs = (
+            f"+proj=tmerc +lat_0={lat0_deg} +lon_0={lon0_deg} +k=1 +x_0=0 +y_0=0 "
+            "+ellps=WGS84 +units=m +no_defs"
+        )
+        self._fwd = Transformer.from_crs("EPSG:4326", crs, always_xy=True)
+        self._inv = Transformer.from_crs(crs, "EPSG:4326", always_xy=True)
+
+    @classmethod
+    def centred_on(cls, lon_deg: ArrayLike, lat_deg: ArrayLike) -> LocalProjection:
+        lon = np.asarray(lon_deg, dtype=float)
+        lat = np.asarray(lat_deg, dtype=float)
+        return cls(float((lon.min() + lon.max()) / 2), float((lat.min() + lat.max()) / 2))
+
+    def forward(self, lon_deg: ArrayLike, lat_deg: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        x, y = self._fwd.transform(np.asarray(lon_deg, float), np.asarray(lat_deg, float))
+        return np.asarray(x, float), np.asarray(y, float)
+
+    def inverse(self, x_m: ArrayLike, y_m: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        lon, lat = self._inv.transform(np.asarray(x_m, float), np.asarray(y_m, float))
+        return np.asarray(lon, float), np.asarray(lat, float)
+
+
+@dataclass
+class TrackProfile:
+    """A smoothed track sampled every ``step_m`` metres of arc length ``s_m``."""
+
+    projection: LocalProjection
+    s_m: FloatArray
+    x_m: FloatArray
+    y_m: FloatArray
+    z_m: FloatArray | None
+    curvature_per_m: FloatArray
+    grade_pct: FloatArray | None
+    x_raw_m: FloatArray = field(repr=False, default_factory=lambda: np.zeros(0))
+    y_raw_m: FloatArray = field(repr=False, default_factory=lambda: np.zeros(0))
+    z_raw_m: FloatArray | None = field(repr=False, default=None)
+    """positions and altitude interpolated at ``s_m`` before smoothing (for segment fits)"""
+    edge_m: float = 0.0
+    """the first and last ``edge_m`` have one-sided derivative windows: not classified"""
+
+    @property
+    def length_m(self) -> float:
+        return float(self.s_m[-1]) if self.s_m.size else 0.0
+
+    def lonlat(self) -> tuple[FloatArray, FloatArray]:
+        return self.projection.inverse(self.x_m, self.y_m)
+
+
+@dataclass(frozen=True)
+class AutoSegment:
+    """An automatically found treatment segment: ``start_m``..``end_m`` along the track."""
+
+    kind: SegmentKind
+    start_m: float
+    end_m: float
+    params: dict[str, float | str]
+
+    @property
+    def length_m(self) -> float:
+        return self.end_m - self.start_m
+
+
+def _odd_window(window_m: float, step_m: float, n: int, polyorder: int) -> int:
+    w = int(round(window_m / step_m)) | 1
+    w = min(w, n if n % 2 else n - 1)
+    return max(w, polyorder + 2 | 1)
+
+
+def _thin(x: FloatArray, y: FloatArray, min_spacing_m: float) -> NDArray[np.intp]:
+    keep = [0]
+    lx, ly = x[0], y[0]
+    for i in range(1, x.size):
+        if np.hypot(x[i] - lx, y[i] - ly) >= min_spacing_m:
+            keep.append(i)
+            lx, ly = x[i], y[i]
+    return np.asarray(keep, dtype=np.intp)
+
+
+def _validate_track(lon: FloatArray, lat: FloatArray, alt: FloatArray | None) -> None:
+    if lon.shape != lat.shape or lon.ndim != 1:
+        raise ValueError(f"lon and lat must be 1-D of equal length, got {lon.shape}, {lat.shape}")
+    if alt is not None and alt.shape != lon.shape:
+        raise ValueError(f"alt must have the length of lon ({lon.size}), got {alt.size}")
+    for name, a in (("lon", lon), ("lat", lat), ("alt", alt)):
+        if a is not None and not np.all(np.isfinite(a)):
+            bad = int(np.flatnonzero(~np.isfinite(a))[0])
+            raise ValueError(f"{name}[{bad}] is not a finite number")
+    if lon.size and (np.abs(lat).max() > 90 or np.abs(lon).max() > 180):
+        raise ValueError("lon/lat out of range (degrees)")
+
+
+def profile_track(
+    lon_deg: ArrayLike,
+    lat_deg: ArrayLike,
+    alt_m: ArrayLike | None = None,
+    params: GeometryParams | None = None,
+) -> TrackProfile:
+    """Smoothed curvature (and grade, with altitude) along a GPS track in driving order."""
+    p = params or GeometryParams()
+    lon = np.asarray(lon_deg, dtype=float)
+    lat = np.asarray(lat_deg, dtype=float)
+    alt = None if alt_m is None else np.asarray(alt_m, dtype=float)
+    _validate_track(lon, lat, alt)
+    proj = LocalProjection.centred_on(lon, lat) if lon.size else LocalProjection(0, 0)
+    x, y = proj.forward(lon, lat)
+    keep = _thin(x, y, p.min_spacing_m) if x.size else np.arange(0)
+    x, y = x[keep], y[keep]
+    z = None if alt is None else alt[keep]
+    if x.size < 3:
+        raise ValueError(f"track needs at least 3 distinct positions, got {x.size}")
+
+    # pass 1: uniform in chord length, smooth, measure the arc length of the smooth curve
+    s0 = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))])
+    su = np.arange(0.0, s0[-1], p.step_m)
+    xu, yu = np.interp(su, s0, x), np.interp(su, s0, y)
+    w = _odd_window(p.curve_window_m, p.step_m, su.size, 3)
+    xs, ys = savgol_filter(xu, w, 3), savgol_filter(yu, w, 3)
+    s1 = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(xs), np.diff(ys)))])
+
+    # pass 2: resample the unsmoothed positions uniformly in that arc length, differentiate
+    s = np.arange(0.0, s1[-1], p.step_m)
+    if s.size < 5:
+        raise ValueError(f"track too short for a profile: {s1[-1]:.1f} m")
+    xr, yr = np.interp(s, s1, xu), np.interp(s, s1, yu)
+    w = _odd_window(p.curve_window_m, p.step_m, s.size, 3)
+    xf, yf = savgol_filter(xr, w, 3), savgol_filter(yr, w, 3)
+    dx, dy = (savgol_filter(v, w, 3, deriv=1, delta=p.step_m) for v in (xr, yr))
+    ddx, ddy = (savgol_filter(v, w, 3, deriv=2, delta=p.step_m) for v in (xr, yr))
+    kappa = (dx * ddy - dy * ddx) / np.maximum(dx**2 + dy**2, 1e-12) ** 1.5
+
+    z_s = grade = z_raw = None
+    if z is not None:
+        z_raw = np.interp(s, s1, np.interp(su, s0, z))
+        wg = _odd_window(p.grade_window_m, p.step_m, s.size, 2)
+        z_s = savgol_filter(z_raw, wg, 2)
+        grade = 100.0 * savgol_filter(z_raw, wg, 2, deriv=1, delta=p.step_m)
+    edge_m = max(p.curve_window_m, p.grade_window_m if z is not None else 0.0) / 2
+    return TrackProfile(proj, s, xf, yf, z_s, kappa, grade, xr, yr, z_raw, edge_m)
+
+
+def _runs(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
+    """Index ranges [i, j) where ``mask`` is True."""
+    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
+    return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True))
+
+
+def _stretches(
+    profile: TrackProfile,
+    values: FloatArray,
+    limit: float,
+    params: GeometryParams,
+    min_len_m: float,
+) -> list[tuple[int, int]]:
+    """Index ranges where ``values`` exceed ``limit``, with hysteresis: a stretch starts
+    where the value passes ``limit`` and lasts while it stays above ``hysteresis · limit``
+    (noise near the limit neither splits a segment nor makes one flicker)."""
+    inner = (profile.s_m >= profile.edge_m) & (profile.s_m <= profile.length_m - profile.edge_m)
+    stay = (values > params.hysteresis * limit) & inner
+    enter = values > limit
+    step_m = params.step_m
+    merged: list[tuple[int, int]] = []
+    for i, j in _runs(stay):
+        if not enter[i:j].any():
+            continue
+        if merged and (i - merged[-1][1]) * step_m < params.merge_gap_m:
+            merged[-1] = (merged[-1][0], j)
+        else:
+            merged.append((i, j))
+    return [(i, j) for i, j in merged if (j - i) * step_m >= min_len_m]
+
+
+def _core(i: int, j: int, margin: float) -> tuple[int, int]:
+    """The stretch [i, j) without ``margin`` samples at each end, where the smoothing window
+    reaches outside it; the middle half when that leaves too little."""
+    m = int(margin)
+    if j - i - 2 * m >= 5:
+        return i + m, j - m
+    q = (j - i) // 4
+    return i + q, j - q if j - i >= 8 else j
+
+
+def fit_circle_radius(x_m: FloatArray, y_m: FloatArray) -> float:
+    """Radius of the least-squares circle through points (algebraic Kåsa fit), metres."""
+    if x_m.size < 3:
+        raise ValueError(f"a circle needs at least 3 points, got {x_m.size}")
+    xc, yc = x_m.mean(), y_m.mean()
+    u, v = x_m - xc, y_m - yc
+    a = np.column_stack([u, v, np.ones_like(u)])
+    sol, *_ = np.linalg.lstsq(a, u**2 + v**2, rcond=None)
+    cu, cv = sol[0] / 2, sol[1] / 2
+    return float(np.sqrt(sol[2] + cu**2 + cv**2))
+
+
+def find_curve_segments(
+    profile: TrackProfile, params: GeometryParams | None = None
+) -> list[AutoSegment]:
+    """Curves: stretches with radius below ``curve_radius_max_m``, left and right apart.
+
+    The segment's ``radius_m`` is a circle fitted to the unsmoothed positions along it;
+    ``min_radius_m`` is 1 / max |κ| of the smoothed curvature.
+    """
+    p = params or GeometryParams()
+    k = profile.curvature_per_m
+    limit = 1.0 / p.curve_radius_max_m
+    found: list[AutoSegment] = []
+    for sense, signed in (("left", k), ("right", -k)):
+        for i, j in _stretches(profile, signed, limit, p, p.min_curve_m):
+            ak = np.abs(k[i:j])
+            radius = fit_circle_radius(profile.x_raw_m[i:j], profile.y_raw_m[i:j])
+            found.append(
+                AutoSegment(
+                    SegmentKind.CURVE,
+                    float(profile.s_m[i]),
+                    float(profile.s_m[j - 1]),
+                    {
+                        "radius_m": round(radius, 1),
+                        "min_radius_m": round(float(1.0 / ak.max()), 1),
+                        "direction": sense,
+                    },
+                )
+            )
+    return sorted(found, key=lambda a: a.start_m)
+
+
+def find_grade_segments(
+    profile: TrackProfile, params: GeometryParams | None = None
+) -> list[AutoSegment]:
+    """Grades: stretches steeper than ``grade_min_pct``; ``grade_pct`` is a line fit of the
+    altitude over the stretch (signed, uphill positive), ``max_grade_pct`` the steepest."""
+    p = params or GeometryParams()
+    if profile.grade_pct is None or profile.z_raw_m is None:
+        return []
+    g = profile.grade_pct
+    found: list[AutoSegment] = []
+    for signed in (g, -g):
+        for i, j in _stretches(profile, signed, p.grade_min_pct, p, p.min_grade_m):
+            a, b = _core(i, j, p.grade_window_m / 4 / p.step_m)
+            slope = np.polyfit(profile.s_m[a:b], profile.z_raw_m[a:b], 1)[0]
+            steepest = g[i:j][np.argmax(np.abs(g[i:j]))]
+            found.append(
+                AutoSegment(
+                    SegmentKind.GRADE,
+                    float(profile.s_m[i]),
+                    float(profile.s_m[j - 1]),
+                    {
+                        "grade_pct": round(float(100.0 * slope), 2),
+                        "max_grade_pct": round(float(steepest), 2),
+                    },
+                )
+            )
+    return sorted(found, key=lambda a: a.start_m)
+
+
+def auto_segments(
+    lon_deg: ArrayLike,
+    lat_deg: ArrayLike,
+    alt_m: ArrayLike | None = None,
+    params: GeometryParams | None = None,
+) -> tuple[TrackProfile, list[AutoSegment]]:
+    """Profile of the track and its automatic curve and grade segments, in track order."""
+    p = params or GeometryParams()
+    prof = profile_track(lon_deg, lat_deg, alt_m, p)
+    segs = find_curve_segments(prof, p) + find_grade_segments(prof, p)
+    return prof, sorted(segs, key=lambda a: (a.start_m, a.kind))
