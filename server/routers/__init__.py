@@ -6,3 +6,6 @@ from server.routers import health
 
 api_router = APIRouter()
 api_router.include_router(health.router)
+from server.routers import pages  # noqa: E402  (web pages, issue 7)
+
+api_router.include_router(pages.router)

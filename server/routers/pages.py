@@ -1,0 +1,91 @@
+"""The web pages: log-in, the supervisor's friction map, the run view and the route editor.
+
+Each page is a static HTML file from ``web/`` with a small JSON configuration put in its
+``<script id="fm-config">`` (the base-map tile URL, the μ threshold, the user and role),
+so the scripts need no extra request to start. Pages that need a user redirect to the
+log-in page when there is none. The pages are not part of the JSON API's schema.
+"""
+
+from __future__ import annotations
+
+import json
+from functools import lru_cache
+from typing import Any
+
+from fastapi import APIRouter, Request
+from fastapi.responses import HTMLResponse, RedirectResponse, Response
+
+from server.services.pages import PageUser, page_user
+from server.settings import Settings
+from server.web_assets import STATIC_PREFIX, WEB_DIR
+
+router = APIRouter(include_in_schema=False)
+
+API_BASE = "/api/v1"
+
+
+@lru_cache(maxsize=16)
+def _template(name: str, mtime_ns: int) -> str:
+    return (WEB_DIR / name).read_text(encoding="utf-8")
+
+
+def _page_config(settings: Settings, user: PageUser | None) -> dict[str, Any]:
+    return {
+        "api_base": API_BASE,
+        "static": STATIC_PREFIX,
+        "tile_url": settings.tile_url,
+        "mu_threshold": settings.mu_threshold,
+        "user": None if user is None else {"username": user.username, "role": user.role},
+        "can_edit_routes": user is not None and user.can_edit_routes,
+    }
+
+
+def render_page(name: str, settings: Settings, user: PageUser | None) -> HTMLResponse:
+    """``web/<name>`` with its configuration filled in (JSON made safe inside ``<script>``)."""
+    path = WEB_DIR / name
+    html = _template(name, path.stat().st_mtime_ns)
+    payload = json.dumps(_page_config(settings, user)).replace("<", "\\u003c")
+    return HTMLResponse(
+        html.replace("__FM_CONFIG__", payload),
+        headers={"Cache-Control": "no-store"},
+    )
+
+
+def _login_redirect(request: Request) -> RedirectResponse:
+    target = request.url.path + (f"?{request.url.query}" if request.url.query else "")
+    from urllib.parse import quote
+
+    return RedirectResponse(f"/login?next={quote(target, safe='')}", status_code=303)
+
+
+def _user_page(request: Request, name: str) -> Response:
+    settings: Settings = request.app.state.settings
+    user = page_user(request)
+    if user is None:
+        return _login_redirect(request)
+    return render_page(name, settings, user)
+
+
+@router.get("/", response_class=RedirectResponse)
+def home(request: Request) -> Response:
+    return RedirectResponse("/map" if page_user(request) else "/login", status_code=303)
+
+
+@router.get("/login", response_class=HTMLResponse)
+def login_page(request: Request) -> Response:
+    return render_page("login.html", request.app.state.settings, page_user(request))
+
+
+@router.get("/map", response_class=HTMLResponse)
+def map_page(request: Request) -> Response:
+    return _user_page(request, "map.html")
+
+
+@router.get("/editor", response_class=HTMLResponse)
+def editor_page(request: Request) -> Response:
+    return _user_page(request, "editor.html")
+
+
+@router.get("/runs/{run_id}", response_class=HTMLResponse)
+def run_page(request: Request, run_id: int) -> Response:
+    return _user_page(request, "run.html")

@@ -1,0 +1,448 @@
+// The operator's route editor (the report's map-creation software, §3.6, Figures 3.21-3.24):
+// a route from a recorded run or drawn by hand, its automatic curve and grade segments to
+// accept, remove or adjust, and manual segments marked by a click or a drag along the route.
+import { api, config } from "./api.js";
+import { paths } from "./paths.js";
+import { SEGMENT_COLOR, escapeHtml, fmtTime, makeMap, renderHeader, say } from "./common.js";
+import { RouteLine } from "./geom.js";
+
+renderHeader("editor");
+const $ = (id) => document.getElementById(id);
+const statusEl = $("editor-status");
+const canEdit = Boolean(config.can_edit_routes);
+
+export const KIND_LABELS = {
+  curve: "Curve", grade: "Grade", stop_sign: "Stop sign", traffic_light: "Traffic light",
+  bridge: "Bridge", intersection: "Intersection", wind_drift: "Wind drift", custom: "Custom",
+};
+/** Half-length of a segment marked with a single click, metres (the approach and the exit). */
+const POINT_HALF_M = 15;
+const SNAP_PX = 18;
+
+const map = makeMap("map");
+map.setView([45.0, -93.2], 12);
+const routeLayer = L.layerGroup().addTo(map);
+const segLayer = L.layerGroup().addTo(map);
+const draftLayer = L.layerGroup().addTo(map);
+const handleLayer = L.layerGroup().addTo(map);
+
+const state = {
+  route: null, // {id, name, line: RouteLine}
+  segments: [], // {key, id, kind, start_m, end_m, source, params, enabled, dirty, deleted}
+  tool: null,
+  selected: null,
+  drawing: null, // [[lat, lon], ...] while drawing a route
+  nextKey: 1,
+  packageVersion: null,
+};
+
+// ---- API adapters -------------------------------------------------------------------------
+
+function routeLatLngs(r) {
+  const g = r.geometry ?? r.geom ?? r.line;
+  const coords = g?.coordinates ?? [];
+  return coords.map((c) => [c[1], c[0]]);
+}
+function routeFromApi(r) {
+  const props = r.properties ?? r;
+  return { id: r.id ?? props.id, name: props.name, line: new RouteLine(routeLatLngs(r)) };
+}
+function segmentFromApi(s) {
+  const p = s.properties ? { ...s.properties, id: s.id ?? s.properties.id } : s;
+  return {
+    key: state.nextKey++, id: p.id, kind: p.kind, start_m: Number(p.start_m), end_m: Number(p.end_m),
+    source: p.source ?? "manual", params: p.params ?? {}, enabled: p.enabled !== false, dirty: false, deleted: false,
+  };
+}
+function segmentToApi(seg) {
+  const line = state.route.line.slice(seg.start_m, seg.end_m);
+  return {
+    kind: seg.kind,
+    start_m: Math.round(seg.start_m * 10) / 10,
+    end_m: Math.round(seg.end_m * 10) / 10,
+    enabled: seg.enabled,
+    params: seg.params,
+    geometry: { type: "LineString", coordinates: line.map(([lat, lon]) => [lon, lat]) },
+  };
+}
+const listOf = (x) => x?.items ?? x?.features ?? x ?? [];
+
+// ---- drawing ------------------------------------------------------------------------------
+
+function drawRoute() {
+  routeLayer.clearLayers();
+  if (!state.route) return;
+  const ll = state.route.line.latlngs;
+  L.polyline(ll, { color: "#ffffff", weight: 9, opacity: 0.9, interactive: false }).addTo(routeLayer);
+  L.polyline(ll, { color: "#14324f", weight: 5, opacity: 0.95, interactive: false, className: "route-line" }).addTo(routeLayer);
+  if (ll.length) {
+    L.circleMarker(ll[0], { radius: 6, color: "#14324f", fillColor: "#fff", fillOpacity: 1 }).bindTooltip("start").addTo(routeLayer);
+  }
+}
+
+function segLabel(seg) {
+  const p = seg.params || {};
+  let extra = "";
+  if (seg.kind === "curve" && p.radius_m) extra = ` r ${Math.round(p.radius_m)} m`;
+  if (seg.kind === "grade" && p.grade_pct !== undefined) extra = ` ${Number(p.grade_pct).toFixed(1)} %`;
+  return `${KIND_LABELS[seg.kind] ?? seg.kind}${extra}`;
+}
+
+function drawSegments() {
+  segLayer.clearLayers();
+  handleLayer.clearLayers();
+  if (!state.route) return;
+  for (const seg of state.segments) {
+    if (seg.deleted) continue;
+    const ll = state.route.line.slice(seg.start_m, seg.end_m);
+    const selected = state.selected === seg.key;
+    const line = L.polyline(ll, {
+      color: selected ? "#ff7f00" : SEGMENT_COLOR, weight: selected ? 16 : 13,
+      opacity: seg.enabled ? 0.85 : 0.3, lineCap: "butt", className: `segment segment-${seg.kind}`,
+    }).bindTooltip(`${segLabel(seg)} (${seg.source})${seg.enabled ? "" : " — not used"}`, { sticky: true });
+    line.on("click", (e) => { if (!state.tool) { L.DomEvent.stop(e); select(seg.key); } });
+    line.addTo(segLayer);
+    if (selected && canEdit) addHandles(seg);
+  }
+  // the route line on top so it stays visible through the yellow
+  routeLayer.eachLayer((l) => l.bringToFront && l.bringToFront());
+}
+
+function handleIcon(label) {
+  return L.divIcon({ className: "seg-handle", html: `<div style="width:16px;height:16px;border-radius:50%;background:#ff7f00;border:2px solid #fff;box-shadow:0 0 3px #000" aria-label="${label}"></div>`, iconSize: [16, 16], iconAnchor: [8, 8] });
+}
+
+function addHandles(seg) {
+  for (const end of ["start_m", "end_m"]) {
+    const m = L.marker(state.route.line.pointAt(seg[end]), {
+      draggable: true, icon: handleIcon(end === "start_m" ? "segment start" : "segment end"), keyboard: false,
+    });
+    m.on("drag", (e) => {
+      const p = state.route.line.project([e.latlng.lat, e.latlng.lng]);
+      seg[end] = p.along_m;
+      m.setLatLng(p.latlng);
+    });
+    m.on("dragend", () => {
+      if (seg.start_m > seg.end_m) [seg.start_m, seg.end_m] = [seg.end_m, seg.start_m];
+      markDirty(seg);
+      render();
+    });
+    m.addTo(handleLayer);
+  }
+}
+
+function render() {
+  drawSegments();
+  renderTable();
+  renderEditBox();
+  const dirty = state.segments.some((s) => s.dirty || s.deleted || !s.id);
+  $("dirty").innerHTML = state.route ? (dirty ? '<span class="dirty-flag">Unsaved changes.</span>' : "All changes saved.") : "";
+  $("segments-count").textContent = state.route ? `(${state.segments.filter((s) => !s.deleted).length})` : "";
+  document.body.dataset.dirty = String(dirty);
+}
+
+function renderTable() {
+  const tbody = $("segments").querySelector("tbody");
+  tbody.innerHTML = "";
+  const rows = state.segments.filter((s) => !s.deleted).sort((a, b) => a.start_m - b.start_m);
+  for (const seg of rows) {
+    const tr = document.createElement("tr");
+    tr.dataset.kind = seg.kind;
+    tr.dataset.source = seg.source;
+    if (seg.id) tr.dataset.id = seg.id;
+    tr.className = `${state.selected === seg.key ? "selected" : ""} ${seg.enabled ? "" : "disabled"}`;
+    const dis = canEdit ? "" : " disabled";
+    tr.innerHTML = `
+      <td><span class="kind-chip ${seg.source}">${escapeHtml(segLabel(seg))}</span>${seg.source === "auto" ? ' <span class="muted">auto</span>' : ""}</td>
+      <td>${Math.round(seg.start_m)}–${Math.round(seg.end_m)}</td>
+      <td><input type="checkbox" class="seg-enabled" aria-label="Use this ${escapeHtml(segLabel(seg))} segment"${seg.enabled ? " checked" : ""}${dis}></td>
+      <td class="row"><button type="button" class="seg-select" aria-label="Adjust ${escapeHtml(segLabel(seg))} at ${Math.round(seg.start_m)} m">Adjust</button>
+          <button type="button" class="seg-delete danger" aria-label="Remove ${escapeHtml(segLabel(seg))} at ${Math.round(seg.start_m)} m"${dis}>Remove</button></td>`;
+    tr.querySelector(".seg-enabled").addEventListener("change", (e) => { seg.enabled = e.target.checked; markDirty(seg); render(); });
+    tr.querySelector(".seg-select").addEventListener("click", () => select(seg.key, true));
+    tr.querySelector(".seg-delete").addEventListener("click", () => {
+      if (seg.id) seg.deleted = true; else state.segments = state.segments.filter((s) => s !== seg);
+      if (state.selected === seg.key) state.selected = null;
+      render();
+    });
+    tbody.appendChild(tr);
+  }
+  if (!rows.length) tbody.innerHTML = `<tr><td colspan="4" class="muted">${state.route ? "No segments yet." : "Open or create a route."}</td></tr>`;
+}
+
+function renderEditBox() {
+  const seg = state.segments.find((s) => s.key === state.selected && !s.deleted);
+  $("segment-edit").hidden = !seg;
+  if (!seg) return;
+  $("seg-start").value = Math.round(seg.start_m);
+  $("seg-end").value = Math.round(seg.end_m);
+  $("seg-note").value = seg.params?.note ?? "";
+  for (const id of ["seg-start", "seg-end", "seg-note"]) $(id).disabled = !canEdit;
+}
+
+function select(key, zoom = false) {
+  state.selected = state.selected === key && !zoom ? null : key;
+  const seg = state.segments.find((s) => s.key === key);
+  render();
+  if (zoom && seg) map.fitBounds(L.latLngBounds(state.route.line.slice(seg.start_m, seg.end_m)).pad(1.5), { maxZoom: 17 });
+}
+
+function markDirty(seg) { seg.dirty = true; if (seg.source === "auto") seg.params = { ...seg.params, adjusted: true }; }
+
+for (const [id, end] of [["seg-start", "start_m"], ["seg-end", "end_m"]]) {
+  $(id).addEventListener("change", (e) => {
+    const seg = state.segments.find((s) => s.key === state.selected);
+    if (!seg) return;
+    const v = Number(e.target.value);
+    if (!Number.isFinite(v) || v < 0 || v > state.route.line.length_m) {
+      say(statusEl, `Enter a distance between 0 and ${Math.round(state.route.line.length_m)} m.`, "error");
+      renderEditBox();
+      return;
+    }
+    seg[end] = v;
+    if (seg.start_m > seg.end_m) [seg.start_m, seg.end_m] = [seg.end_m, seg.start_m];
+    markDirty(seg);
+    render();
+  });
+}
+$("seg-note").addEventListener("change", (e) => {
+  const seg = state.segments.find((s) => s.key === state.selected);
+  if (seg) { seg.params = { ...seg.params, note: e.target.value }; markDirty(seg); render(); }
+});
+
+// ---- marking with the tools (click = point, drag = stretch) --------------------------------
+
+function metresPerPixel() {
+  const c = map.getCenter();
+  return (40075016.686 * Math.cos((c.lat * Math.PI) / 180)) / 2 ** (map.getZoom() + 8);
+}
+
+function setTool(kind) {
+  state.tool = state.tool === kind ? null : kind;
+  document.querySelectorAll("#tools button").forEach((b) => b.setAttribute("aria-pressed", String(b.dataset.kind === state.tool)));
+  map.getContainer().style.cursor = state.tool ? "crosshair" : "";
+  if (state.tool) say(statusEl, `${KIND_LABELS[state.tool]}: click the route for a point, or press and drag along it for a stretch.`, "info");
+  else say(statusEl, "", "info");
+}
+document.querySelectorAll("#tools button").forEach((b) => b.addEventListener("click", () => setTool(b.dataset.kind)));
+
+let press = null;
+map.on("mousedown", (e) => {
+  if (!state.tool || !state.route || !canEdit) return;
+  const p = state.route.line.project([e.latlng.lat, e.latlng.lng]);
+  if (p.offset_m > SNAP_PX * metresPerPixel()) return;
+  press = { start: p.along_m };
+  map.dragging.disable();
+});
+map.on("mousemove", (e) => {
+  if (!press) return;
+  const p = state.route.line.project([e.latlng.lat, e.latlng.lng]);
+  press.end = p.along_m;
+  draftLayer.clearLayers();
+  L.polyline(state.route.line.slice(press.start, press.end), { color: "#ff7f00", weight: 14, opacity: 0.7 }).addTo(draftLayer);
+});
+map.on("mouseup", (e) => {
+  if (!press) return;
+  map.dragging.enable();
+  draftLayer.clearLayers();
+  const p = state.route.line.project([e.latlng.lat, e.latlng.lng]);
+  let a = Math.min(press.start, p.along_m);
+  let b = Math.max(press.start, p.along_m);
+  press = null;
+  if (b - a < 5) { // a click: a point feature with its approach
+    const c = (a + b) / 2;
+    a = Math.max(0, c - POINT_HALF_M);
+    b = Math.min(state.route.line.length_m, c + POINT_HALF_M);
+  }
+  addSegment(state.tool, a, b);
+});
+map.on("click", (e) => {
+  if (state.drawing) {
+    state.drawing.push([e.latlng.lat, e.latlng.lng]);
+    drawDraft();
+  }
+});
+
+function addSegment(kind, start_m, end_m) {
+  const seg = { key: state.nextKey++, id: null, kind, start_m, end_m, source: "manual", params: {}, enabled: true, dirty: true, deleted: false };
+  state.segments.push(seg);
+  state.selected = seg.key;
+  render();
+  say(statusEl, `${KIND_LABELS[kind]} marked from ${Math.round(start_m)} to ${Math.round(end_m)} m. Save to keep it.`, "ok");
+  return seg;
+}
+
+// ---- routes: open, create from a run, draw ------------------------------------------------
+
+async function loadRouteList(selectId) {
+  const routes = listOf(await api(paths.routes));
+  const sel = $("route-select");
+  sel.innerHTML = '<option value="">— choose a route —</option>' +
+    routes.map((r) => { const p = r.properties ?? r; return `<option value="${r.id ?? p.id}">${escapeHtml(p.name)}</option>`; }).join("");
+  if (selectId) sel.value = String(selectId);
+}
+
+async function openRoute(id) {
+  if (!id) { state.route = null; state.segments = []; drawRoute(); render(); return; }
+  const [route, segs] = await Promise.all([api(paths.route(id)), api(paths.segments(id))]);
+  state.route = routeFromApi(route);
+  state.segments = listOf(segs).map(segmentFromApi);
+  state.selected = null;
+  state.packageVersion = route.package_version ?? route.version ?? route.properties?.version ?? null;
+  drawRoute();
+  render();
+  showVersion();
+  if (state.route.line.latlngs.length) map.fitBounds(L.latLngBounds(state.route.line.latlngs).pad(0.1));
+  history.replaceState(null, "", `/editor?route=${id}`);
+  document.body.dataset.routeId = String(id);
+}
+
+function showVersion(v = state.packageVersion) {
+  $("package-version").textContent = v === null || v === undefined ? "" : `Route package version: ${v}`;
+  document.body.dataset.packageVersion = v ?? "";
+}
+
+async function loadRuns() {
+  const runs = listOf(await api(paths.runs + "?limit=50"));
+  $("run-select").innerHTML = '<option value="">— choose a run —</option>' + runs.map((r) =>
+    `<option value="${r.id}">${escapeHtml(r.truck_name ?? `truck ${r.truck_id}`)} · ${escapeHtml(r.client_run_id ?? r.id)} · ${fmtTime(r.started_at)}</option>`).join("");
+}
+
+$("run-select").addEventListener("change", async (e) => {
+  draftLayer.clearLayers();
+  if (!e.target.value) return;
+  try {
+    const track = await api(paths.runTrack(e.target.value));
+    const ll = [];
+    for (const f of track.features ?? [track]) {
+      const g = f.geometry;
+      if (g?.type === "Point") ll.push([g.coordinates[1], g.coordinates[0]]);
+      else if (g?.type === "LineString") g.coordinates.forEach((c) => ll.push([c[1], c[0]]));
+    }
+    if (ll.length) {
+      L.polyline(ll, { color: "#6a3d9a", weight: 4, dashArray: "6 5", className: "run-preview" }).addTo(draftLayer);
+      map.fitBounds(L.latLngBounds(ll).pad(0.1));
+    }
+    if (!$("new-name").value) $("new-name").value = `Route from run ${e.target.selectedOptions[0].textContent.split(" · ").slice(0, 2).join(" ")}`;
+  } catch (err) { say(statusEl, `Could not show that run: ${err.message}`, "error"); }
+});
+
+$("create-from-run").addEventListener("click", async () => {
+  const runId = Number($("run-select").value);
+  const name = $("new-name").value.trim();
+  if (!runId) { say(statusEl, "Choose a recorded run first.", "error"); $("run-select").focus(); return; }
+  if (!name) { say(statusEl, "Give the new route a name.", "error"); $("new-name").focus(); return; }
+  try {
+    const created = await api(paths.routeFromRun, { method: "POST", body: { run_id: runId, name } });
+    draftLayer.clearLayers();
+    const id = created.id ?? created.route?.id ?? created.properties?.id;
+    await loadRouteList(id);
+    await openRoute(id);
+    const auto = state.segments.filter((s) => s.source === "auto").length;
+    say(statusEl, `Route “${name}” created with ${auto} automatic segment${auto === 1 ? "" : "s"} (curves and grades). Accept, remove or adjust them, then save.`, "ok");
+  } catch (err) { say(statusEl, `Could not create the route: ${err.message}`, "error"); }
+});
+
+function drawDraft() {
+  draftLayer.clearLayers();
+  if (state.drawing?.length) {
+    L.polyline(state.drawing, { color: "#6a3d9a", weight: 4 }).addTo(draftLayer);
+    state.drawing.forEach((p) => L.circleMarker(p, { radius: 4, color: "#6a3d9a" }).addTo(draftLayer));
+  }
+}
+$("draw-route").addEventListener("click", () => {
+  const on = !state.drawing;
+  state.drawing = on ? [] : null;
+  $("draw-route").setAttribute("aria-pressed", String(on));
+  $("finish-draw").hidden = !on;
+  drawDraft();
+  say(statusEl, on ? "Click along the road to place the route's points, then choose “Finish drawing”." : "", "info");
+});
+$("finish-draw").addEventListener("click", async () => {
+  const name = $("new-name").value.trim();
+  if (!state.drawing || state.drawing.length < 2) { say(statusEl, "Place at least two points on the map.", "error"); return; }
+  if (!name) { say(statusEl, "Give the new route a name.", "error"); $("new-name").focus(); return; }
+  try {
+    const created = await api(paths.routes, {
+      method: "POST",
+      body: { name, geometry: { type: "LineString", coordinates: state.drawing.map(([lat, lon]) => [lon, lat, 0]) } },
+    });
+    state.drawing = null;
+    $("finish-draw").hidden = true;
+    $("draw-route").setAttribute("aria-pressed", "false");
+    draftLayer.clearLayers();
+    await loadRouteList(created.id);
+    await openRoute(created.id);
+    say(statusEl, `Route “${name}” created.`, "ok");
+  } catch (err) { say(statusEl, `Could not create the route: ${err.message}`, "error"); }
+});
+
+$("route-select").addEventListener("change", (e) => openRoute(e.target.value).catch((err) => say(statusEl, `Could not open the route: ${err.message}`, "error")));
+
+// ---- save, publish, delete ----------------------------------------------------------------
+
+async function save() {
+  if (!state.route) return;
+  const rid = state.route.id;
+  const jobs = [];
+  for (const seg of state.segments) {
+    if (seg.deleted && seg.id) jobs.push(api(paths.segment(rid, seg.id), { method: "DELETE" }));
+    else if (!seg.deleted && !seg.id) jobs.push(api(paths.segments(rid), { method: "POST", body: segmentToApi(seg) }));
+    else if (!seg.deleted && seg.dirty) jobs.push(api(paths.segment(rid, seg.id), { method: "PATCH", body: segmentToApi(seg) }));
+  }
+  $("save").disabled = true;
+  try {
+    const results = await Promise.allSettled(jobs);
+    const failed = results.filter((r) => r.status === "rejected");
+    await openRoute(rid);
+    if (failed.length) say(statusEl, `${failed.length} of ${jobs.length} changes were not saved: ${failed[0].reason.message}`, "error");
+    else say(statusEl, jobs.length ? `Saved ${jobs.length} change${jobs.length === 1 ? "" : "s"}.` : "Nothing to save.", "ok");
+  } finally {
+    $("save").disabled = !canEdit;
+  }
+}
+$("save").addEventListener("click", () => save().catch((err) => say(statusEl, `Could not save: ${err.message}`, "error")));
+
+$("publish").addEventListener("click", async () => {
+  if (!state.route) return;
+  if (state.segments.some((s) => s.dirty || s.deleted || !s.id)) { say(statusEl, "Save your changes before publishing.", "error"); return; }
+  try {
+    const res = await api(paths.publish(state.route.id), { method: "POST" });
+    state.packageVersion = res.version ?? res.package_version ?? state.packageVersion;
+    showVersion();
+    say(statusEl, `Published to trucks: route package version ${state.packageVersion}.`, "ok");
+  } catch (err) { say(statusEl, `Could not publish: ${err.message}`, "error"); }
+});
+
+$("delete-route").addEventListener("click", async () => {
+  if (!state.route || !confirm(`Delete the route “${state.route.name}” and its segments?`)) return;
+  try {
+    await api(paths.route(state.route.id), { method: "DELETE" });
+    history.replaceState(null, "", "/editor");
+    await loadRouteList();
+    await openRoute(null);
+    say(statusEl, "Route deleted.", "ok");
+  } catch (err) { say(statusEl, `Could not delete the route: ${err.message}`, "error"); }
+});
+
+window.addEventListener("beforeunload", (e) => { if (document.body.dataset.dirty === "true" && canEdit) e.preventDefault(); });
+
+// ---- start --------------------------------------------------------------------------------
+
+if (!canEdit) {
+  $("readonly").hidden = false;
+  for (const el of document.querySelectorAll("#tools button, #save, #publish, #delete-route, #create-from-run, #draw-route, #new-name, #run-select")) el.disabled = true;
+  $("tool-help").textContent = "Only operators can mark segments.";
+}
+
+async function start() {
+  try {
+    await Promise.all([loadRouteList(), loadRuns()]);
+    const id = new URLSearchParams(location.search).get("route");
+    if (id) { $("route-select").value = id; await openRoute(id); }
+    render();
+  } catch (err) { say(statusEl, `Could not load routes: ${err.message}`, "error"); }
+  document.body.dataset.ready = "true";
+}
+start();
+window.fmEditor = { state, map, save, addSegment, openRoute };

@@ -1,0 +1,358 @@
+// The supervisor's fleet friction map: pieces coloured by μ, observations up close, vector
+// tiles far out, trucks, untreated slippery spots, treatment segments, live refresh.
+import { api, qs, config } from "./api.js";
+import { paths } from "./paths.js";
+import {
+  MU_THRESHOLD, SEGMENT_COLOR, age, escapeHtml, fmtLength, fmtTime, legendControl, makeMap,
+  muColor, renderHeader, say,
+} from "./common.js";
+import { windowRange, toLocalInput } from "./timewindow.js";
+
+const ZOOM_TILES_BELOW = 12; // vector tiles under this zoom, GeoJSON pieces from it
+const ZOOM_OBSERVATIONS = 16; // raw observations from this zoom
+const LIVE_EVERY_S = 30;
+
+renderHeader("map");
+const $ = (id) => document.getElementById(id);
+const statusEl = $("map-status");
+document.querySelectorAll(".thr").forEach((el) => (el.textContent = MU_THRESHOLD.toFixed(2)));
+$("live-every").textContent = String(LIVE_EVERY_S);
+
+const map = makeMap("map");
+map.setView([45.0, -93.2], 11);
+legendControl().addTo(map);
+const renderer = L.canvas({ padding: 0.3 });
+
+const layers = {
+  segments: L.layerGroup().addTo(map),
+  pieces: L.layerGroup().addTo(map),
+  tiles: null,
+  observations: L.layerGroup().addTo(map),
+  spots: L.layerGroup().addTo(map),
+  trail: L.layerGroup().addTo(map),
+  trucks: L.layerGroup().addTo(map),
+};
+L.control.layers(null, {
+  "Treatment segments": layers.segments,
+  "Road pieces (μ)": layers.pieces,
+  "Observations": layers.observations,
+  "Untreated spots": layers.spots,
+  "Trucks": layers.trucks,
+  "Truck trail": layers.trail,
+}, { collapsed: true }).addTo(map);
+
+const state = {
+  range: windowRange("shift"),
+  spots: [],
+  trucks: [],
+  selectedTruck: null,
+  fitted: false,
+  timer: null,
+  inflight: null,
+  loads: 0,
+};
+
+function windowParams() {
+  const { since, until } = state.range;
+  return { since: since.toISOString(), until: until ? until.toISOString() : undefined };
+}
+function bboxParam() {
+  const b = map.getBounds().pad(0.1);
+  return [b.getWest(), b.getSouth(), b.getEast(), b.getNorth()].map((v) => v.toFixed(6)).join(",");
+}
+function describeWindow() {
+  const { since, until } = state.range;
+  $("window-text").textContent = `From ${fmtTime(since)} to ${until ? fmtTime(until) : "now"}.`;
+}
+
+// ---- layers -------------------------------------------------------------------------------
+
+function drawPieces(fc) {
+  layers.pieces.clearLayers();
+  const features = fc?.features ?? [];
+  L.geoJSON(fc, {
+    renderer,
+    style: (f) => ({ color: muColor(f.properties.latest_mu ?? f.properties.mu), weight: 5, opacity: 0.95 }),
+    onEachFeature: (f, layer) => {
+      const p = f.properties;
+      layer.bindTooltip(
+        `μ ${fmt(p.latest_mu)} (lowest ${fmt(p.min_mu)})<br>seen ${age(p.last_observed_at)}` +
+        `${p.last_truck ? ` by ${escapeHtml(p.last_truck)}` : ""}<br>${p.treated ? "treated" : "not treated"}`,
+        { sticky: true },
+      );
+    },
+  }).addTo(layers.pieces);
+  return features.length;
+}
+const fmt = (mu) => (mu === null || mu === undefined ? "–" : Number(mu).toFixed(2));
+
+function drawObservations(fc) {
+  layers.observations.clearLayers();
+  for (const f of fc?.features ?? []) {
+    const [lon, lat] = f.geometry.coordinates;
+    L.circleMarker([lat, lon], {
+      renderer, radius: 3, weight: 0, fillOpacity: 0.9, fillColor: muColor(f.properties.mu),
+    }).bindTooltip(`μ ${fmt(f.properties.mu)} · ${fmtTime(f.properties.t)}`).addTo(layers.observations);
+  }
+}
+
+function ensureTiles(on) {
+  if (on && !layers.tiles && L.vectorGrid) {
+    layers.tiles = L.vectorGrid.protobuf(paths.tiles + qs(windowParams()), {
+      rendererFactory: L.canvas.tile,
+      interactive: false,
+      maxNativeZoom: 14,
+      vectorTileLayerStyles: {
+        observations: (p) => ({ radius: 2, fill: true, fillColor: muColor(p.mu), fillOpacity: 0.9, stroke: false }),
+        pieces: (p) => ({ color: muColor(p.latest_mu ?? p.mu), weight: 3 }),
+      },
+    }).addTo(map);
+  } else if (!on && layers.tiles) {
+    map.removeLayer(layers.tiles);
+    layers.tiles = null;
+  }
+}
+
+function truckIcon(t) {
+  const stale = t.age_s !== null && t.age_s > 900;
+  const heading = t.heading_deg ?? 0;
+  return L.divIcon({
+    className: "truck-icon",
+    iconSize: [30, 30],
+    iconAnchor: [15, 15],
+    html: `<div class="body ${t.applicator_on ? "on" : "off"}${stale ? " stale" : ""}" style="transform: rotate(${heading}deg)" aria-hidden="true">▲</div>`,
+  });
+}
+
+function drawTrucks(trucks) {
+  layers.trucks.clearLayers();
+  const list = $("trucks");
+  list.innerHTML = "";
+  let shown = 0;
+  for (const t of trucks) {
+    const li = document.createElement("li");
+    const where = t.lat !== null ? "" : " · no position yet";
+    li.innerHTML = `<button type="button" class="item" data-truck="${t.id}">
+      <span class="title">${escapeHtml(t.name)}</span>
+      <span class="muted">last report ${age(t.last_time)} · applicator ${t.applicator_on ? "<strong>on</strong>" : "off"}${t.heading_deg !== null ? ` · heading ${Math.round(t.heading_deg)}°` : ""}${where}</span>
+    </button>`;
+    li.querySelector("button").addEventListener("click", () => selectTruck(t));
+    if (state.selectedTruck === t.id) li.classList.add("selected");
+    list.appendChild(li);
+    if (t.lat === null) continue;
+    shown += 1;
+    L.marker([t.lat, t.lon], { icon: truckIcon(t), keyboard: true, title: t.name, alt: t.name })
+      .bindTooltip(`${escapeHtml(t.name)} · ${age(t.last_time)} · applicator ${t.applicator_on ? "on" : "off"}`)
+      .on("click", () => selectTruck(t))
+      .addTo(layers.trucks);
+  }
+  $("trucks-count").textContent = `(${shown} on the map)`;
+}
+
+async function selectTruck(t) {
+  state.selectedTruck = t.id;
+  document.querySelectorAll("#trucks li").forEach((li) =>
+    li.classList.toggle("selected", li.querySelector("button").dataset.truck === String(t.id)));
+  layers.trail.clearLayers();
+  try {
+    const runs = await api(paths.runs + qs({ truck_id: t.id, ...windowParams(), limit: 1 }));
+    const run = (runs.items ?? runs)[0];
+    if (!run) { say(statusEl, `${t.name} has no run in this window.`, "info"); return; }
+    const track = await api(paths.runTrack(run.id));
+    const line = trackLatLngs(track);
+    if (line.length) {
+      L.polyline(line, { color: "#14324f", weight: 3, dashArray: "6 4", opacity: 0.9 })
+        .bindTooltip(`${escapeHtml(t.name)}: trail of run ${escapeHtml(run.client_run_id ?? run.id)}`).addTo(layers.trail);
+      map.fitBounds(L.latLngBounds(line).pad(0.2), { maxZoom: 16 });
+    }
+  } catch (err) {
+    say(statusEl, `Could not show the trail of ${t.name}: ${err.message}`, "error");
+  }
+}
+
+function trackLatLngs(track) {
+  const out = [];
+  for (const f of track?.features ?? (track?.geometry ? [track] : [])) {
+    const g = f.geometry;
+    if (!g) continue;
+    if (g.type === "LineString") g.coordinates.forEach((c) => out.push([c[1], c[0]]));
+    else if (g.type === "MultiLineString") g.coordinates.flat().forEach((c) => out.push([c[1], c[0]]));
+    else if (g.type === "Point") out.push([g.coordinates[1], g.coordinates[0]]);
+  }
+  return out;
+}
+
+function spotLatLngs(s) {
+  return trackLatLngs({ features: [s] });
+}
+
+function drawSpots(fc) {
+  layers.spots.clearLayers();
+  const untreated = (fc?.features ?? []).filter((f) => (f.properties.treatment ?? f.properties.treated) !== "fully");
+  state.spots = untreated;
+  const list = $("spots");
+  list.innerHTML = "";
+  untreated.forEach((f, i) => {
+    const p = f.properties;
+    const line = spotLatLngs(f);
+    const layer = L.polyline(line, { color: "#d7191c", weight: 9, opacity: 0.85, dashArray: "10 6", renderer })
+      .bindTooltip(`Slippery spot ${i + 1}: ${fmtLength(p.length_m)}, lowest μ ${fmt(p.min_mu)}, ${p.treatment ?? "not"} treated`)
+      .addTo(layers.spots);
+    const li = document.createElement("li");
+    li.innerHTML = `<button type="button" class="item spot-${escapeHtml(p.treatment ?? "untreated")}" data-spot="${i}">
+      <span class="title">${fmtLength(p.length_m)} · lowest μ ${fmt(p.min_mu)}</span>
+      <span class="muted">seen ${fmtTime(p.seen_at ?? p.last_seen_at)} by ${escapeHtml(p.truck ?? p.truck_name ?? "?")} · ${p.treatment === "partly" ? `partly treated, ${fmtLength(p.untreated_m)} untreated` : "not treated"}</span>
+    </button>`;
+    li.querySelector("button").addEventListener("click", () => zoomToSpot(i, layer));
+    list.appendChild(li);
+  });
+  $("spots-count").textContent = `(${untreated.length})`;
+}
+
+function zoomToSpot(i, layer) {
+  document.querySelectorAll("#spots li").forEach((li, j) => li.classList.toggle("selected", i === j));
+  map.fitBounds(layer.getBounds().pad(0.5), { maxZoom: 17 });
+  layer.openTooltip();
+  document.body.dataset.zoomedSpot = String(i);
+}
+
+function drawSegments(fc) {
+  layers.segments.clearLayers();
+  L.geoJSON(fc, {
+    renderer,
+    style: (f) => ({ color: SEGMENT_COLOR, weight: 13, opacity: f.properties.enabled === false ? 0.25 : 0.8, lineCap: "butt" }),
+    onEachFeature: (f, layer) => layer.bindTooltip(`Treatment segment: ${escapeHtml(String(f.properties.kind).replace("_", " "))}`),
+  }).addTo(layers.segments);
+}
+
+function drawFigures(fig) {
+  const set = (k, v) => { const el = document.querySelector(`[data-fig="${k}"]`); if (el) el.textContent = v; };
+  set("km_driven", fig.km_driven?.toFixed(1) ?? "–");
+  set("km_below", (fig.km_below_threshold ?? fig.km_below)?.toFixed(1) ?? "–");
+  const share = fig.share_treated ?? fig.treated_share;
+  set("treated_share", share === null || share === undefined ? "–" : `${Math.round(share * 100)} %`);
+  set("untreated_spots", String(fig.untreated_spots ?? "–"));
+}
+
+function drawRuns(runs) {
+  const list = $("runs");
+  list.innerHTML = "";
+  for (const r of (runs.items ?? runs).slice(0, 20)) {
+    const li = document.createElement("li");
+    li.innerHTML = `<a class="button item" href="/runs/${r.id}">${escapeHtml(r.truck_name ?? `truck ${r.truck_id}`)} · ${fmtTime(r.started_at)} <span class="muted">(${r.observation_count ?? "?"} obs.)</span></a>`;
+    list.appendChild(li);
+  }
+  if (!list.children.length) list.innerHTML = `<li class="muted">No runs in this window.</li>`;
+}
+
+// ---- loading ------------------------------------------------------------------------------
+
+function truckView(t) {
+  const pos = t.last_position ?? t.position ?? null;
+  const lat = pos?.lat ?? t.lat ?? (pos?.coordinates ? pos.coordinates[1] : null);
+  const lon = pos?.lon ?? t.lon ?? (pos?.coordinates ? pos.coordinates[0] : null);
+  return {
+    id: t.id,
+    name: t.name,
+    lat: lat ?? null,
+    lon: lon ?? null,
+    heading_deg: t.last_heading_deg ?? t.heading_deg ?? null,
+    applicator_on: Boolean(t.last_applicator_on ?? t.applicator_on),
+    last_time: t.last_position_time ?? t.last_report_at ?? null,
+    age_s: t.age_s ?? null,
+  };
+}
+
+async function loadAll({ fit = false } = {}) {
+  if (state.inflight) state.inflight.abort();
+  const ctl = new AbortController();
+  state.inflight = ctl;
+  const signal = ctl.signal;
+  const zoom = map.getZoom();
+  const win = windowParams();
+  const jobs = {
+    trucks: api(paths.trucks, { signal }),
+    spots: api(paths.spots + qs({ ...win, untreated: true }), { signal }),
+    figures: api(paths.figures + qs(win), { signal }),
+    segments: api(paths.routeSegmentsGeojson, { signal }),
+    runs: api(paths.runs + qs({ ...win, limit: 20 }), { signal }),
+  };
+  if (zoom >= ZOOM_TILES_BELOW || fit) jobs.pieces = api(paths.pieces + qs({ ...win, bbox: fit ? undefined : bboxParam() }), { signal });
+  if (zoom >= ZOOM_OBSERVATIONS && !fit) jobs.observations = api(paths.observations + qs({ ...win, bbox: bboxParam(), limit: 5000 }), { signal });
+  const names = Object.keys(jobs);
+  const results = await Promise.allSettled(Object.values(jobs));
+  if (signal.aborted) return;
+  const got = {};
+  const errors = [];
+  results.forEach((r, i) => {
+    if (r.status === "fulfilled") got[names[i]] = r.value;
+    else if (r.reason?.name !== "AbortError") errors.push(`${names[i]}: ${r.reason.message}`);
+  });
+  if (got.trucks) { state.trucks = (got.trucks.items ?? got.trucks).map(truckView); drawTrucks(state.trucks); }
+  if (got.spots) drawSpots(got.spots);
+  if (got.figures) drawFigures(got.figures);
+  if (got.segments) drawSegments(got.segments);
+  if (got.runs) drawRuns(got.runs);
+  if (got.pieces) drawPieces(got.pieces);
+  if (zoom < ZOOM_OBSERVATIONS) layers.observations.clearLayers();
+  else if (got.observations) drawObservations(got.observations);
+  ensureTiles(zoom < ZOOM_TILES_BELOW && !fit);
+  if (zoom < ZOOM_TILES_BELOW && !fit) layers.pieces.clearLayers();
+  if (fit) fitToData();
+  say(statusEl, errors.length ? `Some layers could not be loaded. ${errors.join(" ")}` : "", errors.length ? "error" : "info");
+  state.loads += 1;
+  document.body.dataset.loads = String(state.loads);
+  document.body.dataset.ready = "true";
+  document.body.dataset.refreshedAt = new Date().toISOString();
+  window.dispatchEvent(new CustomEvent("fm:layers-drawn"));
+}
+
+function fitToData() {
+  const bounds = L.latLngBounds([]);
+  for (const g of [layers.pieces, layers.spots, layers.trucks, layers.segments]) {
+    g.eachLayer((l) => {
+      if (l.getBounds) { const b = l.getBounds(); if (b.isValid()) bounds.extend(b); }
+      else if (l.getLatLng) bounds.extend(l.getLatLng());
+    });
+  }
+  if (bounds.isValid()) map.fitBounds(bounds.pad(0.1), { maxZoom: 15, animate: false });
+}
+
+let moveTimer = null;
+let programmatic = false;
+map.on("moveend", () => {
+  if (programmatic) return;
+  clearTimeout(moveTimer);
+  moveTimer = setTimeout(() => loadAll(), 250);
+});
+
+function setLive(on) {
+  clearInterval(state.timer);
+  state.timer = on ? setInterval(() => {
+    if (state.range.until === null) state.range = windowRange($("window").value, $("storm-from").value, $("storm-to").value);
+    loadAll();
+  }, LIVE_EVERY_S * 1000) : null;
+}
+
+function applyWindow() {
+  const kind = $("window").value;
+  $("storm-range").hidden = kind !== "storm";
+  state.range = windowRange(kind, $("storm-from").value, $("storm-to").value);
+  describeWindow();
+  if (layers.tiles) { map.removeLayer(layers.tiles); layers.tiles = null; }
+  loadAll();
+}
+$("window").addEventListener("change", () => { if ($("window").value !== "storm") applyWindow(); else $("storm-range").hidden = false; });
+$("storm-apply").addEventListener("click", applyWindow);
+$("live").addEventListener("change", (e) => setLive(e.target.checked));
+$("storm-from").value = toLocalInput(new Date(Date.now() - 86400e3));
+$("storm-to").value = toLocalInput(new Date());
+$("snapshot-link").addEventListener("click", (e) => {
+  e.currentTarget.href = paths.snapshot + qs({ ...windowParams(), bbox: bboxParam() });
+});
+
+describeWindow();
+setLive(true);
+programmatic = true;
+loadAll({ fit: true }).finally(() => { setTimeout(() => { programmatic = false; }, 50); });
+window.fm = { map, layers, state, reload: loadAll, config };
