@@ -1,0 +1,306 @@
+"""The estimator chains: raw samples to mu, detector state and applicator command.
+
+Every method shares the front end (missing-force hold, accelerometer health,
+force-to-mu scaling of eq. 2.15) and the back end (per-method calibration
+correction, accelerometer fallback to the BQMF, likelihood-ratio detector,
+applicator decision). Only the core in between differs:
+
+* ``lms``: 5 Hz low-pass, lateral canceller, LMS feed-forward canceller whose bias
+  tap is mu (§2.9, §2.12)
+* ``xcorr``: 5 Hz low-pass, lateral canceller, cross-correlation canceller, the same
+  first-order smoothing as the LMS bias tap (§2.8)
+* ``bqmf``: 10 Hz low-pass, lateral canceller, biased quadratic mean filter (§2.13)
+* ``lowpass``: the naive 0.5 Hz Butterworth (§2.6)
+
+``FrictionEstimator.step`` handles one sample; ``run`` a whole chunk with the same
+numbers (vectorised wherever the recursion allows).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from edge_agent.estimator.bqmf import BiasedQuadraticMeanFilter
+from edge_agent.estimator.config import EstimatorConfig
+from edge_agent.estimator.decision import ApplicatorDecision, Switch
+from edge_agent.estimator.detector import LikelihoodRatioDetector
+from edge_agent.estimator.health import AccelHealth
+from edge_agent.estimator.lms import LmsCanceller
+from edge_agent.estimator.lowpass import ButterworthLowpass, ExponentialSmoother
+from edge_agent.estimator.maneuver import LateralCanceller
+from edge_agent.estimator.scaling import CalibratedScaling, MetaScaling
+from edge_agent.estimator.xcorr import XcorrCanceller
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """One sample's output; ``low_friction`` is the applicator command at the wheel."""
+
+    t: float
+    mu: float
+    low_friction: bool
+    accel_ok: bool
+
+
+@dataclass
+class EstimateBatch:
+    """``run`` output: one value per sample and the applicator switches made."""
+
+    t: np.ndarray
+    mu: np.ndarray
+    low_friction: np.ndarray
+    accel_ok: np.ndarray
+    switches: list[Switch] = field(default_factory=list)
+
+
+class Core(Protocol):
+    """The method-specific part: instantaneous mu (+ references) to raw mu."""
+
+    def reset(self) -> None: ...
+
+    def step(self, mu_inst: float, u: float, x: float, ok: bool) -> float: ...
+
+    def run(
+        self, mu_inst: np.ndarray, u: np.ndarray, x: np.ndarray, ok: np.ndarray
+    ) -> np.ndarray: ...
+
+
+class LowpassCore:
+    """The naive baseline: a 0.5 Hz Butterworth on the force (report Fig. 2.7)."""
+
+    def __init__(self, cfg: EstimatorConfig, rate_hz: float) -> None:
+        self.lp = ButterworthLowpass(cfg.baseline_hz, rate_hz)
+
+    def reset(self) -> None:
+        self.lp.reset()
+
+    def step(self, mu_inst: float, u: float, x: float, ok: bool) -> float:
+        return self.lp.step(mu_inst)
+
+    def run(self, mu_inst: np.ndarray, u: np.ndarray, x: np.ndarray, ok: np.ndarray) -> np.ndarray:
+        return self.lp.run(mu_inst)
+
+
+class BqmfCore:
+    """10 Hz low-pass, calibrated lateral share out, BQMF (eq. 2.20) in mu units."""
+
+    def __init__(self, cfg: EstimatorConfig, rate_hz: float, bias_k: float, lat: float) -> None:
+        self.lp = ButterworthLowpass(cfg.bqmf_prefilter_hz, rate_hz)
+        self.lp_x = ButterworthLowpass(cfg.bqmf_prefilter_hz, rate_hz)
+        self.lateral = LateralCanceller(lat)
+        n = max(2, int(round(cfg.bqmf_window_s * rate_hz)))
+        self.bqmf = BiasedQuadraticMeanFilter(n, bias_k)
+
+    def reset(self) -> None:
+        self.lp.reset()
+        self.lp_x.reset()
+        self.bqmf.reset()
+
+    def step(self, mu_inst: float, u: float, x: float, ok: bool) -> float:
+        d = self.lateral.step(self.lp.step(mu_inst), self.lp_x.step(x))
+        return -self.bqmf.step(-d)  # the report's sign: force negative
+
+    def run(self, mu_inst: np.ndarray, u: np.ndarray, x: np.ndarray, ok: np.ndarray) -> np.ndarray:
+        d = self.lateral.run(self.lp.run(mu_inst), self.lp_x.run(x))
+        return np.asarray(-self.bqmf.run(-d))
+
+
+class LmsCore:
+    """5 Hz low-passes, lateral share out, LMS canceller; mu is the bias tap (eq. 2.15)."""
+
+    def __init__(self, cfg: EstimatorConfig, rate_hz: float, lat: float) -> None:
+        self.lp_d = ButterworthLowpass(cfg.prefilter_hz, rate_hz)
+        self.lp_u = ButterworthLowpass(cfg.prefilter_hz, rate_hz)
+        self.lp_x = ButterworthLowpass(cfg.prefilter_hz, rate_hz)
+        self.lateral = LateralCanceller(lat)
+        self.lms = LmsCanceller(
+            n_taps=cfg.lms_taps,
+            step=cfg.lms_step,
+            bias_step=cfg.bias_step,
+            normalized=cfg.lms_normalized,
+            lateral_step=cfg.lateral_step,
+        )
+
+    def reset(self) -> None:
+        self.lp_d.reset()
+        self.lp_u.reset()
+        self.lp_x.reset()
+        self.lms.reset()
+
+    def step(self, mu_inst: float, u: float, x: float, ok: bool) -> float:
+        xf = self.lp_x.step(x)
+        d = self.lateral.step(self.lp_d.step(mu_inst), xf)
+        return self.lms.step(d, self.lp_u.step(u), xf, ok)[0]
+
+    def run(self, mu_inst: np.ndarray, u: np.ndarray, x: np.ndarray, ok: np.ndarray) -> np.ndarray:
+        xf = self.lp_x.run(x)
+        d = self.lateral.run(self.lp_d.run(mu_inst), xf)
+        return self.lms.run(d, self.lp_u.run(u), xf, ok).bias
+
+
+class XcorrCore:
+    """5 Hz low-passes, lateral share out, cross-correlation canceller, smoothing."""
+
+    def __init__(self, cfg: EstimatorConfig, rate_hz: float, lat: float, scale: float) -> None:
+        self.lp_d = ButterworthLowpass(cfg.prefilter_hz, rate_hz)
+        self.lp_u = ButterworthLowpass(cfg.prefilter_hz, rate_hz)
+        self.lp_x = ButterworthLowpass(cfg.prefilter_hz, rate_hz)
+        self.lateral = LateralCanceller(lat)
+        n = max(2, int(round(cfg.xcorr_window_s * rate_hz)))
+        self.xcorr = XcorrCanceller(n, scale)
+        self.smooth = ExponentialSmoother(cfg.bias_step)
+
+    def reset(self) -> None:
+        for stage in (self.lp_d, self.lp_u, self.lp_x, self.xcorr, self.smooth):
+            stage.reset()
+
+    def step(self, mu_inst: float, u: float, x: float, ok: bool) -> float:
+        d = self.lateral.step(self.lp_d.step(mu_inst), self.lp_x.step(x))
+        return self.smooth.step(self.xcorr.step(d, self.lp_u.step(u)))
+
+    def run(self, mu_inst: np.ndarray, u: np.ndarray, x: np.ndarray, ok: np.ndarray) -> np.ndarray:
+        d = self.lateral.run(self.lp_d.run(mu_inst), self.lp_x.run(x))
+        return self.smooth.run(self.xcorr.run(d, self.lp_u.run(u)))
+
+
+class FrictionEstimator:
+    """One method's whole chain for one truck; see the module docstring."""
+
+    def __init__(
+        self,
+        method: str,
+        sample_rate_hz: float,
+        scaling: CalibratedScaling | MetaScaling,
+        core: Core,
+        correction: tuple[float, float],
+        fallback: Core | None,
+        fallback_correction: tuple[float, float],
+        detector: LikelihoodRatioDetector,
+        cfg: EstimatorConfig,
+    ) -> None:
+        self.method = method
+        self.sample_rate_hz = float(sample_rate_hz)
+        self.cfg = cfg
+        self.scaling = scaling
+        self.core = core
+        self.correction = correction
+        self.fallback = fallback
+        self.fallback_correction = fallback_correction
+        self.detector = detector
+        self.decision = ApplicatorDecision(min_on_s=cfg.min_on_s)
+        self.health_vert = AccelHealth(
+            sample_rate_hz, stuck_s=cfg.health_stuck_s, recover_s=cfg.health_recover_s
+        )
+        self.health_lat = AccelHealth(
+            sample_rate_hz, stuck_s=cfg.health_stuck_s, recover_s=cfg.health_recover_s
+        )
+        self._t_prev: float | None = None
+        self._force_hold: float | None = None
+        self.gaps = 0
+
+    def _reset_filters(self) -> None:
+        self.gaps += 1
+        self.scaling.reset()
+        self.core.reset()
+        if self.fallback is not None:
+            self.fallback.reset()
+        self.detector.reset()
+
+    def step(
+        self,
+        t: float,
+        force_lat_n: float,
+        acc_vert_ms2: float,
+        acc_lat_ms2: float,
+        acc_long_ms2: float = math.nan,
+    ) -> Estimate:
+        """One sample (s, N, m/s^2 x3; NaN = missing). ``acc_long_ms2`` is not used (§2.12 a)."""
+        if self._t_prev is not None and t - self._t_prev > self.cfg.gap_s:
+            self._reset_filters()
+        self._t_prev = t
+        ok_v = self.health_vert.step(acc_vert_ms2)
+        ok_l = self.health_lat.step(acc_lat_ms2)
+        ok = ok_v and ok_l
+        if math.isnan(force_lat_n):
+            if self._force_hold is None:
+                return Estimate(t, math.nan, self.decision.on, ok)
+            force_lat_n = self._force_hold
+        self._force_hold = force_lat_n
+        u = acc_vert_ms2 if ok_v else 0.0
+        x = acc_lat_ms2 if ok_l else 0.0
+        mu_inst = self.scaling.step(force_lat_n)
+        gain, offset = self.correction
+        mu = gain * self.core.step(mu_inst, u, x, ok) + offset
+        if self.fallback is not None:
+            fb_gain, fb_offset = self.fallback_correction
+            mu_fb = fb_gain * self.fallback.step(mu_inst, 0.0, x, ok) + fb_offset
+            if not ok:
+                mu = mu_fb
+        self.decision.step(t, self.detector.step(mu))
+        return Estimate(t, mu, self.decision.on, ok)
+
+    def run(
+        self,
+        t: np.ndarray,
+        force_lat_n: np.ndarray,
+        acc_vert_ms2: np.ndarray,
+        acc_lat_ms2: np.ndarray,
+        acc_long_ms2: np.ndarray | None = None,
+    ) -> EstimateBatch:
+        """A chunk of samples; the same numbers as :meth:`step` per sample."""
+        t = np.asarray(t, dtype=float)
+        f = np.asarray(force_lat_n, dtype=float)
+        av = np.asarray(acc_vert_ms2, dtype=float)
+        al = np.asarray(acc_lat_ms2, dtype=float)
+        n = t.size
+        ok_v = self.health_vert.run(av)
+        ok_l = self.health_lat.run(al)
+        ok = ok_v & ok_l
+        mu = np.full(n, np.nan)
+        if n == 0:
+            return EstimateBatch(t, mu, np.zeros(0, dtype=bool), ok)
+        # gaps: a jump in sample time restarts the filters at that sample
+        prev = np.concatenate([[t[0] if self._t_prev is None else self._t_prev], t[:-1]])
+        gap_at = np.flatnonzero(t - prev > self.cfg.gap_s).tolist()
+        self._t_prev = float(t[-1])
+        # missing force: hold the last reading; before the first one there is no mu
+        valid = ~np.isnan(f)
+        idx = np.where(valid, np.arange(n), -1)
+        last = np.maximum.accumulate(idx)
+        hold = np.nan if self._force_hold is None else self._force_hold
+        f = np.where(last >= 0, f[np.maximum(last, 0)], hold)
+        start = 0 if self._force_hold is not None else int(np.argmax(~np.isnan(f)))
+        if np.isnan(f[start]):
+            start = n
+        if start < n:
+            self._force_hold = float(f[-1])
+        u = np.where(ok_v, av, 0.0)
+        x = np.where(ok_l, al, 0.0)
+        bounds = sorted({start, n, *[g for g in gap_at if g > start]})
+        for g in gap_at:
+            if g <= start:
+                self._reset_filters()
+        state = np.zeros(n, dtype=np.int8)
+        for lo, hi in zip(bounds[:-1], bounds[1:], strict=True):
+            if lo > start and lo in gap_at:
+                self._reset_filters()
+            mu[lo:hi] = self._run_segment(f[lo:hi], u[lo:hi], x[lo:hi], ok[lo:hi])
+            state[lo:hi] = self.detector.run(mu[lo:hi])
+        low, switches = self.decision.run(t, state)
+        return EstimateBatch(t, mu, low, ok, switches)
+
+    def _run_segment(
+        self, f: np.ndarray, u: np.ndarray, x: np.ndarray, ok: np.ndarray
+    ) -> np.ndarray:
+        mu_inst = self.scaling.run(f)
+        gain, offset = self.correction
+        mu = gain * self.core.run(mu_inst, u, x, ok) + offset
+        if self.fallback is not None:
+            fb_gain, fb_offset = self.fallback_correction
+            mu_fb = fb_gain * self.fallback.run(mu_inst, np.zeros_like(u), x, ok) + fb_offset
+            mu = np.where(ok, mu, mu_fb)
+        return np.asarray(mu)

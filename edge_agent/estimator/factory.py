@@ -1,0 +1,94 @@
+"""``make_estimator``: a method's chain for one truck, from meta.json and calibration."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Protocol
+
+from edge_agent.estimator.chains import (
+    BqmfCore,
+    Core,
+    FrictionEstimator,
+    LmsCore,
+    LowpassCore,
+    XcorrCore,
+)
+from edge_agent.estimator.config import METHODS, EstimatorConfig
+from edge_agent.estimator.detector import LikelihoodRatioDetector
+from edge_agent.estimator.scaling import CalibratedScaling, MetaScaling
+
+if TYPE_CHECKING:
+    from edge_agent.calibration import Calibration
+
+BQMF_K_DEFAULT = -1.0
+"""BQMF bias (mu units) without a calibration: a mild variance correction."""
+
+SIGMA_DEFAULT = 0.03
+"""Noise floor of the estimate (mu) for the detector without a calibration."""
+
+
+class TruckFacts(Protocol):
+    """What the estimator needs from meta.json (``edge_agent.runlog.RunMeta`` has it)."""
+
+    @property
+    def sample_rate_hz(self) -> float: ...
+
+    @property
+    def vertical_load_n(self) -> float: ...
+
+
+def make_estimator(
+    method: str,
+    meta: TruckFacts,
+    calibration: Calibration | None = None,
+    config: EstimatorConfig | None = None,
+) -> FrictionEstimator:
+    """Build the chain of ``method`` (one of :data:`METHODS`) for the truck in ``meta``."""
+    if method not in METHODS:
+        raise ValueError(f"unknown estimator method {method!r}; expected one of {METHODS}")
+    cfg = config or EstimatorConfig()
+    rate = float(meta.sample_rate_hz)
+    scaling: CalibratedScaling | MetaScaling
+    if calibration is None:
+        scaling = MetaScaling(meta.vertical_load_n, rate)
+        lat, xscale, k = 0.0, 0.0, BQMF_K_DEFAULT
+        corr = {m: (1.0, 0.0, SIGMA_DEFAULT) for m in METHODS}
+    else:
+        scaling = CalibratedScaling(calibration.a, calibration.b)
+        lat, xscale, k = calibration.lateral_gain, calibration.xcorr_scale, calibration.bqmf_k
+        corr = {
+            m: (
+                calibration.method(m).gain,
+                calibration.method(m).offset,
+                calibration.method(m).sigma,
+            )
+            for m in METHODS
+        }
+    core: Core
+    if method == "lms":
+        core = LmsCore(cfg, rate, lat)
+    elif method == "xcorr":
+        core = XcorrCore(cfg, rate, lat, xscale)
+    elif method == "bqmf":
+        core = BqmfCore(cfg, rate, k, lat)
+    else:
+        core = LowpassCore(cfg, rate)
+    uses_accel = method in ("lms", "xcorr")
+    fallback = BqmfCore(cfg, rate, k, lat) if uses_accel else None
+    detector = LikelihoodRatioDetector(
+        window_n=max(2, int(round(cfg.detector_window_s * rate))),
+        mu_low=cfg.threshold_mu,
+        mu_high=cfg.threshold_mu + cfg.hysteresis_mu,
+        lambda_threshold=cfg.lambda_threshold,
+        sigma_floor=max(corr[method][2], 1e-3),
+    )
+    return FrictionEstimator(
+        method=method,
+        sample_rate_hz=rate,
+        scaling=scaling,
+        core=core,
+        correction=corr[method][:2],
+        fallback=fallback,
+        fallback_correction=corr["bqmf"][:2],
+        detector=detector,
+        cfg=cfg,
+    )

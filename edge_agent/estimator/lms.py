@@ -1,0 +1,139 @@
+"""Adaptive feed-forward vibration canceller (report §2.9, eq. 2.6-2.15).
+
+The filtered load-cell signal d(n) is modelled as the output of a short FIR filter
+on the filtered vertical acceleration u(n) (eq. 2.6) whose weights are identified
+on line by LMS (eq. 2.14). The spec's accelerometer is gravity-removed, so u has
+zero mean and a plain FIR on u cannot carry the static lateral force, which is the
+part that holds the friction. The canceller therefore has one extra *bias tap*
+``h0`` on a constant regressor of 1:
+
+    y(n) = h0(n) + sum_l h_l(n) u(n - l) + g(n) x(n)  (eq. 2.6 with a bias tap)
+    e(n) = d(n) - y(n)                                 (eq. 2.7)
+    h_l(n) = h_l(n-1) + rho * u(n - l) * e(n)          (eq. 2.14; NLMS: / (eps + |u|^2))
+    h0(n)  = h0(n-1) + rho_0 * e(n)                    (the bias tap, its own step)
+    g(n)   = g(n-1) + rho_x * x(n) * e(n) / (eps + x^2) (optional lateral reference)
+
+``h0`` is the vibration-free static force, and friction follows from it by the
+report's affine map mu = -a (h0 + b) (eq. 2.15). The map is linear, so the chain
+applies it to d before the canceller: then h0 is mu itself and the step sizes do
+not depend on the truck's load or load-cell gain (docs/estimator.md).
+
+The optional second reference x(n) is the lateral accelerometer (§2.12 b): steering
+then moves the tap g and not h0.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class LmsOutput:
+    """Arrays returned by :meth:`LmsCanceller.run` (one value per sample)."""
+
+    bias: np.ndarray
+    error: np.ndarray
+
+
+class LmsCanceller:
+    """LMS / NLMS feed-forward canceller: ``n_taps`` taps on u, a bias tap, a lateral tap.
+
+    Parameters
+    ----------
+    n_taps : FIR taps on the reference u(n) .. u(n - n_taps + 1) (report: 4).
+    step : rho of eq. 2.14 (report: 0.005). With ``normalized`` it is the NLMS step.
+    bias_step : step of the bias tap h0 (fraction of the error taken per sample).
+    normalized : divide the tap update by ``eps + sum u^2`` (normalised LMS).
+    eps : regularisation of the NLMS normaliser, in units of u squared.
+    lateral_step : NLMS step of the lateral-reference tap; 0 disables adaptation of g.
+    lateral_gain : initial value of g.
+    """
+
+    def __init__(
+        self,
+        n_taps: int = 4,
+        step: float = 0.005,
+        bias_step: float = 0.05,
+        normalized: bool = False,
+        eps: float = 1e-3,
+        lateral_step: float = 0.0,
+        lateral_gain: float = 0.0,
+    ) -> None:
+        if n_taps < 1:
+            raise ValueError(f"n_taps must be >= 1; got {n_taps}")
+        if not 0.0 <= bias_step < 2.0:
+            raise ValueError(f"bias_step must be in [0, 2); got {bias_step}")
+        self.n_taps = n_taps
+        self.step_size = float(step)
+        self.bias_step = float(bias_step)
+        self.normalized = normalized
+        self.eps = float(eps)
+        self.lateral_step = float(lateral_step)
+        self.lateral_gain = float(lateral_gain)
+        self.weights = [0.0] * n_taps
+        self.bias = 0.0
+        self._u = [0.0] * n_taps
+        self._started = False
+
+    def reset(self) -> None:
+        """Clear the reference history (after a gap); keep the weights."""
+        self._u = [0.0] * self.n_taps
+        self._started = False
+
+    def step(self, d: float, u: float, x: float = 0.0, adapt: bool = True) -> tuple[float, float]:
+        """One sample: returns (bias tap h0 after the update, error e(n)).
+
+        ``adapt=False`` freezes the taps on u (accelerometer not trusted); the bias
+        tap keeps tracking so the static force is still followed.
+        """
+        buf = self._u
+        buf.insert(0, u)
+        buf.pop()
+        w = self.weights
+        n_taps = self.n_taps
+        if not self._started:
+            # start the bias at the first sample's vibration-free value: causal
+            y0 = self.lateral_gain * x
+            for i in range(n_taps):
+                y0 += w[i] * buf[i]
+            self.bias = d - y0
+            self._started = True
+        y = self.bias + self.lateral_gain * x
+        for i in range(n_taps):
+            y += w[i] * buf[i]
+        e = d - y
+        if adapt:
+            g = self.step_size * e
+            if self.normalized:
+                p = self.eps
+                for i in range(n_taps):
+                    p += buf[i] * buf[i]
+                g = g / p
+            for i in range(n_taps):
+                w[i] += g * buf[i]
+        if self.lateral_step:
+            self.lateral_gain += self.lateral_step * x * e / (self.eps + x * x)
+        self.bias += self.bias_step * e
+        return self.bias, e
+
+    def run(
+        self,
+        d: np.ndarray,
+        u: np.ndarray,
+        x: np.ndarray | None = None,
+        adapt: np.ndarray | None = None,
+    ) -> LmsOutput:
+        """Run over arrays; the same numbers as calling :meth:`step` per sample."""
+        d_list = np.asarray(d, dtype=float).tolist()
+        u_list = np.asarray(u, dtype=float).tolist()
+        n = len(d_list)
+        x_list = [0.0] * n if x is None else np.asarray(x, dtype=float).tolist()
+        adapt_list = [True] * n if adapt is None else np.asarray(adapt, dtype=bool).tolist()
+        bias_out = [0.0] * n
+        err_out = [0.0] * n
+        step = self.step
+        for k in range(n):
+            bias_out[k], err_out[k] = step(d_list[k], u_list[k], x_list[k], adapt_list[k])
+        return LmsOutput(np.array(bias_out), np.array(err_out))

@@ -1,0 +1,60 @@
+"""Causal moving windows shared by the windowed stages (BQMF, detector, xcorr).
+
+A window of ``n`` samples ending at the current sample. Before ``n`` samples have
+been seen the window is padded with the first sample, which depends only on the
+past and keeps every stage causal. ``step`` and ``run`` compute the same weighted
+sums (``run`` through ``scipy.signal.lfilter`` with its state, so chunks can be
+fed one after the other).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import signal
+
+
+class MovingWeightedSum:
+    """sum_k w[k] x(n - k) over the last ``len(w)`` samples, with state."""
+
+    def __init__(self, weights: np.ndarray) -> None:
+        w = np.asarray(weights, dtype=float)
+        if w.ndim != 1 or w.size < 1:
+            raise ValueError(f"weights must be a non-empty 1-D array; got shape {w.shape}")
+        self.weights = w
+        self.n = int(w.size)
+        self._hist: np.ndarray | None = None  # newest first, length n
+
+    def reset(self) -> None:
+        """Forget the history; the next sample pads the window again."""
+        self._hist = None
+
+    def step(self, x: float) -> float:
+        """Add one sample and return the weighted sum over the window."""
+        if self._hist is None:
+            self._hist = np.full(self.n, x, dtype=float)
+        else:
+            self._hist[1:] = self._hist[:-1]
+            self._hist[0] = x
+        return float(np.dot(self.weights, self._hist))
+
+    def run(self, x: np.ndarray) -> np.ndarray:
+        """Add an array of samples; one weighted sum per sample."""
+        x = np.asarray(x, dtype=float)
+        if x.size == 0:
+            return x.copy()
+        if self._hist is None:
+            self._hist = np.full(self.n, x[0], dtype=float)
+        # lfilter's FIR state from the past inputs (newest first)
+        past = self._hist
+        if self.n > 1:
+            zi = np.array(
+                [np.dot(self.weights[k + 1 :], past[: self.n - 1 - k]) for k in range(self.n - 1)]
+            )
+            y, _ = signal.lfilter(self.weights, [1.0], x, zi=zi)
+        else:
+            y = self.weights[0] * x
+        if x.size >= self.n:
+            self._hist = x[::-1][: self.n].copy()
+        else:
+            self._hist = np.concatenate([x[::-1], past[: self.n - x.size]])
+        return np.asarray(y, dtype=float)

@@ -1,0 +1,139 @@
+"""LMS canceller, likelihood-ratio detector, applicator decision, accelerometer health."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy import signal
+
+from edge_agent.estimator.decision import ApplicatorDecision
+from edge_agent.estimator.detector import HIGH, LOW, UNDECIDED, LikelihoodRatioDetector
+from edge_agent.estimator.health import AccelHealth
+from edge_agent.estimator.lms import LmsCanceller
+
+
+def _coloured(rng: np.random.Generator, n: int) -> np.ndarray:
+    return np.asarray(signal.lfilter([1.0], [1.0, -0.7], rng.normal(size=n)))
+
+
+def _wiener(d: np.ndarray, u: np.ndarray, n_taps: int) -> np.ndarray:
+    """Least-squares (Wiener) solution [bias, h_0..h_{m-1}] from the data."""
+    rows = np.column_stack(
+        [np.ones(u.size - n_taps)] + [u[n_taps - k : u.size - k] for k in range(n_taps)]
+    )
+    sol, *_ = np.linalg.lstsq(rows, d[n_taps:], rcond=None)
+    return np.asarray(sol)
+
+
+@pytest.mark.parametrize("normalized,step", [(False, 0.005), (True, 0.01)])
+def test_lms_converges_to_the_wiener_solution(normalized: bool, step: float) -> None:
+    rng = np.random.default_rng(11)
+    n = 60_000
+    u = _coloured(rng, n)
+    h_true = np.array([0.6, -0.3, 0.15, 0.05])
+    d = 2.0 + signal.lfilter(h_true, [1.0], u) + 0.05 * rng.normal(size=n)
+    lms = LmsCanceller(4, step=step, bias_step=0.002, normalized=normalized)
+    lms.run(d, u)
+    want = _wiener(d, u, 4)
+    np.testing.assert_allclose(lms.weights, want[1:], atol=0.02)
+    assert lms.bias == pytest.approx(want[0], abs=0.02)
+
+
+def test_lms_bias_tap_tracks_a_step_in_the_static_force() -> None:
+    rng = np.random.default_rng(12)
+    n = 4000
+    u = _coloured(rng, n)
+    mu = np.where(np.arange(n) < 2000, 0.85, 0.2)
+    d = mu + 0.1 * mu * u  # the vibration's share scales with friction too (§2.9)
+    out = LmsCanceller(4, step=0.02, bias_step=0.08, normalized=True).run(d, u)
+    assert np.mean(out.bias[1900:2000]) == pytest.approx(0.85, abs=0.02)
+    assert np.mean(out.bias[2100:2300]) == pytest.approx(0.2, abs=0.02)
+    # and it crossed 0.4 within 20 samples (80 ms at 250 Hz) of the step
+    assert np.argmax(out.bias[2000:] < 0.4) < 20
+
+
+def test_lms_step_equals_run_and_chunks() -> None:
+    rng = np.random.default_rng(13)
+    u = rng.normal(size=700)
+    x = rng.normal(size=700)
+    d = 1.0 + 0.3 * u + 0.2 * x
+    a = LmsCanceller(4, 0.01, 0.05, normalized=True, lateral_step=0.01)
+    b = LmsCanceller(4, 0.01, 0.05, normalized=True, lateral_step=0.01)
+    stepped = [a.step(di, ui, xi)[0] for di, ui, xi in zip(d, u, x, strict=True)]
+    ran = np.concatenate(
+        [b.run(d[:100], u[:100], x[:100]).bias, b.run(d[100:], u[100:], x[100:]).bias]
+    )
+    np.testing.assert_array_equal(stepped, ran)
+    assert b.lateral_gain == pytest.approx(0.2, abs=0.05)
+
+
+def test_lms_frozen_taps_do_not_adapt() -> None:
+    lms = LmsCanceller(4, 0.01, 0.05, normalized=True)
+    lms.run(np.ones(100), np.ones(100) * 3.0, adapt=np.zeros(100, dtype=bool))
+    assert lms.weights == [0.0, 0.0, 0.0, 0.0]
+
+
+def _detector() -> LikelihoodRatioDetector:
+    return LikelihoodRatioDetector(
+        10, mu_low=0.4, mu_high=0.5, lambda_threshold=6.0, sigma_floor=0.03
+    )
+
+
+def test_detector_fires_on_a_step_of_known_size() -> None:
+    rng = np.random.default_rng(14)
+    y = np.concatenate([0.85 + 0.03 * rng.normal(size=1000), 0.2 + 0.03 * rng.normal(size=200)])
+    state = _detector().run(y)
+    first_low = int(np.argmax(state == LOW))
+    # the window mean must pass 0.4 minus the significance margin: about half a window
+    assert 1000 <= first_low <= 1000 + 10
+    assert np.all(state[1010:] == LOW)
+    assert np.all(state[20:1000] == HIGH)
+
+
+def test_detector_silent_on_stationary_noise_near_the_threshold() -> None:
+    rng = np.random.default_rng(15)
+    y = 0.45 + 0.03 * rng.normal(size=50_000)  # between the two levels: never decide
+    state = _detector().run(y)
+    assert np.count_nonzero(state == LOW) == 0
+    y2 = 0.7 + 0.05 * rng.normal(size=50_000)
+    assert np.count_nonzero(_detector().run(y2) == LOW) == 0
+
+
+def test_detector_step_equals_run() -> None:
+    y = np.random.default_rng(16).uniform(0.1, 0.9, size=3000)
+    a, b = _detector(), _detector()
+    np.testing.assert_array_equal(
+        [a.step(v) for v in y], np.concatenate([b.run(y[:7]), b.run(y[7:])])
+    )
+    assert UNDECIDED in set(a.run(y).tolist())
+
+
+def test_decision_hysteresis_and_min_on_time() -> None:
+    t = np.arange(0, 3, 0.004)
+    state = np.zeros(t.size, dtype=np.int8)
+    state[(t >= 1.0) & (t < 1.1)] = LOW
+    state[(t >= 1.1)] = HIGH  # recovers at once, but min_on_s holds it for 0.5 s
+    on, switches = ApplicatorDecision(min_on_s=0.5).run(t, state)
+    assert [s.on for s in switches] == [True, False]
+    assert switches[0].t == pytest.approx(1.0)
+    assert switches[1].t == pytest.approx(1.5, abs=0.005)
+    assert on[(t > 1.0) & (t < 1.49)].all() and not on[t > 1.51].any()
+    d = ApplicatorDecision(min_on_s=0.5)
+    stepped = [d.step(float(ti), int(si)) for ti, si in zip(t, state, strict=True)]
+    assert [s for s in stepped if s is not None] == switches
+
+
+def test_health_flags_nan_stuck_and_dead_and_recovers() -> None:
+    rate = 250.0
+    rng = np.random.default_rng(17)
+    a = rng.normal(size=2500)
+    a[500:510] = np.nan
+    a[1000:1300] = 0.0  # dead: zeros
+    h = AccelHealth(rate, stuck_s=0.5, recover_s=1.0)
+    ok = h.run(a)
+    assert ok[:500].all()
+    assert not ok[500:759].any() and ok[759:1000].all()  # NaN, then 1 s to recover
+    assert ok[1000:1125].all() and not ok[1125:1549].any()  # stuck for 0.5 s: bad
+    assert ok[1549:].all()
+    h2 = AccelHealth(rate, stuck_s=0.5, recover_s=1.0)
+    np.testing.assert_array_equal([h2.step(v) for v in a], ok)
