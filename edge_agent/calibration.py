@@ -1,0 +1,117 @@
+"""Truck calibration: what one labelled run teaches the estimator, as JSON.
+
+``edge-agent calibrate RUN --labels LABELS.csv --out CAL.json`` fits it (see
+:func:`fit_calibration`); ``edge-agent replay --calibration CAL.json`` loads it.
+The fit absorbs the load cell's sign, offset and gain error, an error in the static
+vertical load, the lateral accelerometer's share of the force (and so a reversed
+mounting), and each method's own scale, so nothing is tuned to one truck.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+CALIBRATION_FORMAT = "frictionmap-calibration/1"
+
+
+class CalibrationError(ValueError):
+    """A calibration file or fit that cannot be used; the message says why."""
+
+
+@dataclass(frozen=True)
+class MethodCalibration:
+    """Per-method affine correction mu = gain * mu_raw + offset and the noise sigma."""
+
+    gain: float = 1.0
+    offset: float = 0.0
+    sigma: float = 0.03
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """Everything the estimator takes from calibration.
+
+    ``a``, ``b``: eq. 2.15, mu = -a (force_n + b), a in 1/N, b in N.
+    ``lateral_gain``: mu per m/s^2 of lateral acceleration in the force.
+    ``xcorr_scale``: the cross-correlation canceller's constant (mu per m/s^2), §2.8.
+    ``bqmf_k``: the BQMF bias K in mu units (eq. 2.20).
+    """
+
+    a: float
+    b: float
+    lateral_gain: float = 0.0
+    xcorr_scale: float = 0.0
+    bqmf_k: float = -1.0
+    methods: dict[str, MethodCalibration] = field(default_factory=dict)
+    truck_id: str = ""
+    source: dict[str, Any] = field(default_factory=dict)
+
+    def method(self, name: str) -> MethodCalibration:
+        """The correction of one method (identity when the fit did not cover it)."""
+        return self.methods.get(name, MethodCalibration())
+
+
+def save_calibration(path: Path, cal: Calibration) -> None:
+    """Write ``cal`` as JSON (written to a temporary name, then renamed)."""
+    doc = {"format": CALIBRATION_FORMAT, **asdict(cal)}
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(doc, indent=2, sort_keys=True) + "\n", encoding="utf-8")
+    tmp.replace(path)
+
+
+def _num(doc: dict[str, Any], key: str, path: Path, default: float | None = None) -> float:
+    if key not in doc:
+        if default is None:
+            raise CalibrationError(f"{path}: missing key {key!r}")
+        return default
+    value = doc[key]
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise CalibrationError(f"{path}: key {key!r} must be a number, got {value!r}")
+    return float(value)
+
+
+def load_calibration(path: Path) -> Calibration:
+    """Read a calibration JSON; :class:`CalibrationError` names the file and the problem."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise CalibrationError(f"{path}: cannot read calibration: {exc.strerror}") from exc
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise CalibrationError(f"{path}: line {exc.lineno}: not valid JSON: {exc.msg}") from exc
+    if not isinstance(doc, dict):
+        raise CalibrationError(f"{path}: expected a JSON object at the top level")
+    if doc.get("format") != CALIBRATION_FORMAT:
+        raise CalibrationError(
+            f"{path}: key 'format' must be {CALIBRATION_FORMAT!r}, got {doc.get('format')!r}"
+        )
+    methods_doc = doc.get("methods", {})
+    if not isinstance(methods_doc, dict):
+        raise CalibrationError(f"{path}: key 'methods' must be an object")
+    methods: dict[str, MethodCalibration] = {}
+    for name, m in methods_doc.items():
+        if not isinstance(m, dict):
+            raise CalibrationError(f"{path}: methods.{name} must be an object")
+        where = Path(f"{path}: methods.{name}")
+        methods[name] = MethodCalibration(
+            gain=_num(m, "gain", where, 1.0),
+            offset=_num(m, "offset", where, 0.0),
+            sigma=_num(m, "sigma", where, 0.03),
+        )
+    a = _num(doc, "a", path)
+    if a == 0.0:
+        raise CalibrationError(f"{path}: key 'a' must not be zero")
+    return Calibration(
+        a=a,
+        b=_num(doc, "b", path),
+        lateral_gain=_num(doc, "lateral_gain", path, 0.0),
+        xcorr_scale=_num(doc, "xcorr_scale", path, 0.0),
+        bqmf_k=_num(doc, "bqmf_k", path, -1.0),
+        methods=methods,
+        truck_id=str(doc.get("truck_id", "")),
+        source=dict(doc.get("source", {})) if isinstance(doc.get("source"), dict) else {},
+    )

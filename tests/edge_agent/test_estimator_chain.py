@@ -1,0 +1,151 @@
+"""The whole chains: streaming equals batch, causality, missing data, accelerometer failure."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+from scipy import signal
+
+from edge_agent.calibration import Calibration
+from edge_agent.estimator import METHODS, make_estimator
+
+RATE_HZ = 250.0
+LOAD_N = 900.0
+
+
+@dataclass(frozen=True)
+class Facts:
+    sample_rate_hz: float = RATE_HZ
+    vertical_load_n: float = LOAD_N
+
+
+def synthetic_run(
+    seed: int, seconds: float = 12.0, sign: float = -1.0, ice: tuple[float, float] = (6.0, 9.0)
+) -> dict[str, np.ndarray]:
+    """A friction wheel over dry asphalt with an ice patch (independent of the simulator).
+
+    Dynamic vertical load from a 1.5 Hz and a 10 Hz road resonance, the lateral force
+    mu * F_z, a load cell of sign ``sign`` with an offset, and a weaving truck.
+    """
+    rng = np.random.default_rng(seed)
+    n = int(seconds * RATE_HZ)
+    t = 1_765_620_000.0 + np.arange(n) / RATE_HZ
+    b1, a1 = signal.butter(2, [1.0, 2.0], btype="band", fs=RATE_HZ)
+    b2, a2 = signal.butter(2, [8.0, 12.0], btype="band", fs=RATE_HZ)
+    z = 3.0 * signal.lfilter(b1, a1, rng.normal(size=n)) + 2.0 * signal.lfilter(
+        b2, a2, rng.normal(size=n)
+    )
+    s = t - t[0]
+    mu = np.where((s >= ice[0]) & (s < ice[1]), 0.2, 0.85)
+    acc_lat = 1.5 * np.sin(2 * np.pi * 0.3 * s)
+    force = (
+        sign * (mu * LOAD_N * (1.0 + 0.08 * z) + 20.0 * acc_lat) + 35.0 + 5.0 * rng.normal(size=n)
+    )
+    acc_vert = 1.5 * np.concatenate([z[2:], z[-2:]]) + 0.05 * rng.normal(size=n)
+    return {
+        "t": t,
+        "force": force,
+        "acc_vert": acc_vert,
+        "acc_lat": acc_lat + 0.02 * rng.normal(size=n),
+        "acc_long": 0.3 * np.sin(2 * np.pi * 0.05 * s),
+        "mu": mu,
+    }
+
+
+def _run(method: str, r: dict[str, np.ndarray], cal: Calibration | None = None):
+    est = make_estimator(method, Facts(), cal)
+    return est.run(r["t"], r["force"], r["acc_vert"], r["acc_lat"], r["acc_long"])
+
+
+def _calibration() -> Calibration:
+    # the synthetic truck's true map: mu = (f - 35) / (sign * 900), sign = -1
+    return Calibration(a=1.0 / LOAD_N, b=-35.0, lateral_gain=-20.0 / LOAD_N * -1.0)
+
+
+def _with_trouble(r: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    r = {k: v.copy() for k, v in r.items()}
+    r["force"][:3] = np.nan  # no force yet at the start
+    r["force"][700:705] = np.nan
+    r["acc_vert"][1200:1500] = r["acc_vert"][1199]  # stuck accelerometer
+    r["acc_lat"][2000:2003] = np.nan
+    r["t"][1800:] += 0.5  # a gap of half a second in the samples
+    return r
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_step_equals_run_equals_chunks(method: str) -> None:
+    r = _with_trouble(synthetic_run(1, seconds=10.0))
+    batch = _run(method, r, _calibration())
+    est = make_estimator(method, Facts(), _calibration())
+    stepped = [
+        est.step(*vals)
+        for vals in zip(r["t"], r["force"], r["acc_vert"], r["acc_lat"], r["acc_long"], strict=True)
+    ]
+    np.testing.assert_allclose([e.mu for e in stepped], batch.mu, rtol=1e-9, atol=1e-9)
+    np.testing.assert_array_equal([e.low_friction for e in stepped], batch.low_friction)
+    np.testing.assert_array_equal([e.accel_ok for e in stepped], batch.accel_ok)
+    est2 = make_estimator(method, Facts(), _calibration())
+    parts = [0, 1, 250, 251, 1190, 1800, 1801, 2500]
+    mus = []
+    for lo, hi in zip(parts, [*parts[1:], len(r["t"])], strict=True):
+        sl = slice(lo, hi)
+        out = est2.run(r["t"][sl], r["force"][sl], r["acc_vert"][sl], r["acc_lat"][sl])
+        mus.append(out.mu)
+    np.testing.assert_allclose(np.concatenate(mus), batch.mu, rtol=1e-9, atol=1e-9)
+    assert np.isnan(batch.mu[:3]).all() and not np.isnan(batch.mu[3:]).any()
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_output_never_depends_on_later_samples(method: str) -> None:
+    r = synthetic_run(2, seconds=8.0)
+    base = _run(method, r, _calibration())
+    k = 1400
+    r2 = {key: v.copy() for key, v in r.items()}
+    for key in ("force", "acc_vert", "acc_lat", "acc_long"):
+        r2[key][k + 1 :] = -r2[key][k + 1 :] * 7.0 + 100.0
+    again = _run(method, r2, _calibration())
+    np.testing.assert_array_equal(again.mu[: k + 1], base.mu[: k + 1])
+    np.testing.assert_array_equal(again.low_friction[: k + 1], base.low_friction[: k + 1])
+    assert not np.array_equal(again.mu[k + 1 :], base.mu[k + 1 :])
+
+
+def test_longitudinal_acceleration_cannot_move_mu() -> None:
+    r = synthetic_run(3)
+    base = _run("lms", r)
+    r["acc_long"] = np.random.default_rng(4).normal(size=r["t"].size) * 5.0
+    np.testing.assert_array_equal(_run("lms", r).mu, base.mu)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_ice_patch_is_detected_and_dry_road_is_not(method: str) -> None:
+    r = synthetic_run(5, seconds=14.0)
+    out = _run(method, r, _calibration())
+    s = r["t"] - r["t"][0]
+    ons = [sw.t - r["t"][0] for sw in out.switches if sw.on]
+    assert len(ons) == 1, ons
+    assert 6.0 <= ons[0] < 6.0 + (0.8 if method == "lowpass" else 0.25)
+    steady = (s > 2.0) & (s < 5.5)
+    assert np.mean(np.abs(out.mu[steady] - 0.85)) < 0.06
+
+
+def test_meta_only_scaling_finds_the_mounting_sign() -> None:
+    for sign in (-1.0, 1.0):
+        r = synthetic_run(6, sign=sign)
+        out = _run("lms", r)
+        s = r["t"] - r["t"][0]
+        # no calibration: mu = |f| / F_z, about right (the synthetic offset is 35 N)
+        assert np.mean(out.mu[(s > 2) & (s < 5.5)]) == pytest.approx(0.85, abs=0.06)
+
+
+def test_accelerometer_failure_falls_back_to_bqmf() -> None:
+    r = synthetic_run(7, seconds=14.0)
+    r["acc_vert"][int(4 * RATE_HZ) :] = np.nan  # the accelerometer dies at 4 s
+    r["acc_lat"][int(4 * RATE_HZ) :] = np.nan
+    out = _run("lms", r, _calibration())
+    s = r["t"] - r["t"][0]
+    assert out.accel_ok[s < 4.0].all() and not out.accel_ok[s >= 4.0].any()
+    ons = [sw.t - r["t"][0] for sw in out.switches if sw.on]
+    assert len(ons) == 1 and 6.0 <= ons[0] < 6.4
+    assert not np.isnan(out.mu).any()
