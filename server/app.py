@@ -10,6 +10,8 @@ from fastapi import FastAPI
 from fastapi.staticfiles import StaticFiles
 
 from server.db import make_engine, make_session_factory
+from server.errors import install_error_handlers
+from server.openapi import install_openapi
 from server.routers import api_router
 from server.settings import Settings, get_settings
 from server.web_assets import STATIC_PREFIX, WEB_DIR
@@ -38,5 +40,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.engine = engine
     app.state.session_factory = make_session_factory(engine)
     app.include_router(api_router)
+    install_error_handlers(app)
+    install_openapi(app)
     app.mount(STATIC_PREFIX, StaticFiles(directory=WEB_DIR), name="static")
     return app

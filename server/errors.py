@@ -1,0 +1,193 @@
+"""Domain errors, mapped to HTTP status codes in one place, answered as RFC 7807 problems.
+
+A 4xx answer says exactly what was wrong (``errors`` names each field and, for a
+record of a batch, its index); a 500 says only that something went wrong and logs
+the details.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Iterable, Sequence
+from typing import Any
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+from pydantic import BaseModel, Field, ValidationError
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+log = logging.getLogger(__name__)
+
+PROBLEM_MEDIA_TYPE = "application/problem+json"
+
+
+class FieldProblem(BaseModel):
+    """One thing wrong with the request."""
+
+    field: str = Field(description="where: a dotted path with indexes, e.g. observations[3].lat")
+    index: int | None = Field(
+        default=None, description="index of the bad record within its list, when there is one"
+    )
+    message: str
+    type: str = Field(description="machine-readable error type, e.g. less_than_equal")
+
+
+class Problem(BaseModel):
+    """RFC 7807 problem details."""
+
+    type: str = Field(default="about:blank", description="a URI naming the problem type")
+    title: str
+    status: int
+    detail: str | None = None
+    errors: list[FieldProblem] = Field(default_factory=list)
+
+
+class DomainError(Exception):
+    """Base of the errors services raise; ``status`` is the HTTP status it maps to."""
+
+    status = 400
+    title = "Bad request"
+    slug = "bad-request"
+
+    def __init__(self, detail: str, errors: Sequence[FieldProblem] = ()) -> None:
+        super().__init__(detail)
+        self.detail = detail
+        self.errors = list(errors)
+
+    def headers(self) -> dict[str, str] | None:
+        return None
+
+
+class BadRequestError(DomainError):
+    pass
+
+
+class NotAuthenticatedError(DomainError):
+    status, title, slug = 401, "Not authenticated", "not-authenticated"
+
+    def headers(self) -> dict[str, str]:
+        return {"WWW-Authenticate": "Bearer"}
+
+
+class ForbiddenError(DomainError):
+    status, title, slug = 403, "Forbidden", "forbidden"
+
+
+class NotFoundError(DomainError):
+    status, title, slug = 404, "Not found", "not-found"
+
+
+class ConflictError(DomainError):
+    status, title, slug = 409, "Conflict", "conflict"
+
+
+class PayloadTooLargeError(DomainError):
+    status, title, slug = 413, "Payload too large", "payload-too-large"
+
+
+class UnsupportedMediaTypeError(DomainError):
+    status, title, slug = 415, "Unsupported media type", "unsupported-media-type"
+
+
+class InvalidInputError(DomainError):
+    status, title, slug = 422, "Invalid input", "invalid-input"
+
+
+def field_path(loc: Iterable[int | str]) -> str:
+    """``("observations", 3, "lat")`` → ``observations[3].lat``."""
+    out = ""
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        else:
+            out += f".{part}" if out else str(part)
+    return out
+
+
+def field_problems(errors: Iterable[Any], strip: tuple[str, ...] = ()) -> list[FieldProblem]:
+    """Pydantic error dicts as field problems (``strip`` drops leading loc parts like body)."""
+    out = []
+    for err in errors:
+        loc = tuple(err.get("loc", ()))
+        while loc and loc[0] in strip:
+            loc = loc[1:]
+        ctx = err.get("ctx") or {}
+        index = next((p for p in loc if isinstance(p, int)), None)
+        if not loc and "field" in ctx:  # a check across records names the record in ctx
+            loc = (ctx["field"], ctx["index"], "t") if "index" in ctx else (ctx["field"],)
+            index = ctx.get("index")
+        out.append(
+            FieldProblem(
+                field=field_path(loc) or "(body)", index=index, message=err["msg"], type=err["type"]
+            )
+        )
+    return out
+
+
+def invalid_from_validation(exc: ValidationError) -> InvalidInputError:
+    problems = field_problems(exc.errors(include_url=False, include_input=False))
+    return InvalidInputError(f"{len(problems)} invalid field(s): {problems[0].field}", problems)
+
+
+def problem_response(
+    status: int, title: str, slug: str, detail: str | None, errors: Sequence[FieldProblem] = ()
+) -> JSONResponse:
+    body = Problem(
+        type=f"/problems/{slug}", title=title, status=status, detail=detail, errors=list(errors)
+    )
+    return JSONResponse(
+        body.model_dump(mode="json"), status_code=status, media_type=PROBLEM_MEDIA_TYPE
+    )
+
+
+async def _domain_error(request: Request, exc: Exception) -> JSONResponse:
+    assert isinstance(exc, DomainError)
+    resp = problem_response(exc.status, exc.title, exc.slug, exc.detail, exc.errors)
+    resp.headers.update(exc.headers() or {})
+    return resp
+
+
+async def _request_validation(request: Request, exc: Exception) -> JSONResponse:
+    assert isinstance(exc, RequestValidationError)
+    problems = field_problems(exc.errors(), strip=("body",))
+    detail = f"{len(problems)} invalid field(s)" + (f": {problems[0].field}" if problems else "")
+    return problem_response(422, InvalidInputError.title, InvalidInputError.slug, detail, problems)
+
+
+async def _http_error(request: Request, exc: Exception) -> JSONResponse:
+    assert isinstance(exc, StarletteHTTPException)
+    slug = {404: "not-found", 405: "method-not-allowed"}.get(exc.status_code, "http-error")
+    resp = problem_response(exc.status_code, str(exc.detail), slug, str(exc.detail))
+    resp.headers.update(exc.headers or {})
+    return resp
+
+
+async def _unexpected(request: Request, exc: Exception) -> JSONResponse:
+    log.exception("unhandled error on %s %s", request.method, request.url.path, exc_info=exc)
+    return problem_response(500, "Internal server error", "internal", "Something went wrong.")
+
+
+def install_error_handlers(app: FastAPI) -> None:
+    """Answer every error as problem details (call once from the app factory)."""
+    app.add_exception_handler(DomainError, _domain_error)
+    app.add_exception_handler(RequestValidationError, _request_validation)
+    app.add_exception_handler(StarletteHTTPException, _http_error)
+    app.add_exception_handler(Exception, _unexpected)
+
+
+_DESCRIPTIONS = {
+    400: "Malformed request (e.g. a body that is not gzip although it says so)",
+    401: "No credentials, or credentials that are not valid",
+    403: "Authenticated, but this role may not do this",
+    404: "No such resource",
+    409: "Conflicts with what is stored",
+    413: "Body larger than the server accepts (compressed or decompressed)",
+    415: "Unsupported content type or encoding",
+    422: "Invalid input; `errors` names each field and record index",
+}
+
+
+def problem_responses(*statuses: int) -> dict[int | str, dict[str, Any]]:
+    """OpenAPI ``responses`` entries for these statuses, each a ``Problem``."""
+    return {s: {"model": Problem, "description": _DESCRIPTIONS[s]} for s in statuses}

@@ -1,0 +1,72 @@
+"""Trucks: creation, token, and the fleet list with last known state."""
+
+from __future__ import annotations
+
+from datetime import datetime
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from domain.vocabulary import ApplicatorKind, ApplicatorReason
+
+
+class TruckCreate(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    name: str = Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_. -]+$")
+    applicator_kind: ApplicatorKind
+    wheel_to_applicator_m: float = Field(
+        ge=0, le=50, description="distance from the friction wheel back to the applicator, m"
+    )
+    route_id: int | None = Field(default=None, description="route the truck plows")
+
+
+class TruckUpdate(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    name: str | None = Field(default=None, min_length=1, max_length=64)
+    applicator_kind: ApplicatorKind | None = None
+    wheel_to_applicator_m: float | None = Field(default=None, ge=0, le=50)
+    route_id: int | None = None
+    is_active: bool | None = None
+
+
+class Position(BaseModel):
+    lat: float
+    lon: float
+
+
+class TruckState(BaseModel):
+    """A truck's last known state (as of its latest position)."""
+
+    position: Position | None = None
+    position_time: datetime | None = Field(
+        default=None, description="GPS fix time (else device time) of the last position"
+    )
+    mu: float | None = None
+    speed_mps: float | None = None
+    heading_deg: float | None = None
+    applicator_on: bool | None = None
+    applicator_reason: ApplicatorReason | None = None
+    last_report_at: datetime | None = Field(
+        default=None, description="server receipt time of the latest accepted upload"
+    )
+    last_report_age_s: float | None = Field(
+        default=None, description="seconds since last_report_at, at answer time"
+    )
+
+
+class TruckOut(BaseModel):
+    id: int
+    name: str
+    applicator_kind: ApplicatorKind
+    wheel_to_applicator_m: float
+    route_id: int | None
+    is_active: bool
+    created_at: datetime
+    state: TruckState
+
+
+class TruckCreated(TruckOut):
+    """A new truck (or a rotated token): ``token`` is shown this once and never again."""
+
+    token: str = Field(description="the truck's upload token; store it on the truck")
