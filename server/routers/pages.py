@@ -15,6 +15,10 @@ from typing import Any
 from fastapi import APIRouter, Request
 from fastapi.responses import HTMLResponse, RedirectResponse, Response
 
+from server.deps import SessionDep
+from server.errors import NotFoundError
+from server.services import folium_pages
+from server.services import runs as run_service
 from server.services.pages import PageUser, page_user
 from server.settings import Settings
 from server.web_assets import STATIC_PREFIX, WEB_DIR
@@ -89,3 +93,34 @@ def editor_page(request: Request) -> Response:
 @router.get("/runs/{run_id}", response_class=HTMLResponse)
 def run_page(request: Request, run_id: int) -> Response:
     return _user_page(request, "run.html")
+
+
+def _asset_base(request: Request) -> str:
+    """Absolute URL of our static files, so a downloaded page still finds them."""
+    return str(request.base_url).rstrip("/") + STATIC_PREFIX
+
+
+@router.get("/pages/runs/{run_id}/report.html", response_class=HTMLResponse)
+def run_report(request: Request, run_id: int, session: SessionDep) -> Response:
+    """A run's shareable map report (folium), with its data inside the HTML."""
+    if page_user(request) is None:
+        return _login_redirect(request)
+    try:
+        run = run_service.get_run(session, run_id)
+    except NotFoundError as exc:
+        return HTMLResponse(_not_found_page(str(exc)), status_code=404)
+    track = run_service.track(session, run_id)
+    html = folium_pages.run_report_html(
+        run.model_dump(), track.model_dump(), request.app.state.settings, _asset_base(request)
+    )
+    filename = f"run-{run_id}-report.html"
+    return HTMLResponse(html, headers={"Content-Disposition": f'inline; filename="{filename}"'})
+
+
+def _not_found_page(message: str) -> str:
+    from html import escape
+
+    return (
+        '<!doctype html><html lang="en"><meta charset="utf-8"><title>Not found</title>'
+        f'<p>{escape(message)}. <a href="/map">Back to the map</a></p></html>'
+    )

@@ -1,10 +1,16 @@
-"""Who is looking at a web page: the browser's session user, if any."""
+"""Who is looking at a web page: the user of the browser's session cookie, if any."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 from fastapi import Request
+from sqlalchemy.orm import Session, sessionmaker
+
+from server.auth import EDIT_ROLES
+from server.models import User
+from server.security import SESSION_COOKIE, UserTokens
+from server.settings import Settings
 
 
 @dataclass(frozen=True)
@@ -15,9 +21,21 @@ class PageUser:
     @property
     def can_edit_routes(self) -> bool:
         """Operators (and admins) edit routes and segments; supervisors only look."""
-        return self.role in ("operator", "admin")
+        return self.role in {r.value for r in EDIT_ROLES}
 
 
 def page_user(request: Request) -> PageUser | None:
-    """The logged-in user of the session cookie, or None."""
-    return None
+    """The active user of the session cookie, or None (no cookie, expired, deactivated)."""
+    cookie = request.cookies.get(SESSION_COOKIE)
+    if not cookie:
+        return None
+    settings: Settings = request.app.state.settings
+    user_id = UserTokens(settings.secret_key).read(cookie, "session")
+    if user_id is None:
+        return None
+    factory: sessionmaker[Session] = request.app.state.session_factory
+    with factory() as session:
+        user = session.get(User, user_id)
+        if user is None or not user.is_active:
+            return None
+        return PageUser(user.username, user.role)

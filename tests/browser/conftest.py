@@ -23,6 +23,7 @@ from playwright.sync_api import Browser, ConsoleMessage, Page, Request, Response
 
 from server.app import create_app
 from server.settings import Settings
+from tests.browser.seed import PASSWORD, Seeded, seed
 from tests.postgis import PostgisServer, fresh_database
 
 CHROMIUM = "/usr/bin/chromium"
@@ -211,3 +212,17 @@ def pytest_runtest_call(item: pytest.Item) -> Iterator[None]:
     if guard is not None:
         guard.check()
     return result
+
+
+@pytest.fixture(scope="session")
+def seeded(live_server: LiveServer) -> Seeded:
+    """Users, trucks and two uploaded runs (see ``tests/browser/seed.py``)."""
+    return seed(live_server.database_url, live_server.base_url)
+
+
+def log_in(page: Page, server: LiveServer, username: str, password: str = PASSWORD) -> None:
+    """Log the page's browser context in through the API (the log-in form has its own test)."""
+    response = page.request.post(
+        server.url("/api/v1/auth/login"), data={"username": username, "password": password}
+    )
+    assert response.ok, response.text()

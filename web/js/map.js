@@ -248,18 +248,17 @@ function drawRuns(runs) {
 // ---- loading ------------------------------------------------------------------------------
 
 function truckView(t) {
-  const pos = t.last_position ?? t.position ?? null;
-  const lat = pos?.lat ?? t.lat ?? (pos?.coordinates ? pos.coordinates[1] : null);
-  const lon = pos?.lon ?? t.lon ?? (pos?.coordinates ? pos.coordinates[0] : null);
+  // TruckOut: {id, name, state: {position: {lat, lon}, position_time, heading_deg, applicator_on, last_report_age_s}}
+  const st = t.state ?? {};
   return {
     id: t.id,
     name: t.name,
-    lat: lat ?? null,
-    lon: lon ?? null,
-    heading_deg: t.last_heading_deg ?? t.heading_deg ?? null,
-    applicator_on: Boolean(t.last_applicator_on ?? t.applicator_on),
-    last_time: t.last_position_time ?? t.last_report_at ?? null,
-    age_s: t.age_s ?? null,
+    lat: st.position?.lat ?? null,
+    lon: st.position?.lon ?? null,
+    heading_deg: st.heading_deg ?? null,
+    applicator_on: Boolean(st.applicator_on),
+    last_time: st.last_report_at ?? st.position_time ?? null,
+    age_s: st.last_report_age_s ?? null,
   };
 }
 

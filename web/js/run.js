@@ -34,7 +34,7 @@ export function samplesFromTrack(track) {
   } else {
     // one LineString with per-vertex arrays in its properties (a μ profile)
     const line = feats.find((f) => f.geometry?.type === "LineString") ?? track;
-    const p = line?.properties ?? {};
+    const p = line?.properties?.coordinateProperties ?? line?.properties ?? {};
     (line?.geometry?.coordinates ?? []).forEach((c, i) => out.push({
       lon: c[0], lat: c[1], mu: p.mu?.[i], applicator_on: p.applicator_on?.[i], t: p.t?.[i], distance_m: p.distance_m?.[i],
     }));
