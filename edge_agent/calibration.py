@@ -12,9 +12,21 @@ from __future__ import annotations
 import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
+
+import numpy as np
 
 CALIBRATION_FORMAT = "frictionmap-calibration/1"
+
+
+class TruckFactsLike(Protocol):
+    """What the fit needs from meta.json (``edge_agent.runlog.RunMeta`` has it)."""
+
+    @property
+    def sample_rate_hz(self) -> float: ...
+
+    @property
+    def vertical_load_n(self) -> float: ...
 
 
 class CalibrationError(ValueError):
@@ -115,3 +127,232 @@ def load_calibration(path: Path) -> Calibration:
         truck_id=str(doc.get("truck_id", "")),
         source=dict(doc.get("source", {})) if isinstance(doc.get("source"), dict) else {},
     )
+
+
+# ---------------------------------------------------------------- labels (LABELS.csv)
+
+
+@dataclass(frozen=True)
+class Label:
+    """A surveyed stretch: friction ``mu`` between sample times ``t_start`` and ``t_end`` (s)."""
+
+    t_start: float
+    t_end: float
+    mu: float
+
+
+def read_labels(path: Path) -> list[Label]:
+    """Read ``LABELS.csv`` (``t_start,t_end,mu``); errors name the file, line and column."""
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except OSError as exc:
+        raise CalibrationError(f"{path}: cannot read labels: {exc.strerror}") from exc
+    if not lines or [c.strip() for c in lines[0].split(",")] != ["t_start", "t_end", "mu"]:
+        raise CalibrationError(f"{path}:1: header must be 't_start,t_end,mu'")
+    labels: list[Label] = []
+    for lineno, raw in enumerate(lines[1:], start=2):
+        if not raw.strip():
+            continue
+        cells = raw.split(",")
+        if len(cells) != 3:
+            raise CalibrationError(f"{path}:{lineno}: expected 3 columns, got {len(cells)}")
+        values: list[float] = []
+        for name, cell in zip(("t_start", "t_end", "mu"), cells, strict=True):
+            try:
+                v = float(cell)
+            except ValueError:
+                raise CalibrationError(
+                    f"{path}:{lineno}: column {name!r}: not a number: {cell.strip()!r}"
+                ) from None
+            if not np.isfinite(v):
+                raise CalibrationError(f"{path}:{lineno}: column {name!r}: must be finite")
+            values.append(v)
+        t0, t1, mu = values
+        if t1 <= t0:
+            raise CalibrationError(f"{path}:{lineno}: t_end ({t1}) must be after t_start ({t0})")
+        if not 0.0 <= mu <= 1.5:
+            raise CalibrationError(f"{path}:{lineno}: column 'mu': {mu} is not a friction level")
+        labels.append(Label(t0, t1, mu))
+    if not labels:
+        raise CalibrationError(f"{path}: no labelled stretches")
+    return labels
+
+
+# ---------------------------------------------------------------- the fit
+
+EDGE_S = 0.75
+"""Seconds trimmed at both ends of each label so transitions do not enter the fit."""
+
+SETTLE_S = 3.0
+"""Seconds at the start of the run left out while the adaptive filters converge."""
+
+BQMF_K_GRID = (-20.0, -3.0, -1.5, -1.0, -0.6, -0.4, -0.2, -0.1, 0.0)
+
+
+@dataclass(frozen=True)
+class CalibrationSignals:
+    """The calibration run's samples (float arrays of one length; NaN = missing)."""
+
+    t: np.ndarray
+    force_lat_n: np.ndarray
+    acc_vert_ms2: np.ndarray
+    acc_lat_ms2: np.ndarray
+    acc_long_ms2: np.ndarray
+
+
+def label_track(t: np.ndarray, labels: list[Label], edge_s: float = EDGE_S) -> np.ndarray:
+    """mu label per sample (NaN outside the labels and within ``edge_s`` of their ends)."""
+    mu = np.full(t.size, np.nan)
+    for lab in labels:
+        inside = (t >= lab.t_start + edge_s) & (t <= lab.t_end - edge_s)
+        mu[inside] = lab.mu
+    return mu
+
+
+def _lstsq(cols: list[np.ndarray], y: np.ndarray) -> np.ndarray:
+    sol, *_ = np.linalg.lstsq(np.column_stack(cols), y, rcond=None)
+    return np.asarray(sol)
+
+
+def _affine(raw: np.ndarray, target: np.ndarray) -> tuple[float, float, float]:
+    """target ~ gain * raw + offset on finite samples; (gain, offset, residual std)."""
+    ok = np.isfinite(raw) & np.isfinite(target)
+    if np.ptp(target[ok]) > 0.05:
+        gain, offset = _lstsq([raw[ok], np.ones(int(ok.sum()))], target[ok])
+        gain = float(np.clip(gain, 0.5, 2.0))
+    else:  # one friction level only: a pure offset
+        gain = 1.0
+    offset = float(np.mean(target[ok] - gain * raw[ok]))
+    resid = target[ok] - (gain * raw[ok] + offset)
+    return gain, offset, float(np.std(resid))
+
+
+def fit_calibration(
+    sig: CalibrationSignals,
+    labels: list[Label],
+    meta: TruckFactsLike,
+    truck_id: str = "",
+) -> Calibration:
+    """Fit the truck's calibration from one labelled run (pure; see module docstring).
+
+    1. Force, vertical and lateral acceleration through the chain's 5 Hz low-pass.
+    2. Least squares on the labelled samples: ``f = alpha mu + beta + k x +
+       sum_l c_l mu u(n-l)`` (the vibration's share scales with mu, eq. 2.2); gives
+       eq. 2.15's ``a = -1/alpha``, ``b = -beta`` and the lateral gain ``k/alpha``.
+    3. The cross-correlation scale on the highest-friction label (§2.8: on asphalt).
+    4. The BQMF bias K from a grid, the one whose output follows the labels best.
+    5. Each method's chain over the run; its affine correction and noise sigma.
+    """
+    from edge_agent.estimator import METHODS, make_estimator
+    from edge_agent.estimator.lowpass import ButterworthLowpass
+
+    rate = float(meta.sample_rate_hz)
+    target = label_track(sig.t, labels)
+    settle = sig.t >= sig.t[0] + SETTLE_S
+    use = np.isfinite(target) & settle & np.isfinite(sig.force_lat_n)
+    use &= np.isfinite(sig.acc_vert_ms2) & np.isfinite(sig.acc_lat_ms2)
+    if np.count_nonzero(use) < rate * 2:
+        raise CalibrationError(
+            f"labels cover only {np.count_nonzero(use) / rate:.1f} s of usable samples "
+            f"(need >= 2 s after the first {SETTLE_S:g} s, {EDGE_S:g} s in from each label end)"
+        )
+
+    def lp(x: np.ndarray) -> np.ndarray:
+        filled = np.where(np.isfinite(x), x, 0.0)
+        return ButterworthLowpass(5.0, rate).run(filled)
+
+    d, u, x = lp(sig.force_lat_n), lp(sig.acc_vert_ms2), lp(sig.acc_lat_ms2)
+    mu_l = np.where(use, target, 0.0)
+    lags = [np.concatenate([np.full(k, u[0]), u[: u.size - k]]) for k in range(8)]
+    two_levels = np.ptp(target[use]) > 0.05
+    cols = [mu_l[use], x[use]] + [mu_l[use] * lag[use] for lag in lags]
+    if two_levels:
+        cols.insert(1, np.ones(int(use.sum())))
+    sol = _lstsq(cols, d[use])
+    alpha = float(sol[0])
+    beta = float(sol[1]) if two_levels else 0.0
+    k_lat = float(sol[2] if two_levels else sol[1])
+    if abs(alpha) < 1e-6 * max(float(meta.vertical_load_n), 1.0):
+        raise CalibrationError("the force does not follow the labelled friction (alpha ~ 0)")
+    a, b = -1.0 / alpha, -beta
+    lateral_gain = k_lat / alpha  # mu per m/s^2, same sign convention as mu
+
+    # 3. xcorr scale on the highest-friction label, best delay from P = -3..3
+    mu_inst = (d - beta) / alpha - lateral_gain * x
+    hi = use & (target >= np.nanmax(target[use]) - 0.05)
+    best, scale = 0.0, 0.0
+    for p in range(-3, 4):
+        up = np.roll(u, p)
+        dm = mu_inst[hi] - mu_inst[hi].mean()
+        um = up[hi] - up[hi].mean()
+        c = float(np.dot(dm, um) / np.sqrt(np.dot(dm, dm) * np.dot(um, um) + 1e-300))
+        if abs(c) > best:
+            best, scale = abs(c), -float(np.dot(dm, um) / (np.dot(um, um) + 1e-300))
+
+    base = Calibration(a=a, b=b, lateral_gain=lateral_gain, xcorr_scale=scale)
+
+    def chain_mu(method: str, cal: Calibration) -> np.ndarray:
+        est = make_estimator(method, meta, cal)
+        return est.run(
+            sig.t, sig.force_lat_n, sig.acc_vert_ms2, sig.acc_lat_ms2, sig.acc_long_ms2
+        ).mu
+
+    # 4. BQMF bias: the K whose (affinely corrected) output follows the labels best
+    scores = []
+    for k in BQMF_K_GRID:
+        cal_k = Calibration(a=a, b=b, lateral_gain=lateral_gain, bqmf_k=k)
+        scores.append(_affine(chain_mu("bqmf", cal_k)[use], target[use])[2])
+    bqmf_k = BQMF_K_GRID[int(np.argmin(scores))]
+    base = Calibration(a=a, b=b, lateral_gain=lateral_gain, xcorr_scale=scale, bqmf_k=bqmf_k)
+
+    # 5. per-method correction and noise
+    methods: dict[str, MethodCalibration] = {}
+    fits: dict[str, Any] = {}
+    for m in METHODS:
+        gain, offset, sigma = _affine(chain_mu(m, base)[use], target[use])
+        methods[m] = MethodCalibration(gain=gain, offset=offset, sigma=max(sigma, 0.005))
+        fits[m] = {"residual_std": sigma}
+    return Calibration(
+        a=a,
+        b=b,
+        lateral_gain=lateral_gain,
+        xcorr_scale=scale,
+        bqmf_k=bqmf_k,
+        methods=methods,
+        truck_id=truck_id,
+        source={
+            "labelled_s": float(np.count_nonzero(use) / rate),
+            "labels": len(labels),
+            "alpha_n_per_mu": alpha,
+            "vertical_load_n_meta": float(meta.vertical_load_n),
+            "xcorr_best_abs_corr": best,
+            "fits": fits,
+        },
+    )
+
+
+def calibrate_run(run_dir: Path, labels_path: Path) -> Calibration:
+    """Read a labelled run and fit it (I/O edge of :func:`fit_calibration`).
+
+    Raises :class:`CalibrationError` (labels, fit) or ``RunLogError`` (the run), each
+    naming the file and line.
+    """
+    from edge_agent.runlog import open_run
+
+    labels = read_labels(labels_path)
+    run = open_run(run_dir)
+    block = run.sensors().read_all()
+    if len(block) == 0:
+        raise CalibrationError(f"{run.sensors_path}: no samples")
+    t = block.t
+    if not any(lab.t_end > t[0] and lab.t_start < t[-1] for lab in labels):
+        raise CalibrationError(
+            f"{labels_path}: no label overlaps the run's samples "
+            f"(t {t[0]:.3f} .. {t[-1]:.3f}); are the times UTC epoch seconds?"
+        )
+    sig = CalibrationSignals(
+        t, block.force_lat_n, block.acc_vert_ms2, block.acc_lat_ms2, block.acc_long_ms2
+    )
+    cal = fit_calibration(sig, labels, run.meta, truck_id=run.meta.truck_id)
+    source = {**cal.source, "run": str(run_dir), "labels_file": str(labels_path)}
+    return Calibration(**{**cal.__dict__, "source": source})

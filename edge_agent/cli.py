@@ -23,9 +23,11 @@ def _main() -> None:
 
 def _register() -> None:
     # one line per command module; each defines register(app)
-    from edge_agent.commands import coverage
+    from edge_agent.commands import calibrate, coverage, replay
 
     coverage.register(app)
+    replay.register(app)
+    calibrate.register(app)
 
 
 def main() -> None:

@@ -1,0 +1,64 @@
+"""``edge-agent replay RUN --out OUT [--calibration CAL.json]`` (run-log-v1.md)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+from rich.console import Console
+from tqdm import tqdm
+
+from edge_agent.calibration import CalibrationError, load_calibration
+from edge_agent.estimator import METHODS
+from edge_agent.replay import replay_run
+from edge_agent.runlog import SENSORS_FILE, RunLogError
+
+BYTES_PER_ROW = 42  # a sensors.csv row as the recorder writes it, for the progress estimate
+
+
+def fail(message: str) -> typer.Exit:
+    """Print ``error: message`` on stderr; the caller raises the returned Exit(2)."""
+    typer.echo(f"error: {message}", err=True)
+    return typer.Exit(code=2)
+
+
+def replay(
+    run: Path = typer.Argument(..., help="run directory (meta.json, sensors.csv, gps.nmea)"),
+    out: Path = typer.Option(..., "--out", help="directory for mu.csv and events.csv"),
+    calibration: Path | None = typer.Option(
+        None, "--calibration", help="CAL.json from `edge-agent calibrate`; else meta.json scaling"
+    ),
+    method: str = typer.Option("lms", "--method", help=f"estimator: {', '.join(METHODS)}"),
+) -> None:
+    """Replay a recorded run through the friction estimator, causally, as on the truck."""
+    if method not in METHODS:
+        raise fail(f"--method must be one of {', '.join(METHODS)}; got {method!r}")
+    try:
+        cal = load_calibration(calibration) if calibration is not None else None
+    except CalibrationError as exc:
+        raise fail(str(exc)) from None
+    sensors = run / SENSORS_FILE
+    total = sensors.stat().st_size // BYTES_PER_ROW if sensors.is_file() else None
+    try:
+        with tqdm(total=total, unit="sample", unit_scale=True, disable=None, leave=False) as bar:
+            summary = replay_run(run, out, method=method, calibration=cal, progress=bar.update)
+    except RunLogError as exc:
+        raise fail(str(exc)) from None
+    except OSError as exc:
+        raise fail(f"{exc.filename or out}: {exc.strerror}") from None
+    ons = sum(1 for s in summary.switches if s.on)
+    console = Console(emoji=False, soft_wrap=True)
+    if summary.torn_line is not None:
+        console.print(f"note: {sensors}:{summary.torn_line}: torn last line dropped")
+    console.print(
+        f"{summary.samples} samples ({summary.duration_s:.1f} s) -> {out / 'mu.csv'} "
+        f"({summary.mu_rows} rows), {out / 'events.csv'} ({ons} applicator_on); "
+        f"{summary.gaps} gaps, accel fallback {summary.accel_fallback_samples} samples; "
+        f"{summary.real_time_factor:.0f}x real time",
+        highlight=False,
+    )
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``replay`` to the CLI."""
+    app.command("replay")(replay)
