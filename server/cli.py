@@ -2,14 +2,23 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import typer
 from rich.console import Console
 
 from server.settings import Settings, get_settings
 
+if TYPE_CHECKING:
+    from sqlalchemy.orm import Session
+
 app = typer.Typer(help="Fleet server for snowplow friction mapping.", no_args_is_help=True)
 db_app = typer.Typer(help="Database: embedded cluster and migrations.", no_args_is_help=True)
 app.add_typer(db_app, name="db")
+user_app = typer.Typer(help="User accounts.", no_args_is_help=True)
+app.add_typer(user_app, name="user")
+truck_app = typer.Typer(help="Trucks and their upload tokens.", no_args_is_help=True)
+app.add_typer(truck_app, name="truck")
 console = Console(stderr=True)
 
 
@@ -60,6 +69,120 @@ def db_downgrade(revision: str = typer.Argument(..., help="target revision, e.g.
     from server.migrate import downgrade
 
     downgrade(_ensure_database(get_settings()), revision)
+
+
+@db_app.command("drop-month")
+def db_drop_month(
+    month: str = typer.Argument(..., help="YYYY-MM: the month of observations to drop"),
+) -> None:
+    """Drop one month of observations (detached concurrently: uploads keep flowing)."""
+    import re
+
+    from server.db import make_engine
+    from server.services.partitions import drop_month
+
+    match = re.fullmatch(r"(\d{4})-(\d{2})", month)
+    if not match or not 1 <= int(match[2]) <= 12:
+        console.print(f"[red]error:[/red] month {month!r} is not YYYY-MM")
+        raise typer.Exit(2)
+    engine = make_engine(_ensure_database(get_settings()), pool_size=1)
+    try:
+        dropped = drop_month(engine, int(match[1]), int(match[2]))
+    finally:
+        engine.dispose()
+    console.print(f"dropped {month}" if dropped else f"no observations partition for {month}")
+
+
+def _migrated_session(settings: Settings) -> Session:
+    from server.db import make_engine, make_session_factory
+    from server.migrate import upgrade
+
+    url = _ensure_database(settings)
+    upgrade(url)
+    return make_session_factory(make_engine(url, pool_size=1))()
+
+
+@user_app.command("create-admin")
+def user_create_admin(
+    username: str = typer.Option("admin", help="log-in name"),
+    password: str = typer.Option(
+        ..., prompt=True, hide_input=True, confirmation_prompt=True, help="at least 8 characters"
+    ),
+) -> None:
+    """Create an admin account (the first one, or another)."""
+    from pydantic import ValidationError
+
+    from server.errors import DomainError
+    from server.models import Role
+    from server.schemas.users import UserCreate
+    from server.services.users import create_user
+
+    try:
+        data = UserCreate(username=username, password=password, role=Role.ADMIN)
+    except ValidationError as exc:
+        for err in exc.errors(include_url=False):
+            console.print(f"[red]error:[/red] {'.'.join(map(str, err['loc']))}: {err['msg']}")
+        raise typer.Exit(2) from None
+    session = _migrated_session(get_settings())
+    try:
+        user = create_user(session, data)
+    except DomainError as exc:
+        console.print(f"[red]error:[/red] {exc.detail}")
+        raise typer.Exit(1) from None
+    finally:
+        session.close()
+    console.print(f"admin {user.username!r} created (id {user.id})")
+
+
+@truck_app.command("create")
+def truck_create(
+    name: str = typer.Argument(..., help="the truck's name, e.g. plow-12"),
+    wheel_to_applicator_m: float = typer.Option(
+        ..., help="distance from the friction wheel back to the applicator, metres"
+    ),
+    applicator_kind: str = typer.Option("zero_velocity", help="zero_velocity or conventional"),
+) -> None:
+    """Create a truck and print its upload token (shown this once; only its hash is kept)."""
+    from pydantic import ValidationError
+
+    from server.errors import DomainError
+    from server.schemas.trucks import TruckCreate
+    from server.services.trucks import create_truck
+
+    try:
+        data = TruckCreate.model_validate(
+            {
+                "name": name,
+                "wheel_to_applicator_m": wheel_to_applicator_m,
+                "applicator_kind": applicator_kind,
+            }
+        )
+    except ValidationError as exc:
+        for err in exc.errors(include_url=False):
+            console.print(f"[red]error:[/red] {'.'.join(map(str, err['loc']))}: {err['msg']}")
+        raise typer.Exit(2) from None
+    session = _migrated_session(get_settings())
+    try:
+        created = create_truck(session, data)
+    except DomainError as exc:
+        console.print(f"[red]error:[/red] {exc.detail}")
+        raise typer.Exit(1) from None
+    finally:
+        session.close()
+    console.print(f"truck {created.name!r} created (id {created.id}); its token (shown once):")
+    typer.echo(created.token)
+
+
+@app.command()
+def openapi() -> None:
+    """Print the OpenAPI document (``frictionmap openapi > docs/openapi.json``)."""
+    from server.app import create_app
+    from server.openapi import render
+
+    settings = get_settings()
+    if not settings.database_url:  # the document needs no database; don't start one
+        settings = settings.model_copy(update={"database_url": "postgresql+psycopg://unused@/x"})
+    typer.echo(render(create_app(settings)), nl=False)
 
 
 @app.command()
