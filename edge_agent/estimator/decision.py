@@ -52,17 +52,24 @@ class ApplicatorDecision:
         state = np.asarray(state)
         on = np.zeros(t.size, dtype=bool)
         switches: list[Switch] = []
-        # only samples where the state could flip the command need the state machine
-        candidates = np.flatnonzero(state != 0)
-        last = 0
-        for k in candidates.tolist():
-            on[last:k] = self.on
+        # jump from switch to switch: when off only LOW samples matter, when on only
+        # HIGH samples once the minimum time has passed
+        low_idx = np.flatnonzero(state == LOW)
+        high_idx = np.flatnonzero(state == HIGH)
+        pos = 0
+        while pos < t.size:
+            wait_s = self.min_on_s if self.on else self.min_off_s
+            earliest = max(pos, int(np.searchsorted(t, self._since_t + wait_s, side="left")))
+            cand = high_idx if self.on else low_idx
+            j = int(np.searchsorted(cand, earliest, side="left"))
+            if j >= cand.size:
+                on[pos:] = self.on
+                break
+            k = int(cand[j])
+            on[pos:k] = self.on
             sw = self.step(float(t[k]), int(state[k]))
             if sw is not None:
                 switches.append(sw)
-            last = k
-        on[last:] = self.on
-        if candidates.size:
-            # sample `last` itself carries the state after its own step
-            on[candidates[-1]] = self.on
+            on[k] = self.on
+            pos = k + 1
         return on, switches

@@ -133,7 +133,61 @@ class LmsCanceller:
         adapt_list = [True] * n if adapt is None else np.asarray(adapt, dtype=bool).tolist()
         bias_out = [0.0] * n
         err_out = [0.0] * n
-        step = self.step
-        for k in range(n):
-            bias_out[k], err_out[k] = step(d_list[k], u_list[k], x_list[k], adapt_list[k])
+        k0 = 0
+        if not self._started and n:
+            bias_out[0], err_out[0] = self.step(d_list[0], u_list[0], x_list[0], adapt_list[0])
+            k0 = 1
+        if self.n_taps == 4:
+            self._run4(d_list, u_list, x_list, adapt_list, bias_out, err_out, k0)
+        else:
+            step = self.step
+            for k in range(k0, n):
+                bias_out[k], err_out[k] = step(d_list[k], u_list[k], x_list[k], adapt_list[k])
         return LmsOutput(np.array(bias_out), np.array(err_out))
+
+    def _run4(
+        self,
+        d: list[float],
+        u: list[float],
+        x: list[float],
+        adapt: list[bool],
+        bias_out: list[float],
+        err_out: list[float],
+        k0: int,
+    ) -> None:
+        """:meth:`step` unrolled for 4 taps, the same operations in the same order."""
+        w0, w1, w2, w3 = self.weights
+        u0, u1, u2, u3 = self._u
+        bias, lat = self.bias, self.lateral_gain
+        rho, rho_b, rho_x, eps = self.step_size, self.bias_step, self.lateral_step, self.eps
+        normalized = self.normalized
+        for k in range(k0, len(d)):
+            u3, u2, u1, u0 = u2, u1, u0, u[k]
+            xk = x[k]
+            y = bias + lat * xk
+            y += w0 * u0
+            y += w1 * u1
+            y += w2 * u2
+            y += w3 * u3
+            e = d[k] - y
+            if adapt[k]:
+                g = rho * e
+                if normalized:
+                    p = eps
+                    p += u0 * u0
+                    p += u1 * u1
+                    p += u2 * u2
+                    p += u3 * u3
+                    g = g / p
+                w0 += g * u0
+                w1 += g * u1
+                w2 += g * u2
+                w3 += g * u3
+            if rho_x:
+                lat += rho_x * xk * e / (eps + xk * xk)
+            bias += rho_b * e
+            bias_out[k] = bias
+            err_out[k] = e
+        self.weights = [w0, w1, w2, w3]
+        self._u = [u0, u1, u2, u3]
+        self.bias, self.lateral_gain = bias, lat
