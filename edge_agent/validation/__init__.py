@@ -1,0 +1,1 @@
+"""Validation of the friction estimator against the simulator's scenario library."""
