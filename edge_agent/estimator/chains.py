@@ -123,6 +123,7 @@ class LmsCore:
             bias_step=cfg.bias_step,
             normalized=cfg.lms_normalized,
             lateral_step=cfg.lateral_step,
+            tap_spacing=max(1, int(round(cfg.lms_tap_spacing_s * rate_hz))),
         )
 
     def reset(self) -> None:

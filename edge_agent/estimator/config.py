@@ -23,6 +23,7 @@ class EstimatorConfig:
     baseline_hz: float = 0.5  # the naive low-pass baseline (report §2.6, Fig. 2.7)
     bqmf_prefilter_hz: float = 10.0  # the maneuver-case low-pass (report §2.12)
     lms_taps: int = 4  # report §2.9
+    lms_tap_spacing_s: float = 0.004  # one sample at 250 Hz, as the report
     lms_step: float = 0.02  # NLMS step of the vibration taps
     lms_normalized: bool = True
     bias_step: float = 0.08  # step of the bias tap h0 (and the xcorr smoother)

@@ -49,6 +49,8 @@ class LmsCanceller:
     eps : regularisation of the NLMS normaliser, in units of u squared.
     lateral_step : NLMS step of the lateral-reference tap; 0 disables adaptation of g.
     lateral_gain : initial value of g.
+    tap_spacing : samples between taps, D: taps on u(n), u(n - D), ... (report: 1). A
+        spacing > 1 lets 4 taps span a quarter period of the 1-2 Hz body band.
     """
 
     def __init__(
@@ -60,7 +62,10 @@ class LmsCanceller:
         eps: float = 1e-3,
         lateral_step: float = 0.0,
         lateral_gain: float = 0.0,
+        tap_spacing: int = 1,
     ) -> None:
+        if tap_spacing < 1:
+            raise ValueError(f"tap_spacing must be >= 1; got {tap_spacing}")
         if n_taps < 1:
             raise ValueError(f"n_taps must be >= 1; got {n_taps}")
         if not 0.0 <= bias_step < 2.0:
@@ -72,14 +77,16 @@ class LmsCanceller:
         self.eps = float(eps)
         self.lateral_step = float(lateral_step)
         self.lateral_gain = float(lateral_gain)
+        self.tap_spacing = int(tap_spacing)
         self.weights = [0.0] * n_taps
         self.bias = 0.0
-        self._u = [0.0] * n_taps
+        self._span = (n_taps - 1) * self.tap_spacing + 1
+        self._u = [0.0] * self._span  # newest first
         self._started = False
 
     def reset(self) -> None:
         """Clear the reference history (after a gap); keep the weights."""
-        self._u = [0.0] * self.n_taps
+        self._u = [0.0] * self._span
         self._started = False
 
     def step(self, d: float, u: float, x: float = 0.0, adapt: bool = True) -> tuple[float, float]:
@@ -88,9 +95,10 @@ class LmsCanceller:
         ``adapt=False`` freezes the taps on u (accelerometer not trusted); the bias
         tap keeps tracking so the static force is still followed.
         """
-        buf = self._u
-        buf.insert(0, u)
-        buf.pop()
+        hist = self._u
+        hist.insert(0, u)
+        hist.pop()
+        buf = hist[:: self.tap_spacing]
         w = self.weights
         n_taps = self.n_taps
         if not self._started:
@@ -156,13 +164,22 @@ class LmsCanceller:
         k0: int,
     ) -> None:
         """:meth:`step` unrolled for 4 taps, the same operations in the same order."""
+        if k0 >= len(d):
+            return
         w0, w1, w2, w3 = self.weights
-        u0, u1, u2, u3 = self._u
+        sp = self.tap_spacing
+        span = self._span
+        # the last span-1 references (oldest first), then the new ones
+        ext = self._u[::-1][1:] + u[k0:]
         bias, lat = self.bias, self.lateral_gain
         rho, rho_b, rho_x, eps = self.step_size, self.bias_step, self.lateral_step, self.eps
         normalized = self.normalized
         for k in range(k0, len(d)):
-            u3, u2, u1, u0 = u2, u1, u0, u[k]
+            j = k - k0 + span - 1
+            u0 = ext[j]
+            u1 = ext[j - sp]
+            u2 = ext[j - 2 * sp]
+            u3 = ext[j - 3 * sp]
             xk = x[k]
             y = bias + lat * xk
             y += w0 * u0
@@ -189,5 +206,5 @@ class LmsCanceller:
             bias_out[k] = bias
             err_out[k] = e
         self.weights = [w0, w1, w2, w3]
-        self._u = [u0, u1, u2, u3]
+        self._u = ext[::-1][:span]
         self.bias, self.lateral_gain = bias, lat

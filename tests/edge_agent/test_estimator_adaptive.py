@@ -137,3 +137,20 @@ def test_health_flags_nan_stuck_and_dead_and_recovers() -> None:
     assert ok[1549:].all()
     h2 = AccelHealth(rate, stuck_s=0.5, recover_s=1.0)
     np.testing.assert_array_equal([h2.step(v) for v in a], ok)
+
+
+@pytest.mark.parametrize("spacing", [1, 3, 8])
+def test_lms_spaced_taps_step_equals_run_and_identify(spacing: int) -> None:
+    rng = np.random.default_rng(18)
+    n = 30_000
+    u = _coloured(rng, n)
+    lagged = np.concatenate([np.zeros(spacing), u[:-spacing]])
+    d = 1.0 + 0.5 * u - 0.25 * lagged + 0.01 * rng.normal(size=n)
+    a = LmsCanceller(4, 0.02, 0.01, normalized=True, tap_spacing=spacing)
+    b = LmsCanceller(4, 0.02, 0.01, normalized=True, tap_spacing=spacing)
+    stepped = [a.step(di, ui)[0] for di, ui in zip(d[:3000], u[:3000], strict=True)]
+    ran = np.concatenate([b.run(d[:1], u[:1]).bias, b.run(d[1:1000], u[1:1000]).bias])
+    ran = np.concatenate([ran, b.run(d[1000:3000], u[1000:3000]).bias])
+    np.testing.assert_array_equal(stepped, ran)
+    b.run(d[3000:], u[3000:])
+    np.testing.assert_allclose(b.weights, [0.5, -0.25, 0.0, 0.0], atol=0.03)
