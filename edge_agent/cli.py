@@ -23,11 +23,12 @@ def _main() -> None:
 
 def _register() -> None:
     # one line per command module; each defines register(app)
-    from edge_agent.commands import calibrate, coverage, replay
+    from edge_agent.commands import calibrate, coverage, replay, run
 
     coverage.register(app)
     replay.register(app)
     calibrate.register(app)
+    run.register(app)
 
 
 def main() -> None:

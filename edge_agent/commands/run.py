@@ -1,0 +1,128 @@
+"""``edge-agent run --config truck.toml``: the truck's agent with its operator screen."""
+
+from __future__ import annotations
+
+import json
+import logging
+import signal
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import httpx
+import typer
+
+from edge_agent.calibration import CalibrationError
+from edge_agent.operator_screen import OperatorScreen
+from edge_agent.outbox import OutboxError
+from edge_agent.runlog import RunLogError
+from edge_agent.runtime.agent import Agent
+from edge_agent.runtime.build import build_agent
+from edge_agent.runtime.config import AgentConfig, ConfigError, load_config
+from edge_agent.runtime.route import package_geojson
+
+log = logging.getLogger(__name__)
+
+
+def _saver(agent: Agent, cfg: AgentConfig) -> Any:
+    def save() -> dict[str, Any]:
+        path = agent.save_recording(cfg.storage.dir / "drafts")
+        if path is None:
+            return {"detail": "nothing recorded yet", "sent": False}
+        token = cfg.server.resolved_token()
+        if not (cfg.server.url and token):
+            return {"detail": f"saved {path.name} (no server configured)", "sent": False}
+        try:
+            r = httpx.post(
+                cfg.server.url.rstrip("/") + cfg.server.route_draft_path,
+                content=path.read_bytes(),
+                headers={"Authorization": f"Bearer {token}", "Content-Type": "application/json"},
+                timeout=cfg.server.timeout_s,
+            )
+        except httpx.TransportError as exc:
+            return {"detail": f"saved {path.name}; server unreachable ({exc})", "sent": False}
+        sent = r.status_code < 300
+        detail = "sent to the server" if sent else f"server answered {r.status_code}"
+        return {"detail": f"saved {path.name}; {detail}", "sent": sent}
+
+    return save
+
+
+def run(
+    config: Path = typer.Option(..., "--config", "-c", help="truck.toml"),
+    duration_s: float = typer.Option(0.0, "--duration", help="stop after this long (0: never)"),
+    verbose: bool = typer.Option(False, "--verbose", "-v"),
+) -> None:
+    """Drive: estimate μ at 250 Hz, control the applicator, record, upload, serve the screen."""
+    logging.basicConfig(
+        level=logging.DEBUG if verbose else logging.INFO,
+        format="%(asctime)s %(levelname)s %(name)s: %(message)s",
+    )
+    try:
+        cfg = load_config(config)
+        agent = build_agent(cfg)
+    except (ConfigError, RunLogError, CalibrationError, OutboxError, OSError) as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(2) from None
+    screen = None
+    if cfg.screen.enabled:
+        try:
+            screen = OperatorScreen(
+                agent,
+                cfg.screen.host,
+                cfg.screen.port,
+                route_geojson=lambda: package_geojson(agent.zones.package),
+                save_recording=_saver(agent, cfg),
+            )
+        except OSError as exc:
+            typer.echo(
+                f"error: operator screen on {cfg.screen.host}:{cfg.screen.port}: {exc}", err=True
+            )
+            raise typer.Exit(2) from None
+        screen.start()
+        typer.echo(f"operator screen: {screen.url}")
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    agent.start()
+    typer.echo(f"recording run {agent.run_id}; route package: {agent.route_status}")
+    started = time.monotonic()
+    try:
+        while not stop.wait(0.2):
+            if duration_s and time.monotonic() - started >= duration_s:
+                break
+            if agent.finished:
+                break
+    except KeyboardInterrupt:
+        pass
+    agent.stop()
+    if agent.uplink is not None:
+        _drain(agent, 5.0)
+    if screen is not None:
+        screen.stop()
+    state = agent.state()
+    typer.echo(
+        json.dumps(
+            {
+                "run_id": state.run_id,
+                "samples": state.samples,
+                "patches": state.patches,
+                "untreated_m": round(state.untreated_m, 2),
+                "backlog_records": state.backlog_observations + state.backlog_events,
+            }
+        )
+    )
+
+
+def _drain(agent: Agent, timeout_s: float) -> None:
+    """Give the uplink a few seconds to send what is left (the outbox keeps the rest)."""
+    assert agent.uplink is not None
+    deadline = time.monotonic() + timeout_s
+    while agent.outbox.backlog().records and time.monotonic() < deadline:
+        result = agent.uplink.upload_once()
+        if result.outcome.value not in ("acked", "quarantined"):
+            break
+
+
+def register(app: typer.Typer) -> None:
+    app.command("run")(run)

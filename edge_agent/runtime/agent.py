@@ -1,0 +1,575 @@
+"""The agent: the report's dual real-time loop (§3.6) wired to control, recording and upload.
+
+* the **sensor loop** (250 Hz): each sample goes through the estimator, the wheel's
+  odometer advances by the GPS speed, the controller decides, the applicator is
+  commanded, the sample is recorded, and every 0.2 s an observation is queued;
+* the **GPS loop** (1 Hz): NMEA lines are recorded and parsed, fixes update the causal
+  positioner (dead-reckoned between fixes) and the speed;
+* the **watchdog** (10 Hz): sensor stream stalled (no sample processed for
+  ``STALL_S``) -> the applicator is switched off and the operator told; accelerometer
+  failed -> the estimator runs BQMF, flagged; GPS lost -> friction-only control (no new
+  segments or look-ahead spots can be located; those already ahead stay, by odometer;
+  the speed is held), observations cannot be located and are not uploaded; the
+  applicator board not acknowledging, upload refused or a growing backlog -> warnings.
+
+:class:`Agent` holds the logic and can be driven directly (tests feed it samples and
+lines); :meth:`Agent.start` runs the loops in threads. Every state change an operator
+should see is in :meth:`Agent.state`.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+from domain.upload import ApplicatorEventIn, ObservationIn
+from domain.vocabulary import ApplicatorReason, QualityFlag, SegmentKind
+from edge_agent.applicator import Applicator
+from edge_agent.calibration import Calibration
+from edge_agent.control import (
+    ApplicatorController,
+    ControlInput,
+    ControllerConfig,
+    ControlOutput,
+    LandingModel,
+    ManualMode,
+    Zone,
+)
+from edge_agent.estimator import EstimatorConfig, make_estimator
+from edge_agent.gps import DeadReckoner, Fix, NmeaParser, Position
+from edge_agent.outbox import Outbox
+from edge_agent.runlog import RunMeta, RunWriter, SensorSample
+from edge_agent.runtime.config import AgentConfig
+from edge_agent.runtime.route import ZoneTracker
+from edge_agent.runtime.sources import GpsSource, SensorSource
+from edge_agent.uplink import Outcome, Uplink
+
+log = logging.getLogger(__name__)
+
+OBSERVATION_PERIOD_S = 0.2
+"""5 observations per second (issue 8: at least 5/s)."""
+FLUSH_PERIOD_S = 1.0
+STALL_S = 0.5
+ADVISORY_SHOW_S = 10.0
+BACKLOG_WARN_S = 600.0
+MARK_KINDS = (
+    SegmentKind.STOP_SIGN,
+    SegmentKind.BRIDGE,
+    SegmentKind.INTERSECTION,
+    SegmentKind.TRAFFIC_LIGHT,
+    SegmentKind.WIND_DRIFT,
+)
+
+
+class Mode:
+    STOPPED = "stopped"
+    AUTO = "auto"
+    MAP = "map"
+    ALL = (STOPPED, AUTO, MAP)
+
+
+@dataclass
+class MapRecording:
+    """Map-creation mode (report Fig 3.22-3.23): the GPS track and one-tap marks."""
+
+    started_at: float
+    track: list[tuple[float, float, float, float | None]] = field(default_factory=list)
+    """(t, lat, lon, altitude_m) per fix."""
+    marks: list[dict[str, Any]] = field(default_factory=list)
+
+    def geojson(self, truck_id: str) -> dict[str, Any]:
+        features: list[dict[str, Any]] = [
+            {
+                "type": "Feature",
+                "geometry": {
+                    "type": "LineString",
+                    "coordinates": [
+                        [lon, lat, alt if alt is not None else 0.0]
+                        for _, lat, lon, alt in self.track
+                    ],
+                },
+                "properties": {"kind": "route", "truck": truck_id},
+            }
+        ]
+        for m in self.marks:
+            features.append(
+                {
+                    "type": "Feature",
+                    "geometry": {"type": "Point", "coordinates": [m["lon"], m["lat"]]},
+                    "properties": {"kind": m["kind"], "t": m["t"]},
+                }
+            )
+        return {"type": "FeatureCollection", "features": features}
+
+
+@dataclass
+class AgentState:
+    """What the operator screen shows (JSON-ready)."""
+
+    mode: str
+    applicator_on: bool
+    reason: str
+    manual: str
+    mu: float | None
+    speed_mps: float | None
+    lat: float | None
+    lon: float | None
+    position: str
+    backlog_observations: int
+    backlog_events: int
+    quarantined_batches: int
+    dropped_observations: int
+    warnings: list[str]
+    advisory: str | None
+    untreated_m: float
+    patches: int
+    samples: int
+    route_package: str
+    upload: str
+    recording_points: int
+    marks: int
+    run_id: str
+
+
+def _utc(t: float) -> datetime:
+    return datetime.fromtimestamp(t, UTC)
+
+
+class Agent:
+    """One truck's agent. Call :meth:`start` for the threads or drive the ``on_*`` methods."""
+
+    def __init__(
+        self,
+        cfg: AgentConfig,
+        meta: RunMeta,
+        sensors: SensorSource,
+        gps: GpsSource,
+        applicator: Applicator,
+        outbox: Outbox,
+        uplink: Uplink | None,
+        zones: ZoneTracker,
+        run_dir: Path,
+        calibration: Calibration | None = None,
+        calibration_id: str | None = None,
+        route_status: str = "no package",
+        clock: Any = time.monotonic,
+    ) -> None:
+        self.cfg, self.meta = cfg, meta
+        self.sensors, self.gps, self.applicator = sensors, gps, applicator
+        self.outbox, self.uplink, self.zones = outbox, uplink, zones
+        self.calibration_id = calibration_id
+        self.route_status = route_status
+        self._clock = clock
+        self.run_id = run_dir.name
+        self.recorder = RunWriter(run_dir, meta)
+        self.estimator = make_estimator(
+            cfg.estimator.method,
+            meta,
+            calibration,
+            EstimatorConfig(threshold_mu=cfg.estimator.mu_threshold),
+        )
+        self.landing = LandingModel(
+            meta.wheel_to_applicator_m,
+            meta.applicator.kind,
+            meta.applicator.delay_s,
+            cfg.truck.drop_height_m,
+        )
+        c = cfg.control
+        self.controller = ApplicatorController(
+            ControllerConfig(
+                self.landing,
+                detection_delay_s=cfg.estimator.detection_delay_s,
+                pre_m=c.pre_m,
+                post_m=c.post_m,
+                min_on_s=c.min_on_s,
+                merge_gap_m=c.merge_gap_m,
+            )
+        )
+        self.parser = NmeaParser()
+        self.positioner = DeadReckoner(max_age_s=cfg.gps.max_age_s)
+        self._lock = threading.RLock()
+        self.mode = Mode.AUTO
+        self.manual = ManualMode.AUTO
+        self._applied: tuple[bool, ApplicatorReason] = (False, ApplicatorReason.NONE)
+        self._t_prev: float | None = None
+        self.s_m = 0.0
+        self._speed_mps = 0.0
+        self._position: Position | None = None
+        self._mu: float | None = None
+        self._accel_ok = True
+        self._zones: list[Zone] = []
+        self._next_obs_t: float | None = None
+        self._obs: list[ObservationIn] = []
+        self._events: list[ApplicatorEventIn] = []
+        self._last_flush_wall = clock()
+        self._last_sample_wall: float | None = None
+        self._stalled = False
+        self._advisory: tuple[str, float] | None = None
+        self.unlocated_observations = 0
+        self.samples = 0
+        self.recording: MapRecording | None = None
+        self.last_recording: MapRecording | None = None
+        self._warnings: dict[str, str] = {}
+        self._threads: list[threading.Thread] = []
+        self._stop = threading.Event()
+
+    # -- the sensor loop ----------------------------------------------------------------
+
+    def on_samples(self, samples: Sequence[SensorSample]) -> None:
+        with self._lock:
+            if samples:
+                self._last_sample_wall = self._clock()
+                if self._stalled:
+                    self._stalled = False
+                    log.warning("sensor samples flowing again: automatic control resumes")
+            for sample in samples:
+                self._one_sample(sample)
+            if self._clock() - self._last_flush_wall >= FLUSH_PERIOD_S:
+                self.flush()
+
+    def _one_sample(self, x: SensorSample) -> None:
+        self.recorder.sensors.write(*x)
+        self.samples += 1
+        est = self.estimator.step(x.t, x.force_lat_n, x.acc_vert_ms2, x.acc_lat_ms2, x.acc_long_ms2)
+        gap = False
+        if self._t_prev is not None:
+            dt = x.t - self._t_prev
+            gap = dt > 2.5 / self.meta.sample_rate_hz
+            self.s_m += self._speed_mps * min(max(dt, 0.0), 1.0)
+        self._t_prev = x.t
+        self._mu = est.mu if math.isfinite(est.mu) else None
+        self._accel_ok = est.accel_ok
+        position = self.positioner.at(x.t)
+        self._position = position
+        if position is not None and position.speed_mps is not None:
+            self._speed_mps = max(0.0, position.speed_mps)
+        if self._next_obs_t is None or x.t >= self._next_obs_t:
+            self._next_obs_t = x.t + OBSERVATION_PERIOD_S
+            if position is not None:
+                self._zones = self.zones.zones(
+                    self.s_m, position.lat, position.lon, position.course_deg
+                )
+            else:
+                self._zones = []  # GPS lost: friction-only control
+            queue_obs = True
+        else:
+            queue_obs = False
+        out = self.controller.step(
+            ControlInput(
+                t=x.t,
+                s_m=self.s_m,
+                speed_mps=self._speed_mps,
+                low_friction=est.low_friction,
+                segments=[z for z in self._zones if z.reason is ApplicatorReason.GIS],
+                spots=[z for z in self._zones if z.reason is ApplicatorReason.LOOKAHEAD],
+                manual=self._effective_manual(),
+            )
+        )
+        self._act(x.t, out, position)
+        self.applicator.tick(x.t, self.s_m, self._speed_mps)
+        if queue_obs:
+            self._queue_observation(x.t, est.mu, position, gap)
+
+    def _effective_manual(self) -> ManualMode:
+        if self.manual is not ManualMode.AUTO:
+            return self.manual
+        return ManualMode.AUTO if self.mode == Mode.AUTO else ManualMode.OFF
+
+    def _act(self, t: float, out: ControlOutput, position: Position | None) -> None:
+        for sw in out.switches:
+            log.info(
+                "applicator %s (%s) at t=%.3f s=%.1f m",
+                "ON" if sw.on else "OFF",
+                sw.reason,
+                t,
+                sw.s_m,
+            )
+            self._events.append(
+                ApplicatorEventIn(
+                    t=_utc(t),
+                    event="applicator_on" if sw.on else "applicator_off",
+                    reason=sw.reason,
+                    lat=position.lat if position else None,
+                    lon=position.lon if position else None,
+                )
+            )
+        for adv in out.advisories:
+            log.warning("advisory: %s", adv.message)
+            self._advisory = (adv.message, self._clock())
+        want = (out.command.on, out.command.reason)
+        if self._stalled:
+            return
+        if want[0] != self._applied[0]:
+            self.applicator.command(want[0], want[1], t)
+        self._applied = want
+
+    def _queue_observation(self, t: float, mu: float, position: Position | None, gap: bool) -> None:
+        if not math.isfinite(mu):
+            return
+        if position is None:
+            self.unlocated_observations += 1
+            return
+        quality = []
+        if position.method == "extrapolated" and position.age_s > 1.5:
+            quality.append(QualityFlag.DEAD_RECKONED)
+        if not self._accel_ok:
+            quality.append(QualityFlag.ACCEL_FALLBACK)
+        if gap:
+            quality.append(QualityFlag.SENSOR_GAP)
+        if self.calibration_id is not None:
+            quality.append(QualityFlag.CALIBRATED)
+        self._obs.append(
+            ObservationIn(
+                t=_utc(t),
+                fix_time=_utc(position.fix_t),
+                lat=position.lat,
+                lon=position.lon,
+                mu=min(max(mu, 0.0), 1.5),
+                speed_mps=min(self._speed_mps, 70.0),
+                heading_deg=(position.course_deg % 360.0)
+                if position.course_deg is not None
+                else None,
+                applicator_on=self.controller.on,
+                applicator_reason=self.controller.reason
+                if self.controller.on
+                else ApplicatorReason.NONE,
+                quality=quality,
+            )
+        )
+
+    def flush(self) -> None:
+        """Queue what was gathered into the outbox (one transaction) and flush the log."""
+        with self._lock:
+            self._last_flush_wall = self._clock()
+            obs, events = self._obs, self._events
+            self._obs, self._events = [], []
+            if obs or events:
+                self.outbox.put(self.run_id, obs, events, calibration_id=self.calibration_id)
+            self.recorder.sensors._f.flush()  # the writer itself flushes every 250 rows
+            self.recorder.gps.flush()
+
+    # -- the GPS loop -------------------------------------------------------------------
+
+    def on_nmea(self, lines: Sequence[str]) -> list[Fix]:
+        fixes: list[Fix] = []
+        with self._lock:
+            for line in lines:
+                self.recorder.gps.write(line)
+                fixes += self.parser.feed(line)
+            for fix in fixes:
+                self.positioner.update(fix)
+                if self.recording is not None:
+                    self.recording.track.append((fix.t, fix.lat, fix.lon, fix.altitude_m))
+            if lines:
+                self.recorder.gps.flush()
+        return fixes
+
+    # -- the watchdog -------------------------------------------------------------------
+
+    def watchdog(self) -> dict[str, str]:
+        """Check every source of trouble; returns the current warnings (code -> text)."""
+        with self._lock:
+            now = self._clock()
+            w: dict[str, str] = {}
+            last = self._last_sample_wall
+            if last is not None and now - last > STALL_S:
+                w["sensor_stall"] = (
+                    f"no sensor samples for {now - last:.1f} s: friction control stopped, "
+                    "applicator OFF"
+                )
+                if not self._stalled:
+                    self._stalled = True
+                    if self.manual is ManualMode.ON:
+                        pass  # the operator's override still holds
+                    elif self._applied[0]:
+                        self.applicator.command(False, ApplicatorReason.NONE, self._t_prev or 0.0)
+                        self._applied = (False, ApplicatorReason.NONE)
+            if not self._accel_ok:
+                w["accel_fallback"] = "accelerometer failed: μ from BQMF (no vibration canceller)"
+            if self._t_prev is not None and self._position is None:
+                w["gps_lost"] = (
+                    "GPS lost: friction control continues; no new segments or look-ahead "
+                    "spots (those already ahead are kept by odometer); speed held at "
+                    f"{self._speed_mps:.1f} m/s"
+                )
+            elif self._position is not None and self._position.age_s > 1.5:
+                w["gps_dead_reckoning"] = (
+                    f"GPS fix {self._position.age_s:.1f} s old: position dead-reckoned"
+                )
+            if not self.applicator.healthy:
+                w["applicator"] = "applicator board not acknowledging commands"
+            self._uplink_warnings(w)
+            for code in w.keys() - self._warnings.keys():
+                log.warning("warning: %s", w[code])
+            for code in self._warnings.keys() - w.keys():
+                log.info("cleared: %s", self._warnings[code])
+            self._warnings = w
+            return dict(w)
+
+    def _uplink_warnings(self, w: dict[str, str]) -> None:
+        if self.uplink is None or self.uplink.last is None:
+            return
+        if self.uplink.last.outcome is Outcome.AUTH:
+            w["upload_auth"] = "server refuses the truck's upload token"
+        backlog = self.outbox.backlog()
+        if backlog.oldest_age_s is not None and backlog.oldest_age_s > BACKLOG_WARN_S:
+            w["upload_backlog"] = (
+                f"upload backlog {backlog.records} records, oldest "
+                f"{backlog.oldest_age_s / 60:.0f} min"
+            )
+        if backlog.quarantined_batches:
+            w["upload_quarantine"] = (
+                f"{backlog.quarantined_batches} batch(es) refused by the server, kept aside"
+            )
+
+    # -- the operator -------------------------------------------------------------------
+
+    def set_mode(self, mode: str) -> None:
+        if mode not in Mode.ALL:
+            raise ValueError(f"mode must be one of {Mode.ALL}, got {mode!r}")
+        with self._lock:
+            log.info("operator: mode %s -> %s", self.mode, mode)
+            if mode == Mode.MAP and self.recording is None:
+                self.recording = MapRecording(started_at=time.time())
+            if mode != Mode.MAP and self.recording is not None:
+                self.last_recording, self.recording = self.recording, None
+            self.mode = mode
+
+    def set_manual(self, manual: ManualMode) -> None:
+        with self._lock:
+            log.info("operator: manual override %s -> %s", self.manual, manual)
+            self.manual = manual
+
+    def mark(self, kind: str) -> dict[str, Any]:
+        """One tap in map-creation mode: the current position marked as ``kind``."""
+        try:
+            seg = SegmentKind(kind)
+        except ValueError:
+            raise ValueError(f"unknown mark {kind!r}; expected one of {MARK_KINDS}") from None
+        with self._lock:
+            if self.recording is None:
+                raise ValueError("marks are taken in map-creation mode only")
+            p = self._position
+            if p is None:
+                raise ValueError("no GPS position to mark")
+            mark = {"kind": seg.value, "lat": p.lat, "lon": p.lon, "t": p.t}
+            self.recording.marks.append(mark)
+            log.info("operator: marked %s at %.6f, %.6f", seg.value, p.lat, p.lon)
+            return mark
+
+    def state(self) -> AgentState:
+        with self._lock:
+            backlog = self.outbox.backlog()
+            p = self._position
+            advisory = None
+            if self._advisory and self._clock() - self._advisory[1] < ADVISORY_SHOW_S:
+                advisory = self._advisory[0]
+            upload = "off"
+            if self.uplink is not None:
+                upload = self.uplink.last.outcome.value if self.uplink.last else "starting"
+            rec = self.recording
+            return AgentState(
+                mode=self.mode,
+                applicator_on=self._applied[0],
+                reason=self._applied[1].value if self._applied[0] else "none",
+                manual=self.manual.value,
+                mu=self._mu,
+                speed_mps=self._speed_mps if self._t_prev is not None else None,
+                lat=p.lat if p else None,
+                lon=p.lon if p else None,
+                position=p.method if p else "none",
+                backlog_observations=backlog.observations,
+                backlog_events=backlog.events,
+                quarantined_batches=backlog.quarantined_batches,
+                dropped_observations=backlog.dropped_observations,
+                warnings=list(self._warnings.values()),
+                advisory=advisory,
+                untreated_m=self.controller.untreated_m,
+                patches=self.controller.patches,
+                samples=self.samples,
+                route_package=self.route_status,
+                upload=upload,
+                recording_points=len(rec.track) if rec else 0,
+                marks=len(rec.marks) if rec else 0,
+                run_id=self.run_id,
+            )
+
+    def state_json(self) -> dict[str, Any]:
+        return asdict(self.state())
+
+    # -- threads ------------------------------------------------------------------------
+
+    def start(self) -> None:
+        loops = [
+            ("sensor-loop", self._sensor_loop),
+            ("gps-loop", self._gps_loop),
+            ("watchdog", self._watchdog_loop),
+        ]
+        if self.uplink is not None:
+            loops.append(("uplink", lambda: self.uplink.run(self._stop)))  # type: ignore[union-attr]
+        for name, target in loops:
+            th = threading.Thread(target=target, name=name, daemon=True)
+            th.start()
+            self._threads.append(th)
+
+    def _sensor_loop(self) -> None:
+        while not self._stop.is_set():
+            try:
+                samples = self.sensors.read()
+                self.on_samples(samples)
+            except Exception:
+                log.exception("sensor loop step failed")
+            self._stop.wait(0.004 if not samples else 0.0)
+
+    def _gps_loop(self) -> None:
+        while not self._stop.is_set():
+            try:
+                self.on_nmea(self.gps.read())
+            except Exception:
+                log.exception("GPS loop step failed")
+            self._stop.wait(0.05)
+
+    def _watchdog_loop(self) -> None:
+        while not self._stop.is_set():
+            try:
+                self.watchdog()
+            except Exception:
+                log.exception("watchdog step failed")
+            self._stop.wait(0.1)
+
+    @property
+    def finished(self) -> bool:
+        return self.sensors.finished
+
+    def stop(self) -> None:
+        """Stop the loops, switch the applicator off, flush everything to disk."""
+        self._stop.set()
+        for th in self._threads:
+            th.join(timeout=5)
+        with self._lock:
+            if self._applied[0]:
+                self.applicator.command(False, ApplicatorReason.NONE, self._t_prev or 0.0)
+                self._applied = (False, ApplicatorReason.NONE)
+            self.flush()
+            self.recorder.close()
+        self.applicator.close()
+        self.sensors.close()
+        self.gps.close()
+
+    def save_recording(self, directory: Path) -> Path | None:
+        """Write the last map recording as GeoJSON (to send to the server as a route draft)."""
+        rec = self.recording or self.last_recording
+        if rec is None:
+            return None
+        directory.mkdir(parents=True, exist_ok=True)
+        path = directory / f"route-draft-{int(rec.started_at)}.geojson"
+        path.write_text(json.dumps(rec.geojson(self.meta.truck_id)))
+        return path
