@@ -1,5 +1,6 @@
 """SQLAlchemy models (tables). API schemas live in ``server.schemas``, apart from these."""
 
+from server.models import road_pieces, route_packages, slippery_spots  # noqa: F401  (issue 6)
 from server.models.base import Base
 from server.models.events import ApplicatorEvent, ApplicatorEventKind
 from server.models.observations import Observation

@@ -2,7 +2,20 @@
 
 from fastapi import APIRouter
 
-from server.routers import auth, health, pages, runs, trucks, uploads, users
+from server.routers import (  # issue 6
+    auth,
+    exports,
+    health,
+    maps,
+    pages,
+    route_packages,
+    routes,
+    runs,
+    tiles,
+    trucks,
+    uploads,
+    users,
+)
 
 api_router = APIRouter()
 api_router.include_router(health.router)
@@ -12,3 +25,8 @@ api_router.include_router(trucks.router)
 api_router.include_router(uploads.router)
 api_router.include_router(runs.router)
 api_router.include_router(pages.router)  # web pages (issue 7)
+api_router.include_router(maps.router)  # issue 6: friction maps
+api_router.include_router(tiles.router)  # issue 6
+api_router.include_router(routes.router)  # issue 6: routes and treatment segments
+api_router.include_router(route_packages.router)  # issue 6
+api_router.include_router(exports.router)  # issue 6

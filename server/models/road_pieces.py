@@ -1,0 +1,77 @@
+"""Road pieces (routes cut into ≤ 50 m cells) and the per-piece friction aggregates.
+
+``road_piece_stats`` holds, per piece, run and UTC hour, the observations snapped to the
+piece: count, min μ, the latest μ and when, and whether material landed there. It is kept
+incrementally by ``server.services.map_refresh``: a statement trigger on ``observations``
+and ``applicator_events`` queues the runs that got new rows in ``map_refresh_queue``, and a
+refresh recomputes exactly those runs (idempotent, so late batches just re-queue a run).
+"""
+
+from __future__ import annotations
+
+from datetime import datetime
+
+from geoalchemy2 import Geometry, WKBElement
+from sqlalchemy import (
+    REAL,
+    BigInteger,
+    Boolean,
+    DateTime,
+    Float,
+    ForeignKey,
+    Identity,
+    Index,
+    Integer,
+    UniqueConstraint,
+)
+from sqlalchemy.orm import Mapped, mapped_column
+
+from server.models._columns import utc_now_column
+from server.models.base import Base
+
+
+class RoadPiece(Base):
+    """Piece ``seq`` of a route, ``start_m``..``end_m`` along it (at most 50 m)."""
+
+    __tablename__ = "road_pieces"
+    __table_args__ = (UniqueConstraint("route_id", "seq", name="uq_road_pieces_route_seq"),)
+
+    id: Mapped[int] = mapped_column(BigInteger, Identity(), primary_key=True)
+    route_id: Mapped[int] = mapped_column(ForeignKey("routes.id", ondelete="CASCADE"))
+    seq: Mapped[int] = mapped_column(Integer)
+    start_m: Mapped[float] = mapped_column(Float)
+    end_m: Mapped[float] = mapped_column(Float)
+    geom: Mapped[WKBElement] = mapped_column(Geometry("LINESTRING", srid=4326), nullable=False)
+
+
+class RoadPieceStat(Base):
+    """Observations of one run on one piece within one UTC hour, aggregated."""
+
+    __tablename__ = "road_piece_stats"
+    __table_args__ = (Index("ix_road_piece_stats_run_id", "run_id"),)
+
+    piece_id: Mapped[int] = mapped_column(
+        BigInteger, ForeignKey("road_pieces.id", ondelete="CASCADE"), primary_key=True
+    )
+    hour: Mapped[datetime] = mapped_column(DateTime(timezone=True), primary_key=True)
+    run_id: Mapped[int] = mapped_column(
+        BigInteger, ForeignKey("runs.id", ondelete="CASCADE"), primary_key=True
+    )
+    truck_id: Mapped[int] = mapped_column(Integer)
+    n: Mapped[int] = mapped_column(Integer)
+    min_mu: Mapped[float] = mapped_column(REAL)
+    first_t: Mapped[datetime] = mapped_column(DateTime(timezone=True))
+    last_t: Mapped[datetime] = mapped_column(DateTime(timezone=True))
+    last_mu: Mapped[float] = mapped_column(REAL)
+    treated: Mapped[bool] = mapped_column(Boolean, doc="material landed on the piece")
+
+
+class MapRefreshQueue(Base):
+    """Runs whose observations or events changed since their aggregates were computed."""
+
+    __tablename__ = "map_refresh_queue"
+
+    run_id: Mapped[int] = mapped_column(
+        BigInteger, ForeignKey("runs.id", ondelete="CASCADE"), primary_key=True
+    )
+    queued_at: Mapped[datetime] = utc_now_column()

@@ -1,0 +1,54 @@
+"""Exports of a run and of a friction-map window: GeoJSON, CSV, GPX."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from fastapi import APIRouter, Response
+
+from server.auth import Reader
+from server.deps import SessionDep
+from server.errors import problem_responses
+from server.routers.maps import BBoxDep, Fresh, WindowDep
+from server.services.map_exports import MEDIA_TYPES, ExportFormat, export_map, export_run
+
+router = APIRouter(prefix="/api/v1/maps", tags=["exports"])
+
+_CONTENT: dict[int | str, dict[str, Any]] = {
+    200: {
+        "description": "the export as a file",
+        "content": {m.split(";")[0]: {"schema": {"type": "string"}} for m in MEDIA_TYPES.values()},
+    }
+}
+
+
+def _file(body: str, fmt: ExportFormat, name: str) -> Response:
+    return Response(
+        content=body,
+        media_type=MEDIA_TYPES[fmt],
+        headers={"Content-Disposition": f'attachment; filename="{name}.{fmt.value}"'},
+    )
+
+
+@router.get(
+    "/runs/{run_id}/export.{fmt}",
+    summary="A run's observations as GeoJSON points, CSV rows or a GPX track (μ as extension)",
+    response_class=Response,
+    responses={**_CONTENT, **problem_responses(401, 403, 404, 422)},
+)
+def get_run_export(run_id: int, fmt: ExportFormat, _: Reader, session: SessionDep) -> Response:
+    return _file(export_run(session, run_id, fmt), fmt, f"run-{run_id}")
+
+
+@router.get(
+    "/export.{fmt}",
+    summary="The friction map's pieces in a window (and bbox) as GeoJSON, CSV or GPX",
+    description="CSV has one row per piece at its middle; GPX one track per route, one "
+    "track segment per piece, with the latest μ as extension.",
+    response_class=Response,
+    responses={**_CONTENT, **problem_responses(401, 403, 422)},
+)
+def get_map_export(
+    fmt: ExportFormat, _: Reader, __: Fresh, session: SessionDep, window: WindowDep, bbox: BBoxDep
+) -> Response:
+    return _file(export_map(session, window, bbox, fmt), fmt, "friction-map")

@@ -1,0 +1,206 @@
+"""The fleet friction map: road pieces, raw observations, slippery spots, fleet figures.
+
+Query parsing (time window, bbox) is written once here, as dependencies, and used by the
+tile and export routers too. Each map read first brings the aggregates up to date for
+runs that got data since (within a small time budget).
+"""
+
+from __future__ import annotations
+
+from datetime import UTC, datetime, timedelta
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Depends, Query, Response
+from fastapi.responses import JSONResponse
+
+from server.auth import Reader
+from server.deps import SessionDep, SettingsDep
+from server.errors import FieldProblem, InvalidInputError, problem_responses
+from server.schemas.maps import (
+    FleetFigures,
+    ObservationCollection,
+    PieceCollection,
+    SegmentFeatureCollection,
+    SpotCollection,
+)
+from server.services import fleet_figures, friction_map, map_refresh
+from server.services import routes as route_service
+from server.services.friction_map import BBox, Window
+
+router = APIRouter(prefix="/api/v1", tags=["maps"])
+
+MAPS = "/maps"
+
+DEFAULT_WINDOW = timedelta(hours=24)
+REFRESH_BUDGET_S = 2.0
+GEOJSON = "application/geo+json"
+
+
+def time_window(
+    since: Annotated[
+        datetime | None, Query(description="window start (ISO 8601); default: until − 24 h")
+    ] = None,
+    until: Annotated[
+        datetime | None, Query(description="window end (exclusive); default: now")
+    ] = None,
+) -> Window:
+    for name, value in (("since", since), ("until", until)):
+        if value is not None and value.tzinfo is None:
+            raise InvalidInputError(
+                f"{name} has no time zone; give one, e.g. 2026-01-05T06:00:00Z",
+                [FieldProblem(field=name, message="naive time", type="timezone_aware")],
+            )
+    end = until or datetime.now(UTC)
+    start = since or end - DEFAULT_WINDOW
+    if start >= end:
+        raise InvalidInputError(
+            f"since {start.isoformat()} is not before until {end.isoformat()}",
+            [FieldProblem(field="since", message="must be before until", type="out_of_order")],
+        )
+    return Window(start, end)
+
+
+def bounding_box(
+    bbox: Annotated[
+        str | None, Query(description="west,south,east,north in degrees (WGS 84)")
+    ] = None,
+) -> BBox | None:
+    if bbox is None:
+        return None
+    parts = bbox.split(",")
+    problem = None
+    try:
+        w, s, e, n = (float(p) for p in parts)
+    except ValueError:
+        problem = f"bbox {bbox!r} is not four numbers west,south,east,north"
+    else:
+        if not (-180 <= w < e <= 180 and -90 <= s < n <= 90):
+            problem = (
+                f"bbox {bbox!r}: need -180 <= west < east <= 180 and -90 <= south < north <= 90"
+            )
+    if problem:
+        raise InvalidInputError(
+            problem, [FieldProblem(field="bbox", message=problem, type="value_error")]
+        )
+    return (w, s, e, n)
+
+
+def fresh_maps(session: SessionDep, settings: SettingsDep) -> None:
+    """Bring the map aggregates up to date (within ``REFRESH_BUDGET_S``)."""
+    map_refresh.refresh_pending(session, settings.mu_threshold, budget_s=REFRESH_BUDGET_S)
+
+
+WindowDep = Annotated[Window, Depends(time_window)]
+BBoxDep = Annotated[BBox | None, Depends(bounding_box)]
+Fresh = Annotated[None, Depends(fresh_maps)]
+
+
+def geojson_response(body: str | dict[str, Any]) -> Response:
+    if isinstance(body, str):
+        return Response(content=body, media_type=GEOJSON)
+    return JSONResponse(content=body, media_type=GEOJSON)
+
+
+@router.get(
+    MAPS + "/pieces",
+    response_model=PieceCollection,
+    summary="Road friction map: route pieces (≤ 50 m) with latest and lowest μ in a window",
+    description="Each piece of each route in the bbox with the latest μ and the minimum μ "
+    "observed in the window, when and by which truck it was last observed, and whether "
+    "material landed on it. Observations count for a piece when within 15 m of it.",
+    responses={200: {"content": {GEOJSON: {}}}, **problem_responses(401, 403, 422)},
+)
+def get_pieces(
+    _: Reader,
+    __: Fresh,
+    session: SessionDep,
+    settings: SettingsDep,
+    window: WindowDep,
+    bbox: BBoxDep,
+    route_id: Annotated[int | None, Query(description="only this route's pieces")] = None,
+    observed_only: Annotated[bool, Query(description="leave out unobserved pieces")] = False,
+) -> Response:
+    body = friction_map.pieces_geojson(
+        session, window, bbox, settings.mu_threshold, route_id=route_id, observed_only=observed_only
+    )
+    return geojson_response(body)
+
+
+@router.get(
+    MAPS + "/observations",
+    response_model=ObservationCollection,
+    summary="Raw observations in a bbox and time window, paged in time order",
+    responses={200: {"content": {GEOJSON: {}}}, **problem_responses(401, 403, 422)},
+)
+def get_observations(
+    _: Reader,
+    session: SessionDep,
+    window: WindowDep,
+    bbox: BBoxDep,
+    run_id: Annotated[int | None, Query(description="only this run")] = None,
+    limit: Annotated[int, Query(ge=1, le=10_000)] = 1000,
+    cursor: Annotated[str | None, Query(description="next_cursor of the previous page")] = None,
+) -> Response:
+    rows, nxt = friction_map.observation_rows(
+        session, window, bbox, limit=limit, cursor=cursor, run_id=run_id
+    )
+    return geojson_response(friction_map.observations_geojson(rows, nxt))
+
+
+@router.get(
+    MAPS + "/spots",
+    response_model=SpotCollection,
+    summary="Slippery spots (μ below the threshold) with their treatment status",
+    description="Contiguous stretches of a run with μ below the server's threshold "
+    "(FRICTIONMAP_MU_THRESHOLD, default 0.4), with length, when and by which truck, and "
+    "whether material landed on them (fully, partly, not; untreated length), judged from "
+    "where material landed: the applicator's position behind the wheel and its delay.",
+    responses={200: {"content": {GEOJSON: {}}}, **problem_responses(401, 403, 422)},
+)
+def get_spots(
+    _: Reader,
+    __: Fresh,
+    session: SessionDep,
+    window: WindowDep,
+    bbox: BBoxDep,
+    untreated: Annotated[bool, Query(description="only spots not fully treated")] = False,
+    truck_id: Annotated[int | None, Query()] = None,
+    run_id: Annotated[int | None, Query()] = None,
+    min_length_m: Annotated[float, Query(ge=0)] = 0.0,
+    limit: Annotated[int, Query(ge=1, le=5000)] = 500,
+    offset: Annotated[int, Query(ge=0)] = 0,
+) -> Response:
+    body = friction_map.spots_geojson(
+        session,
+        window,
+        bbox,
+        untreated=untreated,
+        truck_id=truck_id,
+        run_id=run_id,
+        min_length_m=min_length_m,
+        limit=limit,
+        offset=offset,
+    )
+    return geojson_response(body)
+
+
+@router.get(
+    MAPS + "/figures",
+    response_model=FleetFigures,
+    summary="Fleet figures: km driven, km below the threshold, share treated, untreated spots",
+    responses=problem_responses(401, 403, 422),
+)
+def get_fleet_figures(
+    _: Reader, __: Fresh, session: SessionDep, settings: SettingsDep, window: WindowDep
+) -> dict[str, Any]:
+    return fleet_figures.fleet_figures(session, window, settings.mu_threshold)
+
+
+@router.get(
+    "/segments",
+    response_model=SegmentFeatureCollection,
+    summary="All treatment segments (in a bbox) as GeoJSON, for maps",
+    responses={200: {"content": {GEOJSON: {}}}, **problem_responses(401, 403, 422)},
+)
+def get_segments(_: Reader, session: SessionDep, bbox: BBoxDep) -> Response:
+    return geojson_response(route_service.segments_geojson(session, bbox))

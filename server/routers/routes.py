@@ -1,0 +1,179 @@
+"""Routes and treatment segments (the report's §3.6 map creation, server side).
+
+Operators (and admins) edit; supervisors read.
+"""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, Response, status
+
+from server.auth import Editor, Reader
+from server.deps import SessionDep, SettingsDep
+from server.errors import problem_responses
+from server.schemas.routes import (
+    PackageVersion,
+    PublishOut,
+    RouteCreate,
+    RouteFromRun,
+    RouteOut,
+    RoutePage,
+    RoutePatch,
+    SegmentIn,
+    SegmentOut,
+    SegmentPatch,
+    TruckAssignment,
+)
+from server.services import route_package
+from server.services import routes as service
+
+router = APIRouter(prefix="/api/v1/routes", tags=["routes"])
+
+
+@router.get(
+    "", response_model=RoutePage, summary="List routes", responses=problem_responses(401, 403)
+)
+def list_routes(_: Reader, session: SessionDep) -> RoutePage:
+    return service.list_routes(session)
+
+
+@router.post(
+    "",
+    response_model=RouteOut,
+    status_code=status.HTTP_201_CREATED,
+    summary="Create a route from a line (drawn, or a recorded track with auto segments)",
+    responses=problem_responses(401, 403, 409, 422),
+)
+def create_route(data: RouteCreate, _: Editor, session: SessionDep) -> RouteOut:
+    return service.create_route(session, data)
+
+
+@router.post(
+    "/from-run",
+    response_model=RouteOut,
+    status_code=status.HTTP_201_CREATED,
+    summary="Create a route from a recorded run's GPS track, with automatic curve segments",
+    description="The track is projected to a local transverse Mercator, smoothed, and its "
+    "curvature computed; stretches with a radius below `auto.curve_radius_max_m` become "
+    "`auto` curve segments with `params.radius_m`. Observations carry no altitude, so no "
+    "grade segments come from a run: POST /api/v1/routes with a 3-D line and "
+    "`auto_segments: true` for those.",
+    responses=problem_responses(401, 403, 409, 422),
+)
+def create_route_from_run(data: RouteFromRun, _: Editor, session: SessionDep) -> RouteOut:
+    return service.create_route_from_run(session, data)
+
+
+@router.get(
+    "/{route_id}",
+    response_model=RouteOut,
+    summary="A route with its segments",
+    responses=problem_responses(401, 403, 404, 422),
+)
+def get_route(route_id: int, _: Reader, session: SessionDep) -> RouteOut:
+    return service.get_route(session, route_id)
+
+
+@router.patch(
+    "/{route_id}",
+    response_model=RouteOut,
+    summary="Rename, describe or re-draw a route; optionally regenerate its auto segments",
+    responses=problem_responses(401, 403, 404, 409, 422),
+)
+def update_route(route_id: int, data: RoutePatch, _: Editor, session: SessionDep) -> RouteOut:
+    return service.update_route(session, route_id, data)
+
+
+@router.delete(
+    "/{route_id}",
+    status_code=status.HTTP_204_NO_CONTENT,
+    response_class=Response,
+    summary="Delete a route, its segments and its road pieces",
+    responses=problem_responses(401, 403, 404, 422),
+)
+def delete_route(route_id: int, _: Editor, session: SessionDep) -> Response:
+    service.delete_route(session, route_id)
+    return Response(status_code=status.HTTP_204_NO_CONTENT)
+
+
+@router.put(
+    "/{route_id}/trucks",
+    response_model=RouteOut,
+    summary="Set the trucks that drive this route (besides each truck's main route)",
+    responses=problem_responses(401, 403, 404, 422),
+)
+def assign_trucks(route_id: int, data: TruckAssignment, _: Editor, session: SessionDep) -> RouteOut:
+    return service.assign_trucks(session, route_id, data.truck_ids)
+
+
+@router.post(
+    "/{route_id}/publish",
+    response_model=PublishOut,
+    summary="Build the route packages of the route's trucks now; their versions",
+    description="Packages are versioned by content anyway (an edit makes a new version on "
+    "the next download); publishing builds them at once so the editor can show the version.",
+    responses=problem_responses(401, 403, 404, 422),
+)
+def publish(route_id: int, _: Editor, session: SessionDep, settings: SettingsDep) -> PublishOut:
+    route = service.get_route(session, route_id)
+    trucks = []
+    for truck_id in route.truck_ids:
+        pkg = route_package.route_package(session, truck_id, settings.mu_threshold)
+        trucks.append(PackageVersion(truck_id=truck_id, version=pkg.version, etag=pkg.etag))
+    version = max((t.version for t in trucks), default=None)
+    return PublishOut(route_id=route_id, version=version, trucks=trucks)
+
+
+@router.get(
+    "/{route_id}/segments",
+    response_model=list[SegmentOut],
+    summary="A route's treatment segments in order along it",
+    responses=problem_responses(401, 403, 404, 422),
+)
+def list_segments(route_id: int, _: Reader, session: SessionDep) -> list[SegmentOut]:
+    return service.list_segments(session, route_id)
+
+
+@router.post(
+    "/{route_id}/segments",
+    response_model=SegmentOut,
+    status_code=status.HTTP_201_CREATED,
+    summary="Add a manual treatment segment (by start_m/end_m or a line along the route)",
+    responses=problem_responses(401, 403, 404, 422),
+)
+def add_segment(route_id: int, data: SegmentIn, _: Editor, session: SessionDep) -> SegmentOut:
+    return service.add_segment(session, route_id, data)
+
+
+@router.get(
+    "/{route_id}/segments/{segment_id}",
+    response_model=SegmentOut,
+    summary="One treatment segment",
+    responses=problem_responses(401, 403, 404, 422),
+)
+def get_segment(route_id: int, segment_id: int, _: Reader, session: SessionDep) -> SegmentOut:
+    return service.get_segment(session, route_id, segment_id)
+
+
+@router.patch(
+    "/{route_id}/segments/{segment_id}",
+    response_model=SegmentOut,
+    summary="Change a segment: kind, extent, parameters, enabled (moving an auto one makes "
+    "it manual)",
+    responses=problem_responses(401, 403, 404, 422),
+)
+def update_segment(
+    route_id: int, segment_id: int, data: SegmentPatch, _: Editor, session: SessionDep
+) -> SegmentOut:
+    return service.update_segment(session, route_id, segment_id, data)
+
+
+@router.delete(
+    "/{route_id}/segments/{segment_id}",
+    status_code=status.HTTP_204_NO_CONTENT,
+    response_class=Response,
+    summary="Delete a treatment segment",
+    responses=problem_responses(401, 403, 404, 422),
+)
+def delete_segment(route_id: int, segment_id: int, _: Editor, session: SessionDep) -> Response:
+    service.delete_segment(session, route_id, segment_id)
+    return Response(status_code=status.HTTP_204_NO_CONTENT)

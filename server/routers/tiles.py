@@ -1,0 +1,46 @@
+"""Vector tiles of the friction map (Mapbox Vector Tile, web Mercator z/x/y)."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, Path, Query, Response
+
+from server.auth import Reader
+from server.deps import SessionDep
+from server.errors import problem_responses
+from server.routers.maps import Fresh, WindowDep
+from server.services import tiles as tile_service
+
+router = APIRouter(prefix="/api/v1/maps/tiles", tags=["maps"])
+
+MVT = "application/vnd.mapbox-vector-tile"
+
+
+@router.get(
+    "/{z}/{x}/{y}.mvt",
+    summary="A vector tile of road pieces and observations for a time window",
+    description="Layers: `pieces` (latest_mu, min_mu, last_observed_at in Unix seconds, "
+    "last_truck_id, treated) and `observations` (from zoom 15 each observation with mu, t, "
+    "run_id, applicator_on; below, one point per 16-pixel cell with min_mu, mu and count). "
+    "An empty tile is an empty body.",
+    response_class=Response,
+    responses={
+        200: {"content": {MVT: {"schema": {"type": "string", "format": "binary"}}}},
+        **problem_responses(401, 403, 422),
+    },
+)
+def get_tile(
+    _: Reader,
+    __: Fresh,
+    session: SessionDep,
+    window: WindowDep,
+    z: Annotated[int, Path(ge=0, le=22)],
+    x: Annotated[int, Path(ge=0)],
+    y: Annotated[int, Path(ge=0)],
+    layers: Annotated[
+        str, Query(description="comma-separated: pieces, observations")
+    ] = "pieces,observations",
+) -> Response:
+    body = tile_service.tile(session, z, x, y, window, tile_service.parse_layers(layers))
+    return Response(content=body, media_type=MVT, headers={"Cache-Control": "max-age=30"})

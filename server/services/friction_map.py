@@ -1,0 +1,244 @@
+"""The road friction map, raw observations, slippery spots and fleet figures, from PostGIS.
+
+Time windows are half-open ``[since, until)``. The aggregated products (pieces, figures)
+are kept per UTC hour, so for them the window is widened to whole hours: from the hour
+``since`` falls in up to the end of the hour ``until`` falls in. Raw observations and
+spots use the exact window. JSON for large answers is built in SQL.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from datetime import datetime
+from typing import Any
+
+from sqlalchemy import text
+from sqlalchemy.orm import Session
+
+from server.errors import FieldProblem, InvalidInputError
+
+BBox = tuple[float, float, float, float]
+
+
+@dataclass(frozen=True)
+class Window:
+    since: datetime
+    until: datetime
+
+    def members(self) -> dict[str, str]:
+        return {"since": self.since.isoformat(), "until": self.until.isoformat()}
+
+
+def _bbox_params(bbox: BBox | None) -> dict[str, float | None]:
+    return dict(zip("wsen", bbox or (None, None, None, None), strict=True))
+
+
+PIECE_AGG_SQL = """
+agg AS (
+    SELECT st.piece_id,
+           min(st.min_mu) AS min_mu,
+           sum(st.n) AS n,
+           bool_or(st.treated) AS treated,
+           (array_agg(st.last_mu ORDER BY st.last_t DESC))[1] AS latest_mu,
+           max(st.last_t) AS last_t,
+           (array_agg(st.truck_id ORDER BY st.last_t DESC))[1] AS truck_id
+    FROM road_piece_stats st JOIN pcs ON pcs.id = st.piece_id
+    WHERE st.hour >= date_trunc('hour', CAST(:since AS timestamptz), 'UTC')
+      AND st.hour < :until
+    GROUP BY st.piece_id
+)"""
+
+_PIECES_SQL = f"""
+WITH pcs AS (
+    SELECT p.id, p.route_id, p.seq, p.start_m, p.end_m, p.geom FROM road_pieces p
+    WHERE (CAST(:w AS float8) IS NULL OR p.geom && ST_MakeEnvelope(:w, :s, :e, :n, 4326))
+      AND (CAST(:route AS int) IS NULL OR p.route_id = :route)
+), {PIECE_AGG_SQL}
+SELECT coalesce(json_agg(json_build_object(
+    'type', 'Feature', 'id', pcs.id,
+    'geometry', ST_AsGeoJSON(pcs.geom, 7)::json,
+    'properties', json_build_object(
+        'piece_id', pcs.id, 'route_id', pcs.route_id, 'seq', pcs.seq,
+        'start_m', round(pcs.start_m::numeric, 2), 'end_m', round(pcs.end_m::numeric, 2),
+        'latest_mu', agg.latest_mu, 'min_mu', agg.min_mu, 'observations', coalesce(agg.n, 0),
+        'last_observed_at', agg.last_t, 'last_truck_id', agg.truck_id, 'last_truck', t.name,
+        'treated', coalesce(agg.treated, false))
+    ) ORDER BY pcs.route_id, pcs.seq), '[]'::json)::text
+FROM pcs LEFT JOIN agg ON agg.piece_id = pcs.id LEFT JOIN trucks t ON t.id = agg.truck_id
+WHERE (NOT :observed_only OR agg.piece_id IS NOT NULL)
+"""
+
+
+def pieces_features_json(
+    session: Session,
+    window: Window,
+    bbox: BBox | None,
+    *,
+    route_id: int | None = None,
+    observed_only: bool = False,
+) -> str:
+    """The pieces' GeoJSON features (a JSON array, as text)."""
+    return str(
+        session.execute(
+            text(_PIECES_SQL),
+            {
+                **_bbox_params(bbox),
+                "since": window.since,
+                "until": window.until,
+                "route": route_id,
+                "observed_only": observed_only,
+            },
+        ).scalar_one()
+    )
+
+
+def pieces_geojson(
+    session: Session, window: Window, bbox: BBox | None, threshold: float, **kw: Any
+) -> str:
+    meta = json.dumps({**window.members(), "mu_threshold": threshold, "resolution": "hour"})
+    features = pieces_features_json(session, window, bbox, **kw)
+    return f'{{"type": "FeatureCollection", "features": {features}, "meta": {meta}}}'
+
+
+# ---- raw observations ------------------------------------------------------------------------
+
+_OBS_SQL = """
+SELECT o.run_id, o.t, ST_X(o.geom) AS lon, ST_Y(o.geom) AS lat, o.mu, o.speed_mps,
+       o.heading_deg, o.applicator_on, o.applicator_reason, o.quality, o.fix_time,
+       r.truck_id
+FROM observations o JOIN runs r ON r.id = o.run_id
+WHERE o.t >= :since AND o.t < :until
+  AND (CAST(:w AS float8) IS NULL OR o.geom && ST_MakeEnvelope(:w, :s, :e, :n, 4326))
+  AND (CAST(:run AS bigint) IS NULL OR o.run_id = :run)
+  AND (CAST(:ct AS timestamptz) IS NULL OR (o.t, o.run_id) > (:ct, :cr))
+ORDER BY o.t, o.run_id
+LIMIT :limit
+"""
+
+
+def parse_cursor(cursor: str | None) -> tuple[datetime | None, int | None]:
+    if not cursor:
+        return None, None
+    try:
+        t_text, run_text = cursor.rsplit("|", 1)
+        return datetime.fromisoformat(t_text), int(run_text)
+    except ValueError as exc:
+        raise InvalidInputError(
+            f"cursor {cursor!r} is not one this server made",
+            [
+                FieldProblem(
+                    field="cursor", message="give next_cursor unchanged", type="value_error"
+                )
+            ],
+        ) from exc
+
+
+def observation_rows(
+    session: Session,
+    window: Window,
+    bbox: BBox | None,
+    *,
+    limit: int,
+    cursor: str | None = None,
+    run_id: int | None = None,
+) -> tuple[list[dict[str, Any]], str | None]:
+    """Observations in time order, one page; the cursor for the next page or None."""
+    ct, cr = parse_cursor(cursor)
+    rows = (
+        session.execute(
+            text(_OBS_SQL),
+            {
+                **_bbox_params(bbox),
+                "since": window.since,
+                "until": window.until,
+                "run": run_id,
+                "ct": ct,
+                "cr": cr,
+                "limit": limit + 1,
+            },
+        )
+        .mappings()
+        .all()
+    )
+    more = len(rows) > limit
+    page = [dict(r) for r in rows[:limit]]
+    nxt = f"{page[-1]['t'].isoformat()}|{page[-1]['run_id']}" if more and page else None
+    return page, nxt
+
+
+def observations_geojson(rows: list[dict[str, Any]], next_cursor: str | None) -> dict[str, Any]:
+    features = []
+    for r in rows:
+        props = {k: v for k, v in r.items() if k not in ("lon", "lat")}
+        for k in ("t", "fix_time"):
+            props[k] = props[k].isoformat() if props[k] is not None else None
+        features.append(
+            {
+                "type": "Feature",
+                "geometry": {"type": "Point", "coordinates": [r["lon"], r["lat"]]},
+                "properties": props,
+            }
+        )
+    return {"type": "FeatureCollection", "features": features, "next_cursor": next_cursor}
+
+
+# ---- slippery spots --------------------------------------------------------------------------
+
+_SPOTS_WHERE = """
+FROM slippery_spots sp JOIN trucks tr ON tr.id = sp.truck_id
+WHERE sp.t_end >= :since AND sp.t_start < :until
+  AND (CAST(:w AS float8) IS NULL OR sp.geom && ST_MakeEnvelope(:w, :s, :e, :n, 4326))
+  AND (NOT :untreated OR sp.status <> 'fully')
+  AND (CAST(:truck AS int) IS NULL OR sp.truck_id = :truck)
+  AND (CAST(:run AS bigint) IS NULL OR sp.run_id = :run)
+  AND sp.length_m >= :min_len
+"""
+
+_SPOTS_SQL = f"""
+WITH page AS (
+    SELECT sp.*, tr.name AS truck_name {_SPOTS_WHERE}
+    ORDER BY sp.t_start DESC, sp.id DESC LIMIT :limit OFFSET :offset
+)
+SELECT coalesce(json_agg(json_build_object(
+    'type', 'Feature', 'id', id, 'geometry', ST_AsGeoJSON(geom, 7)::json,
+    'properties', json_build_object(
+        'spot_id', id, 'run_id', run_id, 'truck_id', truck_id, 'truck', truck_name,
+        'seen_at', t_start, 'seen_until', t_end,
+        'start_m', round(start_m::numeric, 2), 'end_m', round(end_m::numeric, 2),
+        'length_m', round(length_m::numeric, 2), 'min_mu', min_mu, 'mu_threshold', threshold,
+        'treatment', status, 'treated_m', round(treated_m::numeric, 2),
+        'untreated_m', round(untreated_m::numeric, 2))
+    ) ORDER BY t_start DESC, id DESC), '[]'::json)::text
+FROM page
+"""
+
+
+def spots_geojson(
+    session: Session,
+    window: Window,
+    bbox: BBox | None,
+    *,
+    untreated: bool = False,
+    truck_id: int | None = None,
+    run_id: int | None = None,
+    min_length_m: float = 0.0,
+    limit: int = 500,
+    offset: int = 0,
+) -> str:
+    """Slippery spots seen in the window, newest first, as a GeoJSON FeatureCollection."""
+    params = {
+        **_bbox_params(bbox),
+        "since": window.since,
+        "until": window.until,
+        "untreated": untreated,
+        "truck": truck_id,
+        "run": run_id,
+        "min_len": min_length_m,
+        "limit": limit,
+        "offset": offset,
+    }
+    features = session.execute(text(_SPOTS_SQL), params).scalar_one()
+    total = session.execute(text(f"SELECT count(*) {_SPOTS_WHERE}"), params).scalar_one()
+    meta = json.dumps({**window.members(), "total": total, "limit": limit, "offset": offset})
+    return f'{{"type": "FeatureCollection", "features": {features}, "meta": {meta}}}'

@@ -1,0 +1,340 @@
+"""Keeping the friction-map aggregates up to date, run by run.
+
+Statement triggers on ``observations`` and ``applicator_events`` queue every run that got
+rows (``map_refresh_queue``). A refresh takes queued runs one at a time and recomputes
+everything derived from that run, so reprocessing is harmless and a late batch simply
+queues its run again:
+
+* the run's distance along its track, where its material landed (applicator position
+  ``wheel_to_applicator_m`` behind the wheel, the applicator's delay, and for a
+  conventional spinner the forward throw while the material falls; report §3.3), its
+  slippery spots and their treatment (``slippery_spots``);
+* km driven and km below the threshold per UTC hour (``run_hour_stats``);
+* its observations snapped to the road pieces of every route within ``SNAP_TOLERANCE_M``,
+  aggregated per piece and hour (``road_piece_stats``).
+
+The queue row is deleted *before* the run is read, in the same transaction, so an upload
+that commits meanwhile queues the run again instead of being lost.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass
+from datetime import UTC, datetime, timedelta
+
+import numpy as np
+from numpy.typing import NDArray
+from sqlalchemy import text
+from sqlalchemy.orm import Session
+
+from domain.vocabulary import ApplicatorKind
+from server.services import slippery_spots as spots_logic
+
+log = logging.getLogger(__name__)
+
+SNAP_TOLERANCE_M = 15.0
+"""an observation farther than this from every piece of a route is not on that route"""
+APPLICATOR_DELAY_S = 0.387
+"""applicator hardware delay (command to material on the road), report §3.3 (as the agent)"""
+CONVENTIONAL_DROP_HEIGHT_M = 1.35
+"""spinner fall height fitted to report §3.3's +20 ft at 26 mph (as the agent's landing model)"""
+MAX_STEP_M = 100.0
+"""consecutive observations farther apart than this are a gap, not distance driven"""
+_G_MS2 = 9.80665
+
+
+@dataclass(frozen=True)
+class RunGeometry:
+    """Where a truck's material lands relative to its friction wheel."""
+
+    wheel_to_applicator_m: float
+    applicator_kind: ApplicatorKind
+
+    @property
+    def landing_delay_s(self) -> float:
+        """Time from command to material on the road, counted where it lands: the hardware
+        delay, plus for a conventional spinner the fall during which the material keeps the
+        truck's speed (so it lands that much further forward; report §3.3, Fig 3.14)."""
+        fall = 0.0
+        if self.applicator_kind is ApplicatorKind.CONVENTIONAL:
+            fall = math.sqrt(2 * CONVENTIONAL_DROP_HEIGHT_M / _G_MS2)
+        return APPLICATOR_DELAY_S + fall
+
+
+@dataclass
+class RunData:
+    truck_id: int
+    geometry: RunGeometry
+    t: list[datetime]
+    t_s: NDArray[np.float64]
+    lon: NDArray[np.float64]
+    lat: NDArray[np.float64]
+    mu: NDArray[np.float64]
+    applicator_on: NDArray[np.bool_]
+    events: list[tuple[float, bool]]
+
+
+def pending_runs(session: Session) -> int:
+    return int(session.execute(text("SELECT count(*) FROM map_refresh_queue")).scalar_one())
+
+
+def queue_runs_near(session: Session, route_id: int) -> None:
+    """Queue every run with observations near a route (its pieces changed)."""
+    session.execute(
+        text(
+            "INSERT INTO map_refresh_queue (run_id) "
+            "SELECT DISTINCT o.run_id FROM observations o, routes r "
+            "WHERE r.id = :rid AND ST_DWithin(o.geom, ST_Force2D(r.geom), :deg) "
+            "ON CONFLICT (run_id) DO NOTHING"
+        ),
+        {"rid": route_id, "deg": SNAP_TOLERANCE_M / 60_000},
+    )
+
+
+def queue_all_runs(session: Session) -> None:
+    """Queue every run (e.g. after the μ threshold setting changed)."""
+    session.execute(
+        text("INSERT INTO map_refresh_queue (run_id) SELECT id FROM runs ON CONFLICT DO NOTHING")
+    )
+
+
+def refresh_pending(
+    session: Session, threshold: float, *, budget_s: float | None = None
+) -> tuple[int, int]:
+    """Process queued runs, each in its own transaction, until the queue is empty or
+    ``budget_s`` has passed. Returns (runs processed, runs still queued)."""
+    started = time.monotonic()
+    done = 0
+    while budget_s is None or time.monotonic() - started < budget_s:
+        run_id = session.execute(
+            text(
+                "DELETE FROM map_refresh_queue WHERE run_id = ("
+                " SELECT run_id FROM map_refresh_queue ORDER BY queued_at, run_id"
+                " LIMIT 1 FOR UPDATE SKIP LOCKED) RETURNING run_id"
+            )
+        ).scalar_one_or_none()
+        if run_id is None:
+            session.commit()
+            return done, 0
+        try:
+            refresh_run(session, run_id, threshold)
+            session.commit()
+        except Exception:
+            session.rollback()
+            log.exception("map refresh of run %s failed; it stays queued", run_id)
+            raise
+        done += 1
+    return done, pending_runs(session)
+
+
+def _load_run(session: Session, run_id: int) -> RunData | None:
+    meta = session.execute(
+        text(
+            "SELECT r.truck_id, t.wheel_to_applicator_m, t.applicator_kind "
+            "FROM runs r JOIN trucks t ON t.id = r.truck_id WHERE r.id = :r"
+        ),
+        {"r": run_id},
+    ).one_or_none()
+    if meta is None:
+        return None
+    rows = session.execute(
+        text(
+            "SELECT t, ST_X(geom), ST_Y(geom), mu, applicator_on FROM observations "
+            "WHERE run_id = :r ORDER BY t"
+        ),
+        {"r": run_id},
+    ).all()
+    t0 = rows[0][0] if rows else datetime(2000, 1, 1, tzinfo=UTC)
+    events = [
+        ((t - t0).total_seconds(), ev == "applicator_on")
+        for t, ev in session.execute(
+            text("SELECT t, event FROM applicator_events WHERE run_id = :r ORDER BY t, id"),
+            {"r": run_id},
+        ).all()
+    ]
+    cols: list[tuple[object, ...]] = list(zip(*rows, strict=True)) if rows else [()] * 5
+    times: list[datetime] = list(cols[0])  # type: ignore[arg-type]
+    return RunData(
+        truck_id=meta[0],
+        geometry=RunGeometry(float(meta[1]), ApplicatorKind(meta[2])),
+        t=times,
+        t_s=np.asarray([(t - t0).total_seconds() for t in times], dtype=float),
+        lon=np.asarray(cols[1], dtype=float),
+        lat=np.asarray(cols[2], dtype=float),
+        mu=np.asarray(cols[3], dtype=float),
+        applicator_on=np.asarray(cols[4], dtype=bool),
+        events=events,
+    )
+
+
+def refresh_run(session: Session, run_id: int, threshold: float) -> None:
+    """Recompute the run's spots, hourly figures and piece aggregates (in the caller's
+    transaction)."""
+    for table in ("slippery_spots", "run_hour_stats", "road_piece_stats"):
+        session.execute(text(f"DELETE FROM {table} WHERE run_id = :r"), {"r": run_id})
+    run = _load_run(session, run_id)
+    if run is None or run.t_s.size == 0:
+        return
+    s = spots_logic.run_distance_m(run.lon, run.lat)
+    if run.events:
+        on = spots_logic.on_intervals_from_events(run.events, float(run.t_s[-1]))
+    else:
+        on = spots_logic.on_intervals_from_flags(run.t_s, run.applicator_on)
+    landed = spots_logic.landed_intervals_m(
+        run.t_s,
+        s,
+        on,
+        wheel_to_applicator_m=run.geometry.wheel_to_applicator_m,
+        delay_s=run.geometry.landing_delay_s,
+    )
+    stretches = spots_logic.find_stretches(s, run.mu, threshold, max_sample_gap_m=MAX_STEP_M)
+    low_by_hour = _store_spots(session, run_id, run, s, stretches, landed, threshold)
+    _store_hour_stats(session, run_id, run, s, low_by_hour)
+    _store_piece_stats(session, run_id, run, spots_logic.treated_mask(s, landed))
+
+
+def _hour(t: datetime) -> datetime:
+    return t.astimezone(UTC).replace(minute=0, second=0, microsecond=0)
+
+
+def _store_spots(
+    session: Session,
+    run_id: int,
+    run: RunData,
+    s: NDArray[np.float64],
+    stretches: list[spots_logic.Stretch],
+    landed: list[tuple[float, float]],
+    threshold: float,
+) -> dict[datetime, tuple[float, float]]:
+    """Insert the run's spots; return (low m, treated low m) by the hour each spot starts."""
+    low: dict[datetime, tuple[float, float]] = {}
+    rows = []
+    for st in stretches:
+        cov = spots_logic.coverage(st.start_m, st.end_m, landed)
+        inner = [k for k in range(st.i0, st.i1 + 1) if st.start_m < s[k] < st.end_m]
+        ss = np.asarray([st.start_m, *s[inner].tolist(), st.end_m])
+        lon = np.interp(ss, s, run.lon)
+        lat = np.interp(ss, s, run.lat)
+        t_a, t_b = np.interp([st.start_m, st.end_m], s, run.t_s)
+        t_start = _at(run, float(t_a))
+        t_end = _at(run, float(t_b))
+        wkt = (
+            "LINESTRING("
+            + ", ".join(f"{x:.8f} {y:.8f}" for x, y in zip(lon, lat, strict=True))
+            + ")"
+        )
+        rows.append(
+            {
+                "run": run_id,
+                "truck": run.truck_id,
+                "t0": t_start,
+                "t1": t_end,
+                "a": st.start_m,
+                "b": st.end_m,
+                "len": st.length_m,
+                "mu": st.min_mu,
+                "thr": threshold,
+                "status": cov.status.value,
+                "tm": cov.treated_m,
+                "um": cov.untreated_m,
+                "wkt": wkt,
+            }
+        )
+        h = _hour(t_start)
+        lm, tm = low.get(h, (0.0, 0.0))
+        low[h] = (lm + st.length_m, tm + cov.treated_m)
+    if rows:
+        session.execute(
+            text(
+                "INSERT INTO slippery_spots (run_id, truck_id, t_start, t_end, start_m, end_m, "
+                "length_m, min_mu, threshold, status, treated_m, untreated_m, geom) VALUES "
+                "(:run, :truck, :t0, :t1, :a, :b, :len, :mu, :thr, :status, :tm, :um, "
+                "ST_GeomFromText(:wkt, 4326))"
+            ),
+            rows,
+        )
+    return low
+
+
+def _at(run: RunData, t_s: float) -> datetime:
+    return run.t[0] + timedelta(seconds=t_s)
+
+
+def _store_hour_stats(
+    session: Session,
+    run_id: int,
+    run: RunData,
+    s: NDArray[np.float64],
+    low_by_hour: dict[datetime, tuple[float, float]],
+) -> None:
+    step = np.diff(s, prepend=s[0])
+    step[step > MAX_STEP_M] = 0.0
+    dist: dict[datetime, float] = {}
+    for t, d in zip(run.t, step.tolist(), strict=True):
+        h = _hour(t)
+        dist[h] = dist.get(h, 0.0) + d
+    for h in low_by_hour:
+        dist.setdefault(h, 0.0)
+    rows = [
+        {
+            "run": run_id,
+            "hour": h,
+            "truck": run.truck_id,
+            "d": d,
+            "low": low_by_hour.get(h, (0.0, 0.0))[0],
+            "lt": low_by_hour.get(h, (0.0, 0.0))[1],
+        }
+        for h, d in sorted(dist.items())
+    ]
+    session.execute(
+        text(
+            "INSERT INTO run_hour_stats (run_id, hour, truck_id, distance_m, low_m, low_treated_m) "
+            "VALUES (:run, :hour, :truck, :d, :low, :lt)"
+        ),
+        rows,
+    )
+
+
+_SNAP_SQL = """
+INSERT INTO road_piece_stats
+    (piece_id, hour, run_id, truck_id, n, min_mu, first_t, last_t, last_mu, treated)
+SELECT p.id, date_trunc('hour', o.t, 'UTC'), :run, :truck, count(*), min(o.mu), min(o.t),
+       max(o.t), (array_agg(o.mu ORDER BY o.t DESC))[1], bool_or(o.treated)
+FROM (
+    SELECT u.t, u.mu, u.treated, ST_SetSRID(ST_MakePoint(u.lon, u.lat), 4326) AS g
+    FROM unnest(CAST(:t AS timestamptz[]), CAST(:lon AS float8[]), CAST(:lat AS float8[]),
+                CAST(:mu AS real[]), CAST(:treated AS boolean[])) AS u(t, lon, lat, mu, treated)
+) o
+CROSS JOIN LATERAL (
+    SELECT DISTINCT ON (rp.route_id) rp.id
+    FROM road_pieces rp
+    WHERE rp.geom && ST_Expand(o.g, :deg)
+      AND ST_DWithin(rp.geom::geography, o.g::geography, :tol)
+    ORDER BY rp.route_id, rp.geom <-> o.g
+) p
+GROUP BY p.id, date_trunc('hour', o.t, 'UTC')
+"""
+
+
+def _store_piece_stats(
+    session: Session, run_id: int, run: RunData, treated: NDArray[np.bool_]
+) -> None:
+    lat_max = float(np.abs(run.lat).max())
+    deg = SNAP_TOLERANCE_M / (111_320.0 * max(math.cos(math.radians(lat_max)), 0.05))
+    session.execute(
+        text(_SNAP_SQL),
+        {
+            "run": run_id,
+            "truck": run.truck_id,
+            "t": run.t,
+            "lon": run.lon.tolist(),
+            "lat": run.lat.tolist(),
+            "mu": run.mu.tolist(),
+            "treated": treated.tolist(),
+            "deg": deg,
+            "tol": SNAP_TOLERANCE_M,
+        },
+    )

@@ -1,0 +1,114 @@
+"""Mapbox vector tiles of road pieces and observations (PostGIS ST_AsMVT), web Mercator.
+
+Layer ``pieces``: the road friction map's pieces with ``latest_mu``, ``min_mu``,
+``last_observed_at`` (Unix seconds), ``last_truck_id`` and ``treated`` for the window.
+Layer ``observations``: from zoom ``RAW_ZOOM`` the observations themselves (at most
+``MAX_POINTS``, newest first); below it one point per 16 × 16 tile-pixel cell with the
+cell's ``min_mu``, ``mu`` (mean) and ``count``, so a zoomed-out tile stays small.
+"""
+
+from __future__ import annotations
+
+from sqlalchemy import text
+from sqlalchemy.orm import Session
+
+from server.errors import FieldProblem, InvalidInputError
+from server.services.friction_map import PIECE_AGG_SQL, Window
+
+EXTENT = 4096
+RAW_ZOOM = 15
+MAX_POINTS = 20_000
+CELL_PX = 16
+LAYERS = ("pieces", "observations")
+
+_ENV = """
+env AS (SELECT ST_TileEnvelope(:z, :x, :y) AS e3857,
+               ST_Transform(ST_TileEnvelope(:z, :x, :y), 4326) AS e4326)"""
+
+_PIECES_TILE = f"""
+WITH {_ENV},
+pcs AS (SELECT p.id, p.route_id, p.geom FROM road_pieces p, env WHERE p.geom && env.e4326),
+{PIECE_AGG_SQL},
+mvt AS (
+    SELECT ST_AsMVTGeom(ST_Transform(pcs.geom, 3857), env.e3857, {EXTENT}, 64, true) AS geom,
+           pcs.id AS piece_id, pcs.route_id, agg.latest_mu, agg.min_mu,
+           extract(epoch FROM agg.last_t)::bigint AS last_observed_at,
+           agg.truck_id AS last_truck_id, coalesce(agg.treated, false) AS treated
+    FROM pcs LEFT JOIN agg ON agg.piece_id = pcs.id, env
+)
+SELECT ST_AsMVT(mvt, 'pieces', {EXTENT}, 'geom') FROM mvt
+"""
+
+_OBS_RAW_TILE = f"""
+WITH {_ENV},
+obs AS (
+    SELECT o.geom, o.mu, o.t, o.run_id, o.applicator_on FROM observations o, env
+    WHERE o.geom && env.e4326 AND o.t >= :since AND o.t < :until
+    ORDER BY o.t DESC LIMIT {MAX_POINTS}
+),
+mvt AS (
+    SELECT ST_AsMVTGeom(ST_Transform(obs.geom, 3857), env.e3857, {EXTENT}, 0, true) AS geom,
+           obs.mu, extract(epoch FROM obs.t)::bigint AS t, obs.run_id, obs.applicator_on
+    FROM obs, env
+)
+SELECT ST_AsMVT(mvt, 'observations', {EXTENT}, 'geom') FROM mvt
+"""
+
+_OBS_GRID_TILE = f"""
+WITH {_ENV},
+cells AS (
+    SELECT ST_SnapToGrid(ST_Transform(o.geom, 3857), ST_XMin(env.e3857), ST_YMin(env.e3857),
+                         :cell, :cell) AS g,
+           min(o.mu) AS min_mu, avg(o.mu)::real AS mu, count(*) AS count
+    FROM observations o, env
+    WHERE o.geom && env.e4326 AND o.t >= :since AND o.t < :until
+    GROUP BY 1
+),
+mvt AS (
+    SELECT ST_AsMVTGeom(cells.g, env.e3857, {EXTENT}, 0, true) AS geom,
+           cells.min_mu, cells.mu, cells.count
+    FROM cells, env
+)
+SELECT ST_AsMVT(mvt, 'observations', {EXTENT}, 'geom') FROM mvt
+"""
+
+_WORLD_M = 2 * 20037508.342789244
+
+
+def check_tile(z: int, x: int, y: int) -> None:
+    n = 1 << z
+    for name, v in (("x", x), ("y", y)):
+        if not 0 <= v < n:
+            raise InvalidInputError(
+                f"tile {name}={v} is outside zoom {z} (0..{n - 1})",
+                [FieldProblem(field=name, message=f"must be in 0..{n - 1}", type="out_of_range")],
+            )
+
+
+def parse_layers(value: str) -> tuple[str, ...]:
+    names = tuple(v.strip() for v in value.split(",") if v.strip())
+    for i, name in enumerate(names):
+        if name not in LAYERS:
+            raise InvalidInputError(
+                f"unknown tile layer {name!r}; known: {', '.join(LAYERS)}",
+                [FieldProblem(field="layers", index=i, message="unknown layer", type="enum")],
+            )
+    return names or LAYERS
+
+
+def tile(
+    session: Session, z: int, x: int, y: int, window: Window, layers: tuple[str, ...] = LAYERS
+) -> bytes:
+    """The MVT bytes of tile z/x/y with the requested layers (empty layers are left out)."""
+    check_tile(z, x, y)
+    params = {"z": z, "x": x, "y": y, "since": window.since, "until": window.until}
+    out = b""
+    if "pieces" in layers:
+        out += bytes(session.execute(text(_PIECES_TILE), params).scalar_one() or b"")
+    if "observations" in layers:
+        if z >= RAW_ZOOM:
+            sql, extra = _OBS_RAW_TILE, {}
+        else:
+            sql, extra = _OBS_GRID_TILE, {"cell": _WORLD_M / (1 << z) / EXTENT * CELL_PX}
+        out += bytes(session.execute(text(sql), {**params, **extra}).scalar_one() or b"")
+    return out
