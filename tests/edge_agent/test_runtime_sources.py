@@ -35,7 +35,9 @@ def pty_pair() -> Iterator[tuple[int, str]]:
 
 def test_sensor_line_round_trip_and_errors() -> None:
     line = encode_sensor_line(65535, -812.4, 0.31, math.nan, 0.0)
-    seq, values = parse_sensor_line(line)  # type: ignore[misc]
+    parsed = parse_sensor_line(line)
+    assert not isinstance(parsed, str)
+    seq, values = parsed
     assert seq == 65535
     np.testing.assert_allclose(values[:2], [-812.4, 0.31])
     assert math.isnan(values[2])
@@ -81,6 +83,7 @@ def test_gps_over_a_pty_is_parsed_by_the_nmea_parser(pty_pair: tuple[int, str]) 
     parser = NmeaParser()
     fixes = [f for line in lines for f in parser.feed(line)] + parser.flush()
     assert [f.t for f in fixes] == [T0, T0 + 1]
+    assert fixes[0].speed_mps is not None
     np.testing.assert_allclose(fixes[0].speed_mps, 10.0, rtol=1e-3)
     gps.close()
 
