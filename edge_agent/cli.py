@@ -23,12 +23,14 @@ def _main() -> None:
 
 def _register() -> None:
     # one line per command module; each defines register(app)
-    from edge_agent.commands import calibrate, coverage, replay, run
+    from edge_agent.commands import calibrate, coverage, plot, replay, run, simulate
 
     coverage.register(app)
     replay.register(app)
     calibrate.register(app)
     run.register(app)
+    simulate.register(app)
+    plot.register(app)
 
 
 def main() -> None:

@@ -1,0 +1,45 @@
+"""Physics simulator of the friction wheel (report chapter 2) and its scenario library.
+
+>>> scen = load_scenario("skid_pad_30mph")             # doctest: +SKIP
+>>> result = simulate(scen)                             # doctest: +SKIP
+>>> run_scenario(scen, Path("out/skid30"))              # doctest: +SKIP
+"""
+
+from edge_agent.sim.calibration import calibration_scenario, labels, simulate_calibration
+from edge_agent.sim.engine import SimResult, Truth, simulate
+from edge_agent.sim.output import write_result
+from edge_agent.sim.runner import generate_library, run_scenario
+from edge_agent.sim.scenario import (
+    MPH,
+    SURFACE_MU,
+    Scenario,
+    ScenarioError,
+    library_names,
+    load_scenario,
+    scenario_from_dict,
+    scenario_from_toml,
+    scenario_library,
+)
+from edge_agent.sim.truck import TruckParams
+
+__all__ = [
+    "MPH",
+    "SURFACE_MU",
+    "Scenario",
+    "ScenarioError",
+    "SimResult",
+    "TruckParams",
+    "Truth",
+    "calibration_scenario",
+    "generate_library",
+    "labels",
+    "library_names",
+    "load_scenario",
+    "run_scenario",
+    "scenario_from_dict",
+    "scenario_from_toml",
+    "scenario_library",
+    "simulate",
+    "simulate_calibration",
+    "write_result",
+]

@@ -1,0 +1,91 @@
+"""Writes a simulation: the run log, and beside it the truth and the calibration run.
+
+::
+
+    RUN/
+      meta.json, sensors.csv, gps.nmea   the run log (friction-log/1), as a truck records it
+      truth.csv                          250 Hz: t,distance_m,mu_true,surface,speed_mps,lat,lon,...
+      truth.json                         when the wheel enters and leaves each surface, faults
+      calibration/                       a friction-log/1 run over surveyed stretches
+        meta.json, sensors.csv, gps.nmea, truth.csv, truth.json
+        LABELS.csv                       t_start,t_end,mu of the steady stretches
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from edge_agent.runlog import RunWriter
+
+if TYPE_CHECKING:
+    from edge_agent.sim.engine import SimResult, Truth
+
+TRUTH_COLUMNS = (
+    "t",
+    "distance_m",
+    "mu_true",
+    "surface",
+    "speed_mps",
+    "lat",
+    "lon",
+    "fz_n",
+    "force_lat_n",
+    "a_lat_ms2",
+    "a_long_ms2",
+    "recorded",
+)
+TRUTH_FILE = "truth.csv"
+SUMMARY_FILE = "truth.json"
+LABELS_FILE = "LABELS.csv"
+CALIBRATION_DIR = "calibration"
+
+
+def write_result(result: SimResult, out: Path) -> None:
+    """Write one simulated run (run log, truth, and labels if it has them) into ``out``."""
+    with RunWriter(out, result.meta) as run:
+        run.sensors.write_block(result.sensors)
+        run.gps.write_all(result.sentences)
+    write_truth(result.truth, out / TRUTH_FILE)
+    (out / SUMMARY_FILE).write_text(json.dumps(_jsonable(result.summary), indent=2) + "\n")
+    if result.labels:
+        with (out / LABELS_FILE).open("w", encoding="utf-8", newline="\n") as f:
+            f.write("t_start,t_end,mu\n")
+            for ta, tb, mu in result.labels:
+                f.write(f"{ta:.3f},{tb:.3f},{mu:.3f}\n")
+    result.run_dir = out
+
+
+def write_truth(truth: Truth, path: Path) -> None:
+    cols = [
+        truth.t,
+        truth.distance_m,
+        truth.mu_true,
+        truth.surface,
+        truth.speed_mps,
+        truth.lat,
+        truth.lon,
+        truth.fz_n,
+        truth.force_lat_n,
+        truth.a_lat_ms2,
+        truth.a_long_ms2,
+        truth.recorded.astype(int),
+    ]
+    fmt = "%.3f,%.3f,%.4f,%s,%.3f,%.7f,%.7f,%.1f,%.2f,%.3f,%.3f,%d\n"
+    rows = zip(*(c.tolist() if isinstance(c, np.ndarray) else c for c in cols), strict=True)
+    with path.open("w", encoding="utf-8", newline="\n") as f:
+        f.write(",".join(TRUTH_COLUMNS) + "\n")
+        f.write("".join(fmt % r for r in rows))
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.generic):
+        return x.item()
+    return x
