@@ -5,9 +5,10 @@ from __future__ import annotations
 import csv
 import io
 import json
-from datetime import UTC, datetime
+from datetime import UTC, datetime, timedelta
 from xml.etree import ElementTree as ET
 
+from server.models import Role
 from server.services.exports import (
     FM_NS,
     GPX_NS,
@@ -18,6 +19,7 @@ from server.services.exports import (
     gpx_text,
     point_features,
 )
+from tests.server.map_seed import RunPlan, create_route, upload_run
 
 T0 = datetime(2026, 1, 5, 6, 30, tzinfo=UTC)
 ROWS = [
@@ -57,3 +59,57 @@ def test_gpx_is_valid_xml_with_mu_extensions() -> None:
     assert trkpts[0].find("g:time", ns).text == "2026-01-05T06:30:00Z"
     assert trkpts[0].find("g:extensions/fm:mu", ns).text == "0.310"
     assert trkpts[1].find("g:extensions", ns) is None
+
+
+# ---- the export endpoints on real PostGIS ---------------------------------------------------
+
+
+def _seed(client, accounts) -> int:
+    create_route(client, accounts)
+    return upload_run(
+        client,
+        accounts.headers(Role.TRUCK),
+        RunPlan(datetime.now(UTC) - timedelta(hours=1), [(300.0, 375.0, 0.2)], seed=3),
+        "export-run",
+    )
+
+
+def test_run_exports_in_three_formats(client, accounts) -> None:
+    run_id = _seed(client, accounts)
+    sup = accounts.headers(Role.SUPERVISOR)
+    gj = client.get(f"/api/v1/maps/runs/{run_id}/export.geojson", headers=sup)
+    assert gj.status_code == 200 and gj.headers["content-type"] == "application/geo+json"
+    assert 'filename="run-' in gj.headers["content-disposition"]
+    fc = gj.json()
+    assert len(fc["features"]) == 1000 and fc["truck"] == "plow-1"
+    assert min(f["properties"]["mu"] for f in fc["features"]) < 0.3
+    rows = list(
+        csv.DictReader(
+            io.StringIO(client.get(f"/api/v1/maps/runs/{run_id}/export.csv", headers=sup).text)
+        )
+    )
+    assert len(rows) == 1000 and rows[0]["t"] < rows[-1]["t"]
+    gpx = client.get(f"/api/v1/maps/runs/{run_id}/export.gpx", headers=sup)
+    root = ET.fromstring(gpx.text.split("\n", 1)[1])
+    ns = {"g": GPX_NS, "fm": FM_NS}
+    assert len(root.findall("g:trk/g:trkseg/g:trkpt", ns)) == 1000
+    assert len(root.findall(".//fm:mu", ns)) == 1000
+    assert client.get(f"/api/v1/maps/runs/{run_id}/export.kml", headers=sup).status_code == 422
+    assert client.get("/api/v1/maps/runs/999/export.csv", headers=sup).status_code == 404
+    assert client.get(f"/api/v1/maps/runs/{run_id}/export.csv").status_code == 401
+
+
+def test_map_window_exports_pieces(client, accounts) -> None:
+    _seed(client, accounts)
+    sup = accounts.headers(Role.SUPERVISOR)
+    fc = client.get("/api/v1/maps/export.geojson", headers=sup).json()
+    assert len(fc["features"]) == 20 and "since" in fc
+    rows = list(
+        csv.DictReader(io.StringIO(client.get("/api/v1/maps/export.csv", headers=sup).text))
+    )
+    assert len(rows) == 20 and float(min(r["min_mu"] for r in rows)) < 0.3
+    assert all(-93.27 < float(r["lon"]) < -93.26 for r in rows)
+    root = ET.fromstring(client.get("/api/v1/maps/export.gpx", headers=sup).text.split("\n", 1)[1])
+    ns = {"g": GPX_NS}
+    assert len(root.findall("g:trk", ns)) == 1
+    assert len(root.findall("g:trk/g:trkseg", ns)) == 20

@@ -1,0 +1,106 @@
+"""Route packages: a truck's routes, enabled segments and recent spots, with an ETag."""
+
+from __future__ import annotations
+
+from datetime import UTC, datetime, timedelta
+
+import numpy as np
+from fastapi.testclient import TestClient
+
+from server.models import Role
+from tests.server.fleet import Accounts
+from tests.server.map_seed import ICE, RunPlan, create_route, upload_run
+
+MINE = "/api/v1/routes/packages/mine"
+
+
+def _setup(client: TestClient, accounts: Accounts) -> dict:
+    route = create_route(client, accounts)
+    rid = route["id"]
+    op = accounts.headers(Role.OPERATOR)
+    segs = [
+        client.post(
+            f"/api/v1/routes/{rid}/segments",
+            json={"kind": kind, "start_m": a, "end_m": b, "enabled": enabled},
+            headers=op,
+        ).json()
+        for kind, a, b, enabled in (("stop_sign", 100, 130, True), ("bridge", 600, 680, False))
+    ]
+    accounts.truck("plow-1")
+    accounts.truck("plow-9")  # drives nothing
+    r = client.put(
+        f"/api/v1/routes/{rid}/trucks",
+        json={"truck_ids": [accounts.truck_ids["plow-1"]]},
+        headers=op,
+    )
+    assert r.status_code == 200 and r.json()["truck_ids"] == [accounts.truck_ids["plow-1"]]
+    upload_run(
+        client,
+        accounts.headers(Role.TRUCK, "plow-9"),
+        RunPlan(datetime.now(UTC) - timedelta(hours=2), [(ICE[0], ICE[1], 0.2)], seed=7),
+        "ice",
+    )
+    return {"route": route, "segments": segs}
+
+
+def test_package_has_enabled_segments_and_the_fleets_spots_on_the_route(
+    client: TestClient, accounts: Accounts
+) -> None:
+    data = _setup(client, accounts)
+    r = client.get(MINE, headers=accounts.headers(Role.TRUCK, "plow-1"))
+    assert r.status_code == 200, r.text
+    pkg = r.json()
+    assert pkg["format"] == "route-package/1" and pkg["version"] == 1
+    assert r.headers["etag"] == pkg["etag"]
+    (route,) = pkg["routes"]
+    assert route["id"] == data["route"]["id"]
+    np.testing.assert_allclose(route["length_m"], 1000.0, rtol=1e-3)
+    assert [s["kind"] for s in route["segments"]] == ["stop_sign"]  # the bridge is disabled
+    (spot,) = pkg["slippery_spots"]  # seen by another truck, on this truck's route
+    assert spot["route_id"] == route["id"] and spot["treatment"] == "not"
+    np.testing.assert_allclose([spot["start_m"], spot["end_m"]], ICE, atol=1.0)
+    other = client.get(MINE, headers=accounts.headers(Role.TRUCK, "plow-9")).json()
+    assert other["routes"] == [] and other["slippery_spots"] == []
+
+
+def test_etag_gives_304_until_an_edit_makes_a_new_version(
+    client: TestClient, accounts: Accounts
+) -> None:
+    data = _setup(client, accounts)
+    truck = accounts.headers(Role.TRUCK, "plow-1")
+    first = client.get(MINE, headers=truck)
+    etag = first.headers["etag"]
+    again = client.get(MINE, headers={**truck, "If-None-Match": etag})
+    assert again.status_code == 304 and again.content == b"" and again.headers["etag"] == etag
+    # an operator edits a segment: the next download is a new version
+    rid, seg = data["route"]["id"], data["segments"][1]
+    r = client.patch(
+        f"/api/v1/routes/{rid}/segments/{seg['id']}",
+        json={"enabled": True},
+        headers=accounts.headers(Role.OPERATOR),
+    )
+    assert r.status_code == 200
+    changed = client.get(MINE, headers={**truck, "If-None-Match": etag})
+    assert changed.status_code == 200
+    assert changed.json()["version"] == 2 and changed.headers["etag"] != etag
+    assert [s["kind"] for s in changed.json()["routes"][0]["segments"]] == ["stop_sign", "bridge"]
+    stable = client.get(MINE, headers={**truck, "If-None-Match": changed.headers["etag"]})
+    assert stable.status_code == 304
+    published = client.post(
+        f"/api/v1/routes/{rid}/publish", headers=accounts.headers(Role.OPERATOR)
+    )
+    assert published.json()["version"] == 2
+    route = client.get(f"/api/v1/routes/{rid}", headers=accounts.headers(Role.OPERATOR)).json()
+    assert route["package_version"] == 2
+
+
+def test_who_may_read_packages(client: TestClient, accounts: Accounts) -> None:
+    _setup(client, accounts)
+    truck_id = accounts.truck_ids["plow-1"]
+    by_id = f"/api/v1/routes/packages/{truck_id}"
+    assert client.get(by_id, headers=accounts.headers(Role.SUPERVISOR)).status_code == 200
+    assert client.get(by_id, headers=accounts.headers(Role.TRUCK, "plow-1")).status_code == 403
+    assert client.get(MINE, headers=accounts.headers(Role.SUPERVISOR)).status_code == 403
+    assert client.get(MINE).status_code == 401
+    missing = client.get("/api/v1/routes/packages/9999", headers=accounts.headers(Role.SUPERVISOR))
+    assert missing.status_code == 404

@@ -1,0 +1,246 @@
+"""Routes and treatment segments over HTTP on real PostGIS, with known geometry."""
+
+from __future__ import annotations
+
+import uuid
+from datetime import UTC, datetime, timedelta
+
+import numpy as np
+import pytest
+from fastapi.testclient import TestClient
+
+from server.models import Role
+from tests.server.fleet import Accounts, iso
+from tests.server.map_seed import PROJ, create_route, route_line
+
+OP = Role.OPERATOR
+
+
+def curve_xy(radius_m: float = 200.0, step_m: float = 2.0) -> np.ndarray:
+    """600 m north, a 90° right arc of ``radius_m`` (turning east), 600 m east."""
+    pts = [(0.0, y) for y in np.arange(0.0, 600.0, step_m)]
+    pts += [
+        (radius_m * (1 - np.cos(a)), 600 + radius_m * np.sin(a))
+        for a in np.arange(0.0, np.pi / 2, step_m / radius_m)
+    ]
+    pts += [(radius_m + x, 600 + radius_m) for x in np.arange(0.0, 600.0, step_m)]
+    return np.asarray(pts)
+
+
+def upload_track(client: TestClient, accounts: Accounts, xy: np.ndarray, run: str) -> int:
+    lon, lat = PROJ.inverse(xy[:, 0], xy[:, 1])
+    t0 = datetime.now(UTC) - timedelta(hours=2)
+    obs = [
+        {"t": iso(t0 + timedelta(seconds=0.2 * i)), "lat": float(la), "lon": float(lo), "mu": 0.7}
+        for i, (lo, la) in enumerate(zip(lon, lat, strict=True))
+    ]
+    r = client.post(
+        "/api/v1/uploads",
+        json={"batch_id": str(uuid.uuid4()), "run_id": run, "observations": obs},
+        headers=accounts.headers(Role.TRUCK),
+    )
+    assert r.status_code in (200, 201), r.text
+    return int(r.json()["run_id"])
+
+
+def test_route_from_a_run_gets_one_auto_curve_of_the_right_radius(
+    client: TestClient, accounts: Accounts
+) -> None:
+    rng = np.random.default_rng(4)
+    xy = curve_xy()
+    run_id = upload_track(client, accounts, xy + rng.normal(0.0, 0.5, xy.shape), "curve-run")
+    r = client.post(
+        "/api/v1/routes/from-run",
+        json={"run_id": run_id, "name": "county 12"},
+        headers=accounts.headers(OP),
+    )
+    assert r.status_code == 201, r.text
+    route = r.json()
+    np.testing.assert_allclose(route["length_m"], 1200 + 100 * np.pi, rtol=0.01)
+    assert route["piece_count"] == int(np.ceil(route["length_m"] / 50))
+    assert route["has_elevation"] is False
+    (curve,) = route["segments"]
+    assert (curve["kind"], curve["source"], curve["params"]["direction"]) == (
+        "curve",
+        "auto",
+        "right",
+    )
+    np.testing.assert_allclose(curve["params"]["radius_m"], 200.0, rtol=0.05)
+    assert 560 <= curve["start_m"] <= 610 and 900 <= curve["end_m"] <= 960
+    assert len(curve["geometry"]["coordinates"]) >= 2
+
+
+def test_a_recorded_track_with_altitude_gets_a_grade_segment(
+    client: TestClient, accounts: Accounts
+) -> None:
+    y = np.arange(0.0, 3200.0, 10.0)
+    z = 250 + np.clip(y - 1000, 0, 1200) * 0.06
+    lon, lat = PROJ.inverse(0 * y, y)
+    coords = [[float(a), float(b), float(c)] for a, b, c in zip(lon, lat, z, strict=True)]
+    r = client.post(
+        "/api/v1/routes",
+        json={
+            "name": "hill",
+            "geometry": {"type": "LineString", "coordinates": coords},
+            "auto_segments": True,
+        },
+        headers=accounts.headers(OP),
+    )
+    assert r.status_code == 201, r.text
+    (grade,) = r.json()["segments"]
+    assert grade["kind"] == "grade" and r.json()["has_elevation"] is True
+    np.testing.assert_allclose(grade["params"]["grade_pct"], 6.0, atol=0.5)
+    np.testing.assert_allclose([grade["start_m"], grade["end_m"]], [1000, 2200], atol=120)
+
+
+def test_route_crud_and_roles(client: TestClient, accounts: Accounts) -> None:
+    route = create_route(client, accounts)
+    assert route["piece_count"] == 20 and route["segments"] == []
+    rid = route["id"]
+    listed = client.get("/api/v1/routes", headers=accounts.headers(Role.SUPERVISOR)).json()
+    assert [r["name"] for r in listed["items"]] == ["north"]
+    body = {"name": "x", "geometry": {"type": "LineString", "coordinates": route_line()}}
+    assert (
+        client.post(
+            "/api/v1/routes", json=body, headers=accounts.headers(Role.SUPERVISOR)
+        ).status_code
+        == 403
+    )
+    assert (
+        client.post("/api/v1/routes", json=body, headers=accounts.headers(Role.TRUCK)).status_code
+        == 403
+    )
+    assert client.post("/api/v1/routes", json=body).status_code == 401
+    dup = client.post(
+        "/api/v1/routes", json={**body, "name": "north"}, headers=accounts.headers(OP)
+    )
+    assert dup.status_code == 409 and dup.json()["errors"][0]["field"] == "name"
+    r = client.patch(
+        f"/api/v1/routes/{rid}", json={"name": "north-2"}, headers=accounts.headers(OP)
+    )
+    assert r.status_code == 200 and r.json()["name"] == "north-2"
+    # a new, shorter line: pieces rebuilt
+    r = client.patch(
+        f"/api/v1/routes/{rid}",
+        json={"geometry": {"type": "LineString", "coordinates": route_line(400.0)}},
+        headers=accounts.headers(OP),
+    )
+    assert r.status_code == 200 and r.json()["piece_count"] == 8
+    assert (
+        client.delete(
+            f"/api/v1/routes/{rid}", headers=accounts.headers(Role.SUPERVISOR)
+        ).status_code
+        == 403
+    )
+    assert client.delete(f"/api/v1/routes/{rid}", headers=accounts.headers(OP)).status_code == 204
+    gone = client.get(f"/api/v1/routes/{rid}", headers=accounts.headers(OP))
+    assert gone.status_code == 404 and gone.headers["content-type"].startswith(
+        "application/problem"
+    )
+
+
+def test_bad_route_bodies_name_the_field(client: TestClient, accounts: Accounts) -> None:
+    bad = route_line()
+    bad[1] = [200.0, 45.0]
+    r = client.post(
+        "/api/v1/routes",
+        json={"name": "bad", "geometry": {"type": "LineString", "coordinates": bad}},
+        headers=accounts.headers(OP),
+    )
+    assert r.status_code == 422 and "coordinates[1]" in r.text
+    r = client.post(
+        "/api/v1/routes/from-run", json={"run_id": 999, "name": "n"}, headers=accounts.headers(OP)
+    )
+    assert r.status_code == 422 and r.json()["errors"][0]["field"] == "run_id"
+    rid = create_route(client, accounts)["id"]
+    r = client.put(
+        f"/api/v1/routes/{rid}/trucks", json={"truck_ids": [12345]}, headers=accounts.headers(OP)
+    )
+    assert r.status_code == 422 and r.json()["errors"][0]["field"] == "truck_ids[0]"
+
+
+def test_segments_manual_auto_and_regenerate(client: TestClient, accounts: Accounts) -> None:
+    rng = np.random.default_rng(5)
+    xy = curve_xy()
+    run_id = upload_track(client, accounts, xy + rng.normal(0.0, 0.5, xy.shape), "seg-run")
+    route = client.post(
+        "/api/v1/routes/from-run",
+        json={"run_id": run_id, "name": "c"},
+        headers=accounts.headers(OP),
+    ).json()
+    rid, (auto,) = route["id"], route["segments"]
+    base = f"/api/v1/routes/{rid}/segments"
+    stop = client.post(
+        base, json={"kind": "stop_sign", "start_m": 100, "end_m": 130}, headers=accounts.headers(OP)
+    )
+    assert stop.status_code == 201, stop.text
+    np.testing.assert_allclose(stop.json()["length_m"], 30.0)
+    assert stop.json()["source"] == "manual"
+    # a bridge given as a line along the route: its ends are projected onto the route
+    lon, lat = PROJ.inverse(np.array([3.0, -2.0]), np.array([200.0, 260.0]))
+    line = {"type": "LineString", "coordinates": [[lon[0], lat[0]], [lon[1], lat[1]]]}
+    bridge = client.post(
+        base, json={"kind": "bridge", "geometry": line}, headers=accounts.headers(OP)
+    )
+    assert bridge.status_code == 201, bridge.text
+    np.testing.assert_allclose(
+        [bridge.json()["start_m"], bridge.json()["end_m"]], [200, 260], atol=1.5
+    )
+    bad = client.post(
+        base, json={"kind": "bridge", "start_m": 50, "end_m": 10}, headers=accounts.headers(OP)
+    )
+    assert bad.status_code == 422
+    bad = client.post(
+        base, json={"kind": "volcano", "start_m": 1, "end_m": 2}, headers=accounts.headers(OP)
+    )
+    assert bad.status_code == 422 and bad.json()["errors"][0]["field"] == "kind"
+    # disabling keeps an auto segment auto; moving it makes it manual
+    seg = f"{base}/{auto['id']}"
+    r = client.patch(seg, json={"enabled": False}, headers=accounts.headers(OP))
+    assert r.json()["enabled"] is False and r.json()["source"] == "auto"
+    r = client.patch(seg, json={"start_m": auto["start_m"] - 20}, headers=accounts.headers(OP))
+    assert r.json()["source"] == "manual"
+    np.testing.assert_allclose(r.json()["start_m"], auto["start_m"] - 20, atol=0.01)
+    # regenerating replaces only auto segments: the moved curve (now manual) and the others stay
+    r = client.patch(
+        f"/api/v1/routes/{rid}", json={"regenerate_auto": True}, headers=accounts.headers(OP)
+    )
+    kinds = sorted((s["kind"], s["source"]) for s in r.json()["segments"])
+    assert kinds == [
+        ("bridge", "manual"),
+        ("curve", "auto"),
+        ("curve", "manual"),
+        ("stop_sign", "manual"),
+    ]
+    assert (
+        client.delete(f"{base}/{stop.json()['id']}", headers=accounts.headers(OP)).status_code
+        == 204
+    )
+    assert (
+        client.get(f"{base}/{stop.json()['id']}", headers=accounts.headers(OP)).status_code == 404
+    )
+    other = create_route(client, accounts, name="other")["id"]
+    assert (
+        client.get(
+            f"/api/v1/routes/{other}/segments/{bridge.json()['id']}", headers=accounts.headers(OP)
+        ).status_code
+        == 404
+    )
+    fc = client.get("/api/v1/segments", headers=accounts.headers(Role.SUPERVISOR)).json()
+    assert fc["type"] == "FeatureCollection" and len(fc["features"]) == 3
+    assert {f["properties"]["kind"] for f in fc["features"]} == {"bridge", "curve"}
+
+
+@pytest.mark.parametrize("radius_m", [150.0, 300.0])
+def test_radius_threshold_is_configurable(
+    client: TestClient, accounts: Accounts, radius_m: float
+) -> None:
+    xy = curve_xy(radius_m=radius_m)
+    run_id = upload_track(client, accounts, xy, f"r{radius_m}")
+    r = client.post(
+        "/api/v1/routes/from-run",
+        json={"run_id": run_id, "name": f"r{radius_m}", "auto": {"curve_radius_max_m": 250}},
+        headers=accounts.headers(OP),
+    )
+    assert r.status_code == 201, r.text
+    assert len(r.json()["segments"]) == (1 if radius_m < 250 else 0)
