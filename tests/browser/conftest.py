@@ -8,6 +8,7 @@ and CDNs are unreachable and the pages must work without them.
 
 from __future__ import annotations
 
+import os
 import re
 import socket
 import threading
@@ -23,7 +24,7 @@ from playwright.sync_api import Browser, ConsoleMessage, Page, Request, Response
 
 from server.app import create_app
 from server.settings import Settings
-from tests.browser.seed import PASSWORD, Seeded, seed
+from tests.browser.seed import PASSWORD, Seeded, seed, seed_route
 from tests.postgis import PostgisServer, fresh_database
 
 CHROMIUM = "/usr/bin/chromium"
@@ -218,6 +219,27 @@ def pytest_runtest_call(item: pytest.Item) -> Iterator[None]:
 def seeded(live_server: LiveServer) -> Seeded:
     """Users, trucks and two uploaded runs (see ``tests/browser/seed.py``)."""
     return seed(live_server.database_url, live_server.base_url)
+
+
+@pytest.fixture(scope="session")
+def seeded_with_route(seeded: Seeded, live_server: LiveServer) -> Seeded:
+    """``seeded`` plus a route made from its first run (road pieces, an auto curve)."""
+    if seeded.route_id is None:
+        seed_route(live_server.base_url, seeded)
+    return seeded
+
+
+def screenshot(page: Page, name: str) -> None:
+    """Save ``<name>.png`` into $FRICTIONMAP_SCREENSHOT_DIR when set (docs/img for the docs)."""
+    folder = os.environ.get("FRICTIONMAP_SCREENSHOT_DIR")
+    if folder:
+        size = page.viewport_size
+        page.set_viewport_size({"width": 1366, "height": 1024})
+        page.locator(".side").first.evaluate("e => e.scrollTo(0, 0)")
+        page.wait_for_timeout(400)  # Leaflet follows the resize
+        page.screenshot(path=os.path.join(folder, f"{name}.png"))
+        if size:
+            page.set_viewport_size(size)
 
 
 def log_in(page: Page, server: LiveServer, username: str, password: str = PASSWORD) -> None:

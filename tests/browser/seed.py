@@ -38,6 +38,8 @@ class Seeded:
     run_ids: list[int] = field(default_factory=list)
     untreated_spot_m: tuple[float, float] = (0.0, 0.0)
     """(start, end) distance along the run of the untreated icy stretch."""
+    route_id: int | None = None
+    """a route made from the first run (``seed_route``), so the map has road pieces"""
 
 
 def _offset(north_m: float, east_m: float) -> tuple[float, float]:
@@ -95,6 +97,21 @@ def _observations(
     return obs, icy_untreated
 
 
+def _parallel_road(obs: list[dict[str, object]]) -> list[dict[str, object]]:
+    """The second truck: on good road 300 m south of the first, eastbound, applicator off."""
+    dlat = math.degrees(-300.0 / R_EARTH_M)
+    return [
+        {
+            **o,
+            "lat": float(o["lat"]) + dlat,
+            "mu": 0.7,
+            "applicator_on": False,  # type: ignore[arg-type]
+            "applicator_reason": "none",
+        }
+        for o in obs
+    ]
+
+
 def upload_run(
     base_url: str, token: str, run_id: str, observations: list[dict[str, object]]
 ) -> int:
@@ -127,9 +144,35 @@ def seed(database_url: str, base_url: str) -> Seeded:
     obs, spot = _observations(start, speed_mps=10.0)
     seeded.untreated_spot_m = spot
     seeded.run_ids.append(upload_run(base_url, tokens[0], "run-001", obs))
-    # the second truck reports a short stretch further along, so two trucks are on the map
-    seeded.run_ids.append(upload_run(base_url, tokens[1], "run-101", obs[-30:]))
+    seeded.run_ids.append(upload_run(base_url, tokens[1], "run-101", _parallel_road(obs[:40])))
     return seeded
+
+
+def seed_route(base_url: str, seeded: Seeded) -> int:
+    """As an operator would: a route from the first run, driven by the first truck."""
+    with httpx.Client(base_url=base_url) as client:
+        login = {"username": seeded.users["operator"], "password": PASSWORD}
+        assert client.post("/api/v1/auth/login", json=login).status_code == 200
+        body = {
+            "run_id": seeded.run_ids[0],
+            "name": "Seeded route",
+            "truck_ids": [seeded.truck_ids[0]],
+        }
+        response = client.post("/api/v1/routes/from-run", json=body)
+        assert response.status_code == 201, response.text
+        seeded.route_id = int(response.json()["id"])
+    return seeded.route_id
+
+
+def spot_centre(seeded: Seeded) -> tuple[float, float]:
+    """(lat, lon) of the middle of the untreated icy stretch."""
+    mid = sum(seeded.untreated_spot_m) / 2
+    _, n, e, _ = min(road_track(), key=lambda p: abs(p[0] - mid))
+    return _offset(n, e)
+
+
+ICE_COLOR = "#7b0a2a"
+"""the legend's colour for μ < 0.2 (web/js/common.js)"""
 
 
 def _users(session: Session, seeded: Seeded) -> None:

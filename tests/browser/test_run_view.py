@@ -24,7 +24,7 @@ def test_run_view_plots_mu_and_applicator(
     expect(page.locator("#plot rect.applicator-on")).to_have_count(1)
     for fmt in ("geojson", "csv", "gpx"):
         link = page.locator(f'#exports a[data-format="{fmt}"]')
-        expect(link).to_have_attribute("href", f"/api/v1/runs/{run_id}/export.{fmt}")
+        expect(link).to_have_attribute("href", f"/api/v1/maps/runs/{run_id}/export.{fmt}")
     expect(page.get_by_role("link", name="Map report (shareable HTML)")).to_have_attribute(
         "href", f"/pages/runs/{run_id}/report.html"
     )

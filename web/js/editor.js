@@ -19,7 +19,8 @@ export const KIND_LABELS = {
 const POINT_HALF_M = 15;
 const SNAP_PX = 18;
 
-const map = makeMap("map");
+// SVG, not canvas: few features, and each segment is a DOM path with its kind as a class
+const map = makeMap("map", { preferCanvas: false });
 map.setView([45.0, -93.2], 12);
 const routeLayer = L.layerGroup().addTo(map);
 const segLayer = L.layerGroup().addTo(map);
@@ -54,15 +55,14 @@ function segmentFromApi(s) {
     source: p.source ?? "manual", params: p.params ?? {}, enabled: p.enabled !== false, dirty: false, deleted: false,
   };
 }
+/** SegmentIn / SegmentPatch: located by distance along the route. */
 function segmentToApi(seg) {
-  const line = state.route.line.slice(seg.start_m, seg.end_m);
   return {
     kind: seg.kind,
     start_m: Math.round(seg.start_m * 10) / 10,
     end_m: Math.round(seg.end_m * 10) / 10,
     enabled: seg.enabled,
     params: seg.params,
-    geometry: { type: "LineString", coordinates: line.map(([lat, lon]) => [lon, lat]) },
   };
 }
 const listOf = (x) => x?.items ?? x?.features ?? x ?? [];
@@ -73,8 +73,8 @@ function drawRoute() {
   routeLayer.clearLayers();
   if (!state.route) return;
   const ll = state.route.line.latlngs;
-  L.polyline(ll, { color: "#ffffff", weight: 9, opacity: 0.9, interactive: false }).addTo(routeLayer);
-  L.polyline(ll, { color: "#14324f", weight: 5, opacity: 0.95, interactive: false, className: "route-line" }).addTo(routeLayer);
+  state.routeCasing = L.polyline(ll, { color: "#ffffff", weight: 10, opacity: 0.9, interactive: false }).addTo(routeLayer);
+  state.routeLine = L.polyline(ll, { color: "#14324f", weight: 4, opacity: 0.95, interactive: false, className: "route-line" }).addTo(routeLayer);
   if (ll.length) {
     L.circleMarker(ll[0], { radius: 6, color: "#14324f", fillColor: "#fff", fillOpacity: 1 }).bindTooltip("start").addTo(routeLayer);
   }
@@ -97,15 +97,16 @@ function drawSegments() {
     const ll = state.route.line.slice(seg.start_m, seg.end_m);
     const selected = state.selected === seg.key;
     const line = L.polyline(ll, {
-      color: selected ? "#ff7f00" : SEGMENT_COLOR, weight: selected ? 16 : 13,
-      opacity: seg.enabled ? 0.85 : 0.3, lineCap: "butt", className: `segment segment-${seg.kind}`,
+      color: selected ? "#ff7f00" : SEGMENT_COLOR, weight: selected ? 20 : 16,
+      opacity: seg.enabled ? 0.9 : 0.35, lineCap: "butt", className: `segment segment-${seg.kind}`,
     }).bindTooltip(`${segLabel(seg)} (${seg.source})${seg.enabled ? "" : " — not used"}`, { sticky: true });
     line.on("click", (e) => { if (!state.tool) { L.DomEvent.stop(e); select(seg.key); } });
     line.addTo(segLayer);
     if (selected && canEdit) addHandles(seg);
   }
-  // the route line on top so it stays visible through the yellow
-  routeLayer.eachLayer((l) => l.bringToFront && l.bringToFront());
+  // the white casing under everything, the route's centre line over the yellow
+  state.routeCasing?.bringToBack();
+  state.routeLine?.bringToFront();
 }
 
 function handleIcon(label) {
@@ -153,10 +154,10 @@ function renderTable() {
     tr.className = `${state.selected === seg.key ? "selected" : ""} ${seg.enabled ? "" : "disabled"}`;
     const dis = canEdit ? "" : " disabled";
     tr.innerHTML = `
-      <td><span class="kind-chip ${seg.source}">${escapeHtml(segLabel(seg))}</span>${seg.source === "auto" ? ' <span class="muted">auto</span>' : ""}</td>
+      <td><span class="kind-chip ${seg.source}">${escapeHtml(segLabel(seg))}</span>${seg.source === "auto" ? '<br><span class="muted">automatic</span>' : ""}</td>
       <td>${Math.round(seg.start_m)}–${Math.round(seg.end_m)}</td>
       <td><input type="checkbox" class="seg-enabled" aria-label="Use this ${escapeHtml(segLabel(seg))} segment"${seg.enabled ? " checked" : ""}${dis}></td>
-      <td class="row"><button type="button" class="seg-select" aria-label="Adjust ${escapeHtml(segLabel(seg))} at ${Math.round(seg.start_m)} m">Adjust</button>
+      <td class="actions"><button type="button" class="seg-select" aria-label="Adjust ${escapeHtml(segLabel(seg))} at ${Math.round(seg.start_m)} m">Adjust</button>
           <button type="button" class="seg-delete danger" aria-label="Remove ${escapeHtml(segLabel(seg))} at ${Math.round(seg.start_m)} m"${dis}>Remove</button></td>`;
     tr.querySelector(".seg-enabled").addEventListener("change", (e) => { seg.enabled = e.target.checked; markDirty(seg); render(); });
     tr.querySelector(".seg-select").addEventListener("click", () => select(seg.key, true));
@@ -284,11 +285,13 @@ async function loadRouteList(selectId) {
 
 async function openRoute(id) {
   if (!id) { state.route = null; state.segments = []; drawRoute(); render(); return; }
-  const [route, segs] = await Promise.all([api(paths.route(id)), api(paths.segments(id))]);
+  const route = await api(paths.route(id)); // RouteOut, with its segments
   state.route = routeFromApi(route);
-  state.segments = listOf(segs).map(segmentFromApi);
+  state.route.truck_ids = route.truck_ids ?? [];
+  state.segments = listOf(route.segments ?? (await api(paths.segments(id)))).map(segmentFromApi);
   state.selected = null;
-  state.packageVersion = route.package_version ?? route.version ?? route.properties?.version ?? null;
+  state.packageVersion = route.package_version ?? null;
+  renderTrucks();
   drawRoute();
   render();
   showVersion();
@@ -298,8 +301,35 @@ async function openRoute(id) {
 }
 
 function showVersion(v = state.packageVersion) {
-  $("package-version").textContent = v === null || v === undefined ? "" : `Route package version: ${v}`;
+  $("package-version").textContent = state.route
+    ? (v === null || v === undefined ? "Not yet published to any truck." : `Route package version: ${v}`)
+    : "";
   document.body.dataset.packageVersion = v ?? "";
+}
+
+// ---- the trucks that drive the route --------------------------------------------------------
+
+let allTrucks = [];
+async function loadTrucks() {
+  allTrucks = listOf(await api(paths.trucks));
+}
+function renderTrucks() {
+  const box = $("route-trucks");
+  if (!state.route) { box.innerHTML = '<p class="muted">Open a route first.</p>'; return; }
+  box.innerHTML = allTrucks.map((t) => `<div class="row"><input type="checkbox" id="rt-${t.id}" value="${t.id}"${state.route.truck_ids.includes(t.id) ? " checked" : ""}${canEdit ? "" : " disabled"}>
+      <label for="rt-${t.id}">${escapeHtml(t.name)}</label></div>`).join("") || '<p class="muted">No trucks yet.</p>';
+  box.querySelectorAll("input").forEach((i) => i.addEventListener("change", saveTrucks));
+}
+async function saveTrucks() {
+  const ids = [...$("route-trucks").querySelectorAll("input:checked")].map((i) => Number(i.value));
+  try {
+    await api(paths.routeTrucks(state.route.id), { method: "PUT", body: { truck_ids: ids } });
+    state.route.truck_ids = ids;
+    say(statusEl, ids.length ? `The route is assigned to ${ids.length} truck${ids.length === 1 ? "" : "s"}. Publish to send it.` : "No truck drives this route now.", "ok");
+  } catch (err) {
+    say(statusEl, `Could not change the trucks: ${err.message}`, "error");
+    renderTrucks();
+  }
 }
 
 async function loadRuns() {
@@ -365,7 +395,7 @@ $("finish-draw").addEventListener("click", async () => {
   try {
     const created = await api(paths.routes, {
       method: "POST",
-      body: { name, geometry: { type: "LineString", coordinates: state.drawing.map(([lat, lon]) => [lon, lat, 0]) } },
+      body: { name, auto_segments: false, geometry: { type: "LineString", coordinates: state.drawing.map(([lat, lon]) => [lon, lat]) } },
     });
     state.drawing = null;
     $("finish-draw").hidden = true;
@@ -386,17 +416,30 @@ async function save() {
   const rid = state.route.id;
   const jobs = [];
   for (const seg of state.segments) {
-    if (seg.deleted && seg.id) jobs.push(api(paths.segment(rid, seg.id), { method: "DELETE" }));
-    else if (!seg.deleted && !seg.id) jobs.push(api(paths.segments(rid), { method: "POST", body: segmentToApi(seg) }));
-    else if (!seg.deleted && seg.dirty) jobs.push(api(paths.segment(rid, seg.id), { method: "PATCH", body: segmentToApi(seg) }));
+    let call = null;
+    if (seg.deleted && seg.id) call = api(paths.segment(rid, seg.id), { method: "DELETE" });
+    else if (!seg.deleted && !seg.id) call = api(paths.segments(rid), { method: "POST", body: segmentToApi(seg) });
+    else if (!seg.deleted && seg.dirty) call = api(paths.segment(rid, seg.id), { method: "PATCH", body: segmentToApi(seg) });
+    if (call) jobs.push(call.then((res) => ({ seg, res })));
   }
   $("save").disabled = true;
   try {
     const results = await Promise.allSettled(jobs);
     const failed = results.filter((r) => r.status === "rejected");
-    await openRoute(rid);
-    if (failed.length) say(statusEl, `${failed.length} of ${jobs.length} changes were not saved: ${failed[0].reason.message}`, "error");
-    else say(statusEl, jobs.length ? `Saved ${jobs.length} change${jobs.length === 1 ? "" : "s"}.` : "Nothing to save.", "ok");
+    if (!failed.length) {
+      await openRoute(rid);
+      say(statusEl, jobs.length ? `Saved ${jobs.length} change${jobs.length === 1 ? "" : "s"}.` : "Nothing to save.", "ok");
+      return;
+    }
+    // keep what did not save on the page, so nothing the operator did is lost
+    for (const r of results) {
+      if (r.status !== "fulfilled") continue;
+      const { seg, res } = r.value;
+      if (seg.deleted) state.segments = state.segments.filter((x) => x !== seg);
+      else { seg.id = seg.id ?? res?.id ?? res?.properties?.id; seg.dirty = false; }
+    }
+    render();
+    say(statusEl, `${failed.length} of ${jobs.length} changes were not saved. ${failed[0].reason.message}`, "error");
   } finally {
     $("save").disabled = !canEdit;
   }
@@ -406,11 +449,13 @@ $("save").addEventListener("click", () => save().catch((err) => say(statusEl, `C
 $("publish").addEventListener("click", async () => {
   if (!state.route) return;
   if (state.segments.some((s) => s.dirty || s.deleted || !s.id)) { say(statusEl, "Save your changes before publishing.", "error"); return; }
+  if (!state.route.truck_ids.length) { say(statusEl, "Choose the trucks that drive this route first.", "error"); $("route-trucks").querySelector("input")?.focus(); return; }
   try {
-    const res = await api(paths.publish(state.route.id), { method: "POST" });
-    state.packageVersion = res.version ?? res.package_version ?? state.packageVersion;
+    const res = await api(paths.publish(state.route.id), { method: "POST" }); // PublishOut
+    state.packageVersion = res.version ?? state.packageVersion;
     showVersion();
-    say(statusEl, `Published to trucks: route package version ${state.packageVersion}.`, "ok");
+    const n = res.trucks?.length ?? 0;
+    say(statusEl, `Published to trucks (${n}): route package version ${state.packageVersion}.`, "ok");
   } catch (err) { say(statusEl, `Could not publish: ${err.message}`, "error"); }
 });
 
@@ -437,7 +482,7 @@ if (!canEdit) {
 
 async function start() {
   try {
-    await Promise.all([loadRouteList(), loadRuns()]);
+    await Promise.all([loadRouteList(), loadRuns(), loadTrucks()]);
     const id = new URLSearchParams(location.search).get("route");
     if (id) { $("route-select").value = id; await openRoute(id); }
     render();

@@ -195,11 +195,13 @@ function drawSpots(fc) {
   untreated.forEach((f, i) => {
     const p = f.properties;
     const line = spotLatLngs(f);
-    const layer = L.polyline(line, { color: "#d7191c", weight: 9, opacity: 0.85, dashArray: "10 6", renderer })
-      .bindTooltip(`Slippery spot ${i + 1}: ${fmtLength(p.length_m)}, lowest μ ${fmt(p.min_mu)}, ${p.treatment ?? "not"} treated`)
+    L.polyline(line, { color: "#d7191c", weight: 22, opacity: 0.25, renderer, interactive: false }).addTo(layers.spots);
+    const layer = L.polyline(line, { color: "#d7191c", weight: 9, opacity: 0.9, dashArray: "10 6", renderer })
+      .bindTooltip(`Slippery spot ${i + 1}: ${fmtLength(p.length_m)}, lowest μ ${fmt(p.min_mu)}, ${p.treatment === "partly" ? "partly" : "not"} treated`)
       .addTo(layers.spots);
     const li = document.createElement("li");
-    li.innerHTML = `<button type="button" class="item spot-${escapeHtml(p.treatment ?? "untreated")}" data-spot="${i}">
+    const cls = p.treatment === "partly" ? "partly" : "untreated";
+    li.innerHTML = `<button type="button" class="item spot-${cls}" data-spot="${i}">
       <span class="title">${fmtLength(p.length_m)} · lowest μ ${fmt(p.min_mu)}</span>
       <span class="muted">seen ${fmtTime(p.seen_at ?? p.last_seen_at)} by ${escapeHtml(p.truck ?? p.truck_name ?? "?")} · ${p.treatment === "partly" ? `partly treated, ${fmtLength(p.untreated_m)} untreated` : "not treated"}</span>
     </button>`;
@@ -262,42 +264,70 @@ function truckView(t) {
   };
 }
 
-async function loadAll({ fit = false } = {}) {
-  if (state.inflight) state.inflight.abort();
-  const ctl = new AbortController();
-  state.inflight = ctl;
-  const signal = ctl.signal;
-  const zoom = map.getZoom();
-  const win = windowParams();
-  const jobs = {
-    trucks: api(paths.trucks, { signal }),
-    spots: api(paths.spots + qs({ ...win, untreated: true }), { signal }),
-    figures: api(paths.figures + qs(win), { signal }),
-    segments: api(paths.routeSegmentsGeojson, { signal }),
-    runs: api(paths.runs + qs({ ...win, limit: 20 }), { signal }),
-  };
-  if (zoom >= ZOOM_TILES_BELOW || fit) jobs.pieces = api(paths.pieces + qs({ ...win, bbox: fit ? undefined : bboxParam() }), { signal });
-  if (zoom >= ZOOM_OBSERVATIONS && !fit) jobs.observations = api(paths.observations + qs({ ...win, bbox: bboxParam(), limit: 5000 }), { signal });
+/** Fetch several API calls together; returns {name: value} and the errors in plain words. */
+async function fetchAll(jobs, signal) {
   const names = Object.keys(jobs);
   const results = await Promise.allSettled(Object.values(jobs));
-  if (signal.aborted) return;
   const got = {};
   const errors = [];
   results.forEach((r, i) => {
     if (r.status === "fulfilled") got[names[i]] = r.value;
     else if (r.reason?.name !== "AbortError") errors.push(`${names[i]}: ${r.reason.message}`);
   });
+  return { got, errors, aborted: signal.aborted };
+}
+
+/** The fleet-wide layers (trucks, spots, segments, figures, runs): not tied to the view. */
+async function loadFleet(signal) {
+  const win = windowParams();
+  // The figures first: that read brings the server's map aggregates up to date, so the
+  // spots and pieces read next agree with them (parallel reads could see older aggregates).
+  const first = await fetchAll({ figures: api(paths.figures + qs(win), { signal }) }, signal);
+  if (first.aborted) return null;
+  const { got, errors, aborted } = await fetchAll({
+    trucks: api(paths.trucks, { signal }),
+    spots: api(paths.spots + qs({ ...win, untreated: true }), { signal }),
+    segments: api(paths.routeSegmentsGeojson, { signal }),
+    runs: api(paths.runs + qs({ ...win, limit: 20 }), { signal }),
+  }, signal);
+  if (aborted) return null;
+  Object.assign(got, first.got);
+  errors.push(...first.errors);
   if (got.trucks) { state.trucks = (got.trucks.items ?? got.trucks).map(truckView); drawTrucks(state.trucks); }
   if (got.spots) drawSpots(got.spots);
   if (got.figures) drawFigures(got.figures);
   if (got.segments) drawSegments(got.segments);
   if (got.runs) drawRuns(got.runs);
+  return errors;
+}
+
+/** The layers of the current view: pieces (close), vector tiles (far), observations (closest). */
+async function loadView(signal) {
+  const zoom = map.getZoom();
+  const win = windowParams();
+  const jobs = {};
+  if (zoom >= ZOOM_TILES_BELOW) jobs.pieces = api(paths.pieces + qs({ ...win, bbox: bboxParam() }), { signal });
+  if (zoom >= ZOOM_OBSERVATIONS) jobs.observations = api(paths.observations + qs({ ...win, bbox: bboxParam(), limit: 5000 }), { signal });
+  const { got, errors, aborted } = await fetchAll(jobs, signal);
+  if (aborted) return null;
   if (got.pieces) drawPieces(got.pieces);
-  if (zoom < ZOOM_OBSERVATIONS) layers.observations.clearLayers();
-  else if (got.observations) drawObservations(got.observations);
-  ensureTiles(zoom < ZOOM_TILES_BELOW && !fit);
-  if (zoom < ZOOM_TILES_BELOW && !fit) layers.pieces.clearLayers();
-  if (fit) fitToData();
+  else if (zoom < ZOOM_TILES_BELOW) layers.pieces.clearLayers();
+  if (got.observations) drawObservations(got.observations);
+  else if (zoom < ZOOM_OBSERVATIONS) layers.observations.clearLayers();
+  ensureTiles(zoom < ZOOM_TILES_BELOW);
+  return errors;
+}
+
+function newSignal(kind) {
+  state.inflight = state.inflight || {};
+  state.inflight[kind]?.abort();
+  const ctl = new AbortController();
+  state.inflight[kind] = ctl;
+  return ctl.signal;
+}
+
+function finished(errors) {
+  if (errors === null) return; // superseded by a newer load
   say(statusEl, errors.length ? `Some layers could not be loaded. ${errors.join(" ")}` : "", errors.length ? "error" : "info");
   state.loads += 1;
   document.body.dataset.loads = String(state.loads);
@@ -306,15 +336,37 @@ async function loadAll({ fit = false } = {}) {
   window.dispatchEvent(new CustomEvent("fm:layers-drawn"));
 }
 
+/** Everything; with fit, first frame the fleet's data, then load the view's layers. */
+async function loadAll({ fit = false } = {}) {
+  const fleetSignal = newSignal("fleet");
+  const viewSignal = fit ? null : newSignal("view");
+  const fleetErrors = fit ? await loadFleet(fleetSignal) : null;
+  if (fit) {
+    if (fleetErrors === null) return;
+    programmatic = true;
+    fitToData();
+    programmatic = false;
+    finished([...fleetErrors, ...((await loadView(newSignal("view"))) ?? [])]);
+    return;
+  }
+  const [a, b] = await Promise.all([loadFleet(fleetSignal), loadView(viewSignal)]);
+  if (a === null || b === null) return;
+  finished([...a, ...b]);
+}
+
+async function reloadView() {
+  finished(await loadView(newSignal("view")));
+}
+
 function fitToData() {
   const bounds = L.latLngBounds([]);
-  for (const g of [layers.pieces, layers.spots, layers.trucks, layers.segments]) {
+  for (const g of [layers.spots, layers.trucks, layers.segments]) {
     g.eachLayer((l) => {
       if (l.getBounds) { const b = l.getBounds(); if (b.isValid()) bounds.extend(b); }
       else if (l.getLatLng) bounds.extend(l.getLatLng());
     });
   }
-  if (bounds.isValid()) map.fitBounds(bounds.pad(0.1), { maxZoom: 15, animate: false });
+  if (bounds.isValid()) map.fitBounds(bounds.pad(0.15), { maxZoom: 16, animate: false });
 }
 
 let moveTimer = null;
@@ -322,7 +374,7 @@ let programmatic = false;
 map.on("moveend", () => {
   if (programmatic) return;
   clearTimeout(moveTimer);
-  moveTimer = setTimeout(() => loadAll(), 250);
+  moveTimer = setTimeout(reloadView, 250);
 });
 
 function setLive(on) {
@@ -352,6 +404,24 @@ $("snapshot-link").addEventListener("click", (e) => {
 
 describeWindow();
 setLive(true);
-programmatic = true;
-loadAll({ fit: true }).finally(() => { setTimeout(() => { programmatic = false; }, 50); });
-window.fm = { map, layers, state, reload: loadAll, config };
+loadAll({ fit: true });
+/** What is drawn, for tests and the benchmark (the canvas renderer leaves no DOM per feature). */
+function summary() {
+  const leaves = (group) => {
+    const out = [];
+    group.eachLayer((l) => (l.eachLayer ? l.eachLayer((x) => out.push(x)) : out.push(l)));
+    return out;
+  };
+  const pieces = leaves(layers.pieces);
+  return {
+    pieces: pieces.length,
+    piece_colors: [...new Set(pieces.map((l) => l.options.color))],
+    observations: leaves(layers.observations).length,
+    segments: leaves(layers.segments).length,
+    spots: leaves(layers.spots).length,
+    trucks: leaves(layers.trucks).length,
+    tiles: Boolean(layers.tiles),
+    zoom: map.getZoom(),
+  };
+}
+window.fm = { map, layers, state, reload: loadAll, config, summary };
