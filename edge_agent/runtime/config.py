@@ -103,7 +103,7 @@ class ServerSection(_Section):
     token: str | None = None
     token_file: Path | None = None
     upload_path: str = "/api/v1/uploads"
-    package_path: str = "/api/v1/trucks/me/route-package"
+    package_path: str = "/api/v1/routes/packages/mine"
     route_draft_path: str = "/api/v1/routes/drafts"
     timeout_s: float = Field(default=10.0, gt=0)
 
