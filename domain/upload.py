@@ -7,12 +7,13 @@ are refused because they are ambiguous).
 
 Validating with ``UploadBatch.model_validate_json(raw, context={"received_at": now})``
 also refuses times more than ``MAX_FUTURE_S`` after ``now``; the server always does.
-Errors carry the record's index: in ``loc`` for per-record checks, in ``ctx["index"]``
-(with ``ctx["field"]``) for the ordering check across records.
+Errors carry the record's index: in ``loc`` for per-record checks, and in ``ctx`` (keys
+``field``, ``index``, ``attr``) for the time checks, which run in one pass over the batch.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from datetime import UTC, datetime, timedelta
 from typing import Literal
 from uuid import UUID
@@ -23,7 +24,6 @@ from pydantic import (
     ConfigDict,
     Field,
     ValidationInfo,
-    field_validator,
     model_validator,
 )
 from pydantic_core import PydanticCustomError
@@ -37,29 +37,49 @@ EARLIEST_TIME = datetime(2000, 1, 1, tzinfo=UTC)
 """A time before this is refused (an unset device clock)."""
 
 
-def _check_plausible_time(value: datetime | None, info: ValidationInfo) -> datetime | None:
-    """Refuse times before ``EARLIEST_TIME`` or far after the receipt time in the context."""
-    if value is None:
-        return value
+def _plausible(value: datetime, latest: datetime | None) -> bool:
+    return value >= EARLIEST_TIME and (latest is None or value <= latest)
+
+
+def _time_error(
+    field: str, index: int, attr: str, value: datetime, received_at: datetime | None
+) -> PydanticCustomError:
+    """The error for an implausible time of ``field[index].attr`` (see ``_plausible``)."""
+    ctx: dict[str, object] = {"field": field, "index": index, "attr": attr}
+    ctx["time"] = value.isoformat()
     if value < EARLIEST_TIME:
-        raise PydanticCustomError(
+        ctx["earliest"] = EARLIEST_TIME.isoformat()
+        return PydanticCustomError(
             "time_too_early",
-            "time {time} is before {earliest}: the device clock is not set",
-            {"time": value.isoformat(), "earliest": EARLIEST_TIME.isoformat()},
+            "{field}[{index}].{attr}: time {time} is before {earliest}: "
+            "the device clock is not set",
+            ctx,
         )
-    received_at = (info.context or {}).get("received_at")
-    if received_at is not None and value > received_at + timedelta(seconds=MAX_FUTURE_S):
-        raise PydanticCustomError(
-            "time_in_future",
-            "time {time} is more than {max_future_s} s after the server's receipt time "
-            "{received_at}: the truck's clock is wrong",
-            {
-                "time": value.isoformat(),
-                "max_future_s": MAX_FUTURE_S,
-                "received_at": received_at.isoformat(),
-            },
-        )
-    return value
+    assert received_at is not None
+    ctx.update(max_future_s=MAX_FUTURE_S, received_at=received_at.isoformat())
+    return PydanticCustomError(
+        "time_in_future",
+        "{field}[{index}].{attr}: time {time} is more than {max_future_s} s after the "
+        "server's receipt time {received_at}: the truck's clock is wrong",
+        ctx,
+    )
+
+
+def _order_error(field: str, index: int, t: datetime, previous: datetime) -> PydanticCustomError:
+    kind = "duplicate" if t == previous else "unsorted"
+    return PydanticCustomError(
+        f"{kind}_time",
+        "{field}[{index}].t: {kind} time {time} (previous {previous}); "
+        "device times must strictly increase",
+        {
+            "field": field,
+            "index": index,
+            "attr": "t",
+            "kind": kind,
+            "time": t.isoformat(),
+            "previous": previous.isoformat(),
+        },
+    )
 
 
 class _Strict(BaseModel):
@@ -88,8 +108,6 @@ class ObservationIn(_Strict):
         default_factory=list, max_length=len(QualityFlag), description="quality flags"
     )
 
-    _plausible_times = field_validator("t", "fix_time")(_check_plausible_time)
-
 
 class ApplicatorEventIn(_Strict):
     """The applicator was commanded on or off."""
@@ -99,8 +117,6 @@ class ApplicatorEventIn(_Strict):
     reason: ApplicatorReason
     lat: float | None = Field(default=None, ge=-90, le=90, description="degrees, WGS 84")
     lon: float | None = Field(default=None, ge=-180, le=180, description="degrees, WGS 84")
-
-    _plausible_times = field_validator("t")(_check_plausible_time)
 
     @model_validator(mode="after")
     def _position_complete(self) -> ApplicatorEventIn:
@@ -130,25 +146,27 @@ class UploadBatch(_Strict):
     events: list[ApplicatorEventIn] = Field(default_factory=list, max_length=MAX_RECORDS_PER_BATCH)
 
     @model_validator(mode="after")
-    def _times_strictly_increasing(self) -> UploadBatch:
+    def _times_plausible_and_increasing(self, info: ValidationInfo) -> UploadBatch:
+        """One pass over the records (fast for 5000): times in order, none implausible."""
         if not self.observations and not self.events:
             raise PydanticCustomError("empty_batch", "the batch has no observations and no events")
-        for name, records in (("observations", self.observations), ("events", self.events)):
-            for i in range(1, len(records)):
-                if records[i].t <= records[i - 1].t:
-                    kind = "duplicate" if records[i].t == records[i - 1].t else "unsorted"
-                    raise PydanticCustomError(
-                        f"{kind}_time",
-                        "{field}[{index}].t: {kind} time {time} (previous {previous}); "
-                        "device times must strictly increase",
-                        {
-                            "field": name,
-                            "index": i,
-                            "kind": kind,
-                            "time": records[i].t.isoformat(),
-                            "previous": records[i - 1].t.isoformat(),
-                        },
-                    )
+        received_at = (info.context or {}).get("received_at")
+        latest = received_at + timedelta(seconds=MAX_FUTURE_S) if received_at else None
+        groups: tuple[tuple[str, Sequence[ObservationIn | ApplicatorEventIn]], ...] = (
+            ("observations", self.observations),
+            ("events", self.events),
+        )
+        for name, records in groups:
+            previous: datetime | None = None
+            for i, record in enumerate(records):
+                t, fix_time = record.t, getattr(record, "fix_time", None)
+                if not _plausible(t, latest):
+                    raise _time_error(name, i, "t", t, received_at)
+                if fix_time is not None and not _plausible(fix_time, latest):
+                    raise _time_error(name, i, "fix_time", fix_time, received_at)
+                if previous is not None and t <= previous:
+                    raise _order_error(name, i, t, previous)
+                previous = t
         return self
 
 

@@ -115,8 +115,11 @@ def field_problems(errors: Iterable[Any], strip: tuple[str, ...] = ()) -> list[F
         ctx = err.get("ctx") or {}
         index = next((p for p in loc if isinstance(p, int)), None)
         if not loc and "field" in ctx:  # a check across records names the record in ctx
-            loc = (ctx["field"], ctx["index"], "t") if "index" in ctx else (ctx["field"],)
             index = ctx.get("index")
+            loc = (
+                (ctx["field"], index, ctx.get("attr", "")) if index is not None else (ctx["field"],)
+            )
+            loc = tuple(p for p in loc if p != "")
         out.append(
             FieldProblem(
                 field=field_path(loc) or "(body)", index=index, message=err["msg"], type=err["type"]

@@ -1,44 +1,40 @@
 """Store a validated upload batch: idempotent by ``batch_id``, whole or nothing, fast.
 
-Stages, in one transaction: look the batch id up (a retry answers the stored result);
-make sure the months' partitions exist; upsert the run; record the batch; COPY the
-observations; insert the events; move the truck's last state forward. The truck is
-acknowledged only after the commit.
+Stages, in one transaction on the request's connection: look the batch id up (a retry
+answers the stored result); make sure the months' partitions exist; upsert the run and
+record the batch (one statement); COPY the observations and events; move the truck's
+last state forward. The truck is acknowledged only after the commit. The hot path uses
+psycopg directly (prepared statements, COPY); see docs/server.md for the figures.
 """
 
 from __future__ import annotations
 
 import hashlib
-import struct
 from dataclasses import dataclass
 from datetime import datetime, timedelta
+from uuid import UUID
 
 import psycopg
-from sqlalchemy import Engine, insert, text
+from sqlalchemy import Engine
 from sqlalchemy.orm import Session
 
 from domain.upload import ObservationIn, UploadAck, UploadBatch
 from server.errors import ConflictError
-from server.models import ApplicatorEvent
 from server.services import partitions
+from server.services.copy_format import (
+    EVENT_COLUMNS,
+    OBSERVATION_COLUMNS,
+    event_rows,
+    observation_rows,
+)
 
 POSITION_CLOCK_TOLERANCE_S = 60.0
 """A fix dated more than this after receipt never becomes the truck's last position."""
-
-_COPY_OBSERVATIONS = (
-    "COPY observations (run_id, t, fix_time, received_at, geom, mu, speed_mps, heading_deg, "
-    "applicator_on, applicator_reason, quality, calibration_id) FROM STDIN"
-)
 
 
 def batch_digest(batch: UploadBatch) -> str:
     """SHA-256 of the batch's canonical JSON: equal content, equal digest, however sent."""
     return hashlib.sha256(batch.model_dump_json().encode()).hexdigest()
-
-
-def ewkb_point_hex(lon: float, lat: float) -> str:
-    """Hex EWKB of a 2-D point in SRID 4326 (what PostGIS parses fastest from text COPY)."""
-    return struct.pack("<BIIdd", 1, 0x20000001, 4326, lon, lat).hex()
 
 
 @dataclass(frozen=True)
@@ -51,14 +47,19 @@ class _Stored:
     received_at: datetime
 
 
-def _stored_batch(session: Session, batch: UploadBatch) -> _Stored | None:
-    row = session.execute(
-        text(
-            "SELECT truck_id, content_sha256, run_id, observation_count, event_count, "
-            "received_at FROM upload_batches WHERE batch_id = :b"
-        ),
-        {"b": batch.batch_id},
-    ).first()
+def _driver_connection(session: Session) -> psycopg.Connection:
+    """The psycopg connection under the session (same transaction)."""
+    raw = session.connection().connection.driver_connection
+    assert isinstance(raw, psycopg.Connection)
+    return raw
+
+
+def _stored_batch(conn: psycopg.Connection, batch_id: UUID) -> _Stored | None:
+    row = conn.execute(
+        "SELECT truck_id, content_sha256, run_id, observation_count, event_count, received_at "
+        "FROM upload_batches WHERE batch_id = %s",
+        (batch_id,),
+    ).fetchone()
     return _Stored(*row) if row else None
 
 
@@ -80,103 +81,60 @@ def _answer_retry(stored: _Stored, truck_id: int, digest: str, batch: UploadBatc
     )
 
 
-def _upsert_run(session: Session, truck_id: int, batch: UploadBatch, received_at: datetime) -> int:
+_RUN_AND_BATCH = """
+WITH run AS (
+    INSERT INTO runs (truck_id, client_run_id, calibration_id, started_at, ended_at,
+                      observation_count, event_count, first_received_at, last_received_at)
+    VALUES (%(truck)s, %(client)s, %(cal)s, %(start)s, %(end)s, %(n_obs)s, %(n_ev)s,
+            %(rx)s, %(rx)s)
+    ON CONFLICT (truck_id, client_run_id) DO UPDATE SET
+        started_at = LEAST(runs.started_at, EXCLUDED.started_at),
+        ended_at = GREATEST(runs.ended_at, EXCLUDED.ended_at),
+        observation_count = runs.observation_count + EXCLUDED.observation_count,
+        event_count = runs.event_count + EXCLUDED.event_count,
+        calibration_id = COALESCE(EXCLUDED.calibration_id, runs.calibration_id),
+        last_received_at = GREATEST(runs.last_received_at, EXCLUDED.last_received_at)
+    RETURNING id
+), batch AS (
+    INSERT INTO upload_batches (batch_id, truck_id, run_id, content_sha256,
+                                observation_count, event_count, received_at)
+    SELECT %(batch)s, %(truck)s, run.id, %(sha)s, %(n_obs)s, %(n_ev)s, %(rx)s FROM run
+    ON CONFLICT (batch_id) DO NOTHING
+    RETURNING id
+)
+SELECT run.id, (SELECT count(*) FROM batch) FROM run
+"""
+
+
+def _upsert_run_and_record_batch(
+    conn: psycopg.Connection, truck_id: int, batch: UploadBatch, digest: str, rx: datetime
+) -> tuple[int, bool]:
+    """The run's id, and False when a concurrent request recorded this batch id first."""
     ends = (batch.observations[:1], batch.observations[-1:], batch.events[:1], batch.events[-1:])
     times = [r.t for records in ends for r in records]
-    return int(
-        session.execute(
-            text(
-                "INSERT INTO runs (truck_id, client_run_id, calibration_id, started_at, ended_at,"
-                " observation_count, event_count, first_received_at, last_received_at) "
-                "VALUES (:truck, :client, :cal, :start, :end, :n_obs, :n_ev, :rx, :rx) "
-                "ON CONFLICT (truck_id, client_run_id) DO UPDATE SET "
-                "started_at = LEAST(runs.started_at, EXCLUDED.started_at), "
-                "ended_at = GREATEST(runs.ended_at, EXCLUDED.ended_at), "
-                "observation_count = runs.observation_count + EXCLUDED.observation_count, "
-                "event_count = runs.event_count + EXCLUDED.event_count, "
-                "calibration_id = COALESCE(EXCLUDED.calibration_id, runs.calibration_id), "
-                "last_received_at = GREATEST(runs.last_received_at, EXCLUDED.last_received_at) "
-                "RETURNING id"
-            ),
-            {
-                "truck": truck_id,
-                "client": batch.run_id,
-                "cal": batch.calibration_id,
-                "start": min(times),
-                "end": max(times),
-                "n_obs": len(batch.observations),
-                "n_ev": len(batch.events),
-                "rx": received_at,
-            },
-        ).scalar_one()
-    )
-
-
-def _record_batch(
-    session: Session, truck_id: int, run_id: int, batch: UploadBatch, digest: str, rx: datetime
-) -> bool:
-    """Insert the batch row; False when a concurrent request stored the same id first."""
-    inserted = session.execute(
-        text(
-            "INSERT INTO upload_batches (batch_id, truck_id, run_id, content_sha256, "
-            "observation_count, event_count, received_at) "
-            "VALUES (:b, :truck, :run, :sha, :n_obs, :n_ev, :rx) "
-            "ON CONFLICT (batch_id) DO NOTHING RETURNING id"
-        ),
+    row = conn.execute(
+        _RUN_AND_BATCH,
         {
-            "b": batch.batch_id,
             "truck": truck_id,
-            "run": run_id,
-            "sha": digest,
+            "client": batch.run_id,
+            "cal": batch.calibration_id,
+            "start": min(times),
+            "end": max(times),
             "n_obs": len(batch.observations),
             "n_ev": len(batch.events),
             "rx": rx,
+            "batch": batch.batch_id,
+            "sha": digest,
         },
-    ).first()
-    return inserted is not None
+    ).fetchone()
+    assert row is not None
+    return int(row[0]), bool(row[1])
 
 
-def _copy_observations(
-    session: Session, run_id: int, batch: UploadBatch, received_at: datetime
-) -> None:
-    raw = session.connection().connection.driver_connection
-    assert isinstance(raw, psycopg.Connection)
-    cal = batch.calibration_id
-    with raw.cursor() as cur, cur.copy(_COPY_OBSERVATIONS) as copy:
-        for o in batch.observations:
-            copy.write_row(
-                (
-                    run_id,
-                    o.t,
-                    o.fix_time,
-                    received_at,
-                    ewkb_point_hex(o.lon, o.lat),
-                    o.mu,
-                    o.speed_mps,
-                    o.heading_deg,
-                    o.applicator_on,
-                    o.applicator_reason.value,
-                    [q.value for q in o.quality],
-                    cal,
-                )
-            )
-
-
-def _insert_events(session: Session, run_id: int, batch: UploadBatch, rx: datetime) -> None:
-    if not batch.events:
-        return
-    rows = [
-        {
-            "run_id": run_id,
-            "t": e.t,
-            "received_at": rx,
-            "event": e.event,
-            "reason": e.reason.value,
-            "geom": None if e.lat is None else f"SRID=4326;POINT({e.lon} {e.lat})",
-        }
-        for e in batch.events
-    ]
-    session.execute(insert(ApplicatorEvent), rows)
+def _copy(conn: psycopg.Connection, table: str, columns: str, data: bytes) -> None:
+    if data:
+        with conn.cursor() as cur, cur.copy(f"COPY {table} ({columns}) FROM STDIN") as copy:
+            copy.write(data)
 
 
 def latest_position(batch: UploadBatch, received_at: datetime) -> ObservationIn | None:
@@ -187,46 +145,49 @@ def latest_position(batch: UploadBatch, received_at: datetime) -> ObservationIn 
     return max(usable, key=lambda o: o.fix_time or o.t, default=None)
 
 
+_MOVE_TRUCK = """
+UPDATE trucks SET last_position_time = %(pt)s,
+    last_position = ST_SetSRID(ST_MakePoint(%(lon)s, %(lat)s), 4326), last_mu = %(mu)s,
+    last_speed_mps = %(speed)s, last_heading_deg = %(heading)s,
+    last_applicator_on = %(on)s, last_applicator_reason = %(reason)s
+WHERE id = %(truck)s AND (last_position_time IS NULL OR last_position_time < %(pt)s)
+"""
+
+
 def _move_truck_state(
-    session: Session, truck_id: int, batch: UploadBatch, received_at: datetime
+    conn: psycopg.Connection, truck_id: int, batch: UploadBatch, received_at: datetime
 ) -> None:
-    session.execute(
-        text("UPDATE trucks SET last_report_at = GREATEST(last_report_at, :rx) WHERE id = :truck"),
-        {"rx": received_at, "truck": truck_id},
+    """Last report time always; last position only forward in position time."""
+    conn.execute(
+        "UPDATE trucks SET last_report_at = GREATEST(last_report_at, %s) WHERE id = %s",
+        (received_at, truck_id),
     )
     newest = latest_position(batch, received_at)
-    if newest is None:
-        return
-    session.execute(
-        text(
-            "UPDATE trucks SET last_position_time = :pt, "
-            "last_position = ST_SetSRID(ST_MakePoint(:lon, :lat), 4326), last_mu = :mu, "
-            "last_speed_mps = :speed, last_heading_deg = :heading, "
-            "last_applicator_on = :on, last_applicator_reason = :reason "
-            "WHERE id = :truck AND (last_position_time IS NULL OR last_position_time < :pt)"
-        ),
-        {
-            "pt": newest.fix_time or newest.t,
-            "lon": newest.lon,
-            "lat": newest.lat,
-            "mu": newest.mu,
-            "speed": newest.speed_mps,
-            "heading": newest.heading_deg,
-            "on": newest.applicator_on,
-            "reason": newest.applicator_reason.value,
-            "truck": truck_id,
-        },
-    )
+    if newest is not None:
+        conn.execute(
+            _MOVE_TRUCK,
+            {
+                "pt": newest.fix_time or newest.t,
+                "lon": newest.lon,
+                "lat": newest.lat,
+                "mu": newest.mu,
+                "speed": newest.speed_mps,
+                "heading": newest.heading_deg,
+                "on": newest.applicator_on,
+                "reason": newest.applicator_reason.value,
+                "truck": truck_id,
+            },
+        )
 
 
-def _overlap_error(session: Session, run_id: int, batch: UploadBatch) -> ConflictError:
+def _overlap_error(conn: psycopg.Connection, batch: UploadBatch, truck_id: int) -> ConflictError:
     """Name the first observation whose device time is already stored for the run."""
-    stored = set(
-        session.execute(
-            text("SELECT t FROM observations WHERE run_id = :r AND t = ANY(:ts)"),
-            {"r": run_id, "ts": [o.t for o in batch.observations]},
-        ).scalars()
-    )
+    rows = conn.execute(
+        "SELECT o.t FROM observations o JOIN runs r ON r.id = o.run_id "
+        "WHERE r.truck_id = %s AND r.client_run_id = %s AND o.t = ANY(%s)",
+        (truck_id, batch.run_id, [o.t for o in batch.observations]),
+    ).fetchall()
+    stored = {r[0] for r in rows}
     index = next((i for i, o in enumerate(batch.observations) if o.t in stored), None)
     where = f"observations[{index}].t" if index is not None else "observations"
     return ConflictError(
@@ -244,25 +205,28 @@ def store_batch(
     truck, or when observations overlap ones stored earlier for the run.
     """
     digest = batch_digest(batch)
-    stored = _stored_batch(session, batch)
+    conn = _driver_connection(session)
+    stored = _stored_batch(conn, batch.batch_id)
     if stored is not None:
         return _answer_retry(stored, truck_id, digest, batch)
     if batch.observations:
         months = partitions.months_between(batch.observations[0].t, batch.observations[-1].t)
         partitions.ensure_months(engine, session.connection(), months)
-    run_id = _upsert_run(session, truck_id, batch, received_at)
-    if not _record_batch(session, truck_id, run_id, batch, digest, received_at):
-        session.rollback()  # a concurrent request stored this batch id first
-        stored = _stored_batch(session, batch)
+    run_id, recorded = _upsert_run_and_record_batch(conn, truck_id, batch, digest, received_at)
+    if not recorded:  # a concurrent request stored this batch id first
+        session.rollback()
+        stored = _stored_batch(_driver_connection(session), batch.batch_id)
         assert stored is not None
         return _answer_retry(stored, truck_id, digest, batch)
     try:
-        _copy_observations(session, run_id, batch, received_at)
+        _copy(
+            conn, "observations", OBSERVATION_COLUMNS, observation_rows(run_id, batch, received_at)
+        )
     except psycopg.errors.UniqueViolation:
         session.rollback()
-        raise _overlap_error(session, run_id, batch) from None
-    _insert_events(session, run_id, batch, received_at)
-    _move_truck_state(session, truck_id, batch, received_at)
+        raise _overlap_error(_driver_connection(session), batch, truck_id) from None
+    _copy(conn, "applicator_events", EVENT_COLUMNS, event_rows(run_id, batch, received_at))
+    _move_truck_state(conn, truck_id, batch, received_at)
     session.commit()
     return UploadAck(
         batch_id=batch.batch_id,

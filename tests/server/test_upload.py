@@ -252,3 +252,13 @@ def test_batch_spanning_a_month_boundary_lands_in_two_partitions(
     ).all()
     assert [tuple(r) for r in rows] == [("observations_2026_10", 5), ("observations_2026_11", 5)]
     assert iso(start).startswith("2026-10-31")
+
+
+def test_free_text_is_escaped_in_copy(
+    client: TestClient, accounts: Accounts, session: Session
+) -> None:
+    batch = make_batch(3)
+    batch["calibration_id"] = "cal\t2026\\12\nB"
+    assert _post(client, accounts, batch).status_code == 201
+    stored = session.execute(text("SELECT DISTINCT calibration_id FROM observations")).scalars()
+    assert list(stored) == ["cal\t2026\\12\nB"]
