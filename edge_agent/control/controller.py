@@ -313,7 +313,9 @@ class ApplicatorController:
         elif not want and self._on:
             self._on = False
             self._covered[-1][1] = max(self._covered[-1][1], x)
-            out.switches.append(Switch(inp.t, inp.s_m, x, False, reason))
+            # an off switch says which treatment ended (or that the operator forced it)
+            why = reason if reason is ApplicatorReason.MANUAL else self._reason
+            out.switches.append(Switch(inp.t, inp.s_m, x, False, why))
         if self._on:
             self._covered[-1][1] = max(self._covered[-1][1], x)
         self._reason = reason

@@ -207,6 +207,7 @@ class Agent:
         self._accel_ok = True
         self._zones: list[Zone] = []
         self._next_obs_t: float | None = None
+        self._obs_due = False
         self._obs: list[ObservationIn] = []
         self._events: list[ApplicatorEventIn] = []
         self._last_flush_wall = clock()
@@ -259,9 +260,7 @@ class Agent:
                 )
             else:
                 self._zones = []  # GPS lost: friction-only control
-            queue_obs = True
-        else:
-            queue_obs = False
+            self._obs_due = True
         out = self.controller.step(
             ControlInput(
                 t=x.t,
@@ -275,7 +274,8 @@ class Agent:
         )
         self._act(x.t, out, position)
         self.applicator.tick(x.t, self.s_m, self._speed_mps)
-        if queue_obs:
+        if self._obs_due and math.isfinite(est.mu):  # no μ yet: the next sample's
+            self._obs_due = False
             self._queue_observation(x.t, est.mu, position, gap)
 
     def _effective_manual(self) -> ManualMode:
@@ -312,8 +312,6 @@ class Agent:
         self._applied = want
 
     def _queue_observation(self, t: float, mu: float, position: Position | None, gap: bool) -> None:
-        if not math.isfinite(mu):
-            return
         if position is None:
             self.unlocated_observations += 1
             return

@@ -148,7 +148,7 @@ def test_gis_segment_is_treated_from_its_start_to_its_end(speed_mph: float) -> N
     step = v / RATE_HZ
     np.testing.assert_allclose(a, 150.0 - 0.5, atol=step + 1e-9)
     np.testing.assert_allclose(b, 180.0 + 0.5, atol=step + 1e-9)
-    assert d.switches[0].reason is ApplicatorReason.GIS
+    assert [s.reason for s in d.switches] == [ApplicatorReason.GIS, ApplicatorReason.GIS]
     lead = 6.0 - v * 0.25
     np.testing.assert_allclose(d.switches[0].s_m, 149.5 + lead, atol=step + 1e-9)
 

@@ -119,7 +119,8 @@ def test_ice_patch_covered_from_its_first_metre_at_25_mph(tmp_path: Path) -> Non
     [stretch] = r.applicator.landed()
     assert stretch.reason is ApplicatorReason.FRICTION
     assert stretch.start_m <= 100.0 and stretch.end_m >= 130.0  # from the first metre
-    assert stretch.start_m > 98.0 and stretch.end_m < 135.0  # and not much more
+    # and not much more: the back-dating before it; after it, the decision's release delay
+    assert stretch.start_m > 98.0 and stretch.end_m < 137.0
     assert r.applicator.covered_m(100.0, 130.0) == pytest.approx(30.0)
     assert r.agent.controller.untreated_m == 0.0
     got = batches(r.outbox)
@@ -141,7 +142,11 @@ def test_too_fast_for_the_wheel_gives_advisory_and_untreated_metres(tmp_path: Pa
     assert state.untreated_m > 0.5
     [stretch] = r.applicator.landed()
     missed = 60.0 - r.applicator.covered_m(100.0, 160.0)
-    np.testing.assert_allclose(missed, state.untreated_m, atol=1.0)
+    assert missed > 0.5
+    # the controller counts from where it believes the patch began (the wheel's decision
+    # back-dated by detection_delay_s): never less than what was missed, and off by at
+    # most the distance of that back-dating
+    assert missed - 0.2 <= state.untreated_m <= missed + d.speed_mps * 0.15 + 0.2
 
 
 def test_gis_segment_treated_from_its_start_and_lookahead_spot(tmp_path: Path) -> None:
