@@ -33,9 +33,11 @@ def simulate(
     ),
     seed: int | None = typer.Option(None, "--seed", help="replace the scenario's seed"),
 ) -> None:
-    """Simulate the friction wheel over a scenario: RUN/ gets meta.json, sensors.csv and
-    gps.nmea (friction-log/1), truth.csv and truth.json, and RUN/calibration/ a labelled
-    calibration run (LABELS.csv)."""
+    """Simulate the friction wheel over a scenario into a run log and its truth.
+
+    RUN/ gets meta.json, sensors.csv and gps.nmea (friction-log/1), truth.csv and
+    truth.json; RUN/calibration/ a labelled calibration run (LABELS.csv).
+    """
     if list_scenarios:
         for name in library_names():
             typer.echo(f"{name:28s} {load_scenario(name).description}")

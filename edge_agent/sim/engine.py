@@ -112,8 +112,9 @@ def _simulate(scen: Scenario) -> SimResult:
     u = _road_inputs(scen, geom, motion, rng)
     vert = dynamics.simulate_vertical(truck, u, fs)
     mu, which = friction(scen.road, motion.s)
-    fz = np.maximum(truck.vertical_load_n + vert.fz_dyn_n, 0.0)
-    contact = dynamics.relax(mu * fz, motion.v, fs, truck.relaxation_length_m)
+    fz = vert.fz_n
+    grip = mu * fz * dynamics.load_sensitivity(fz, truck.vertical_load_n, truck.load_sensitivity)
+    contact = dynamics.relax(grip, motion.v, fs, truck.relaxation_length_m, contact=fz > 0)
     a_lat = lateral_acceleration(motion, geom, scen.weaves)
     load_cell = dynamics.delay(contact - truck.lateral_mass_kg * a_lat, truck.loadcell_delay_s, fs)
     grade = np.interp(np.clip(motion.s, 0, geom.length_m), geom.s, geom.grade)

@@ -268,17 +268,76 @@ def _merge(base: dict[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
 
 
 # -- validation ------------------------------------------------------------------------------
+TOP_KEYS = (
+    "name",
+    "description",
+    "seed",
+    "start_time",
+    "road",
+    "surface",
+    "bump",
+    "speed",
+    "weave",
+    "faults",
+    "truck",
+    "calibration",
+)
+ROAD_KEYS = (
+    "points",
+    "start",
+    "heading_deg",
+    "length_m",
+    "elevation_m",
+    "roughness",
+    "roughness_gd0",
+    "default_surface",
+    "default_mu",
+    "curve_smoothing_m",
+)
+SURFACE_KEYS = (
+    "name",
+    "mu",
+    "start_m",
+    "start_ft",
+    "end_m",
+    "end_ft",
+    "length_m",
+    "length_ft",
+    "transition_m",
+    "transition_ft",
+)
+BUMP_KEYS = ("at_m", "at_ft", "height_m", "length_m")
+SPEED_KEYS = (
+    "mph",
+    "kmh",
+    "mps",
+    "unit",
+    "by_distance",
+    "by_time",
+    "max_lat_accel_ms2",
+    "max_accel_ms2",
+    "max_brake_ms2",
+)
+WEAVE_KEYS = ("start_m", "end_m", "start_s", "end_s", "amplitude_ms2", "period_s")
+CALIBRATION_KEYS = ("enabled", "speed_mph", "stretches", "transition_m", "margin_m")
+
+
 class _Table:
     """A dict being read: typed getters that name the key, and a check for unknown keys."""
 
-    def __init__(self, data: Any, where: str, source: str) -> None:
+    def __init__(self, data: Any, where: str, source: str, allowed: tuple[str, ...] = ()) -> None:
         if not isinstance(data, Mapping):
-            raise ScenarioError(f"{source}: {where} must be a table, got {type(data).__name__}")
+            raise ScenarioError(f"{source}: {where}must be a table, got {type(data).__name__}")
         self.data, self.where, self.source = dict(data), where, source
         self.used: set[str] = set()
+        if allowed:  # a misspelt key is named before it can cause a stranger error
+            self.used = set(allowed)
+            self.done()
+            self.used = set()
 
     def fail(self, key: str, msg: str) -> ScenarioError:
-        return ScenarioError(f"{self.source}: {self.where}{key}: {msg}")
+        where = f"{self.where}{key}: " if key else self.where
+        return ScenarioError(f"{self.source}: {where}{msg}")
 
     def has(self, key: str) -> bool:
         return key in self.data
@@ -324,16 +383,18 @@ class _Table:
             raise self.fail(key, f"must be a list of [{n} values] rows")
         return v
 
-    def tables(self, key: str) -> list[_Table]:
+    def tables(self, key: str, allowed: tuple[str, ...]) -> list[_Table]:
         v = self.raw(key, [])
         if isinstance(v, Mapping):
             v = [v]
         if not isinstance(v, list):
             raise self.fail(key, "must be an array of tables ([[...]])")
-        return [_Table(item, f"[[{key}]] #{i + 1}: ", self.source) for i, item in enumerate(v)]
+        return [
+            _Table(item, f"[[{key}]] #{i + 1} ", self.source, allowed) for i, item in enumerate(v)
+        ]
 
-    def sub(self, key: str) -> _Table:
-        return _Table(self.raw(key, {}), f"[{key}] ", self.source)
+    def sub(self, key: str, allowed: tuple[str, ...]) -> _Table:
+        return _Table(self.raw(key, {}), f"[{key}] ", self.source, allowed)
 
     def done(self) -> None:
         unknown = sorted(set(self.data) - self.used)
@@ -346,11 +407,11 @@ class _Table:
 
 def scenario_from_dict(data: Mapping[str, Any], *, source: str = "<dict>") -> Scenario:
     """Validate a decoded scenario (see the module docs); errors name ``source`` and the key."""
-    top = _Table(data, "", source)
+    top = _Table(data, "", source, TOP_KEYS)
     name = top.text("name", None if source.startswith("<") else Path(source).stem.lstrip("_"))
-    road = _road(top.sub("road"), top)
-    speed = _speed(top.sub("speed"))
-    truck = _truck(top.sub("truck"))
+    road = _road(top.sub("road", ROAD_KEYS), top)
+    speed = _speed(top.sub("speed", SPEED_KEYS))
+    truck = _truck(top.sub("truck", tuple(f.name for f in fields(TruckParams))))
     scen = Scenario(
         name=name,
         description=str(top.raw("description", "")),
@@ -358,10 +419,10 @@ def scenario_from_dict(data: Mapping[str, Any], *, source: str = "<dict>") -> Sc
         start_time=_time(top, "start_time"),
         road=road,
         speed=speed,
-        weaves=tuple(_weave(t) for t in top.tables("weave")),
-        faults=_faults(top.sub("faults")),
+        weaves=tuple(_weave(t) for t in top.tables("weave", WEAVE_KEYS)),
+        faults=_faults(top.sub("faults", tuple(f.name for f in fields(Faults)))),
         truck=truck,
-        calibration=_calibration(top.sub("calibration")),
+        calibration=_calibration(top.sub("calibration", CALIBRATION_KEYS)),
         source=source,
     )
     top.done()
@@ -412,7 +473,7 @@ def _road(t: _Table, top: _Table) -> Road:
         gd0 = ISO_8608_GD0[cls]
     default_surface = t.text("default_surface", "dry_asphalt")
     default_mu = t.num("default_mu", SURFACE_MU.get(default_surface), lo=0.0, hi=1.5)
-    surfaces = tuple(_surface(s) for s in top.tables("surface"))
+    surfaces = tuple(_surface(s) for s in top.tables("surface", SURFACE_KEYS))
     surfaces = tuple(sorted(surfaces, key=lambda s: s.start_m))
     for a, b in zip(surfaces, surfaces[1:], strict=False):
         if b.start_m < a.end_m:
@@ -423,7 +484,7 @@ def _road(t: _Table, top: _Table) -> Road:
         default_surface=default_surface,
         default_mu=default_mu,
         surfaces=surfaces,
-        bumps=tuple(_bump(b) for b in top.tables("bump")),
+        bumps=tuple(_bump(b) for b in top.tables("bump", BUMP_KEYS)),
         curve_smoothing_m=t.num("curve_smoothing_m", 15.0, lo=0.0),
     )
     t.done()

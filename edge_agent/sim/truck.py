@@ -53,6 +53,8 @@ class TruckParams:
     """Mass the load cell accelerates sideways with the truck (wheel assembly)."""
     relaxation_length_m: float = 0.2
     """Tyre lateral relaxation length: the side force follows changes within ~this distance."""
+    load_sensitivity: float = 0.1
+    """Relative drop of μ per unit relative load increase (tyre load sensitivity)."""
     contact_length_m: float = 0.1
     """Contact patch length: the tyre envelops road texture shorter than this."""
     # -- sensors ------------------------------------------------------------------------
@@ -120,6 +122,7 @@ class TruckParams:
             "loadcell_delay_s",
             "accel_noise_ms2",
             "accel_cross_axis",
+            "load_sensitivity",
             "gps_error_m",
             "gps_altitude_error_m",
             "wheel_to_applicator_m",

@@ -15,6 +15,7 @@ import pytest
 
 from domain.vocabulary import ApplicatorKind
 from edge_agent.runlog import ApplicatorMeta, RunMeta, RunWriter, SensorBlock
+from edge_agent.sim import Scenario, scenario_from_dict
 
 NMEA_DATA = Path(__file__).resolve().parents[1] / "data" / "nmea"
 """Real receiver captures (gpsd test logs, BSD-2-Clause, licence headers kept)."""
@@ -63,6 +64,44 @@ def write_run(
         run.sensors.write_block(block if block is not None else synthetic_block())
         run.gps.write_all(sentences)
     return path
+
+
+def scenario_dict(
+    *,
+    length_m: float = 300.0,
+    mph: float = 30.0,
+    roughness: str | float = "B",
+    surfaces: Sequence[dict[str, object]] = (),
+    truck: dict[str, object] | None = None,
+    **top: object,
+) -> dict[str, object]:
+    """A small straight-road scenario as a dict (MnROAD, Minnesota); keywords add tables.
+
+    ``roughness`` is an ISO 8608 class or a Gd(n0) in m³ (0.0: a perfectly smooth road).
+    ``surfaces`` are ``[[surface]]`` tables; other keywords (``faults``, ``weave``,
+    ``bump``, ``speed``, ``seed`` ...) go in as they would in a TOML file.
+    """
+    road: dict[str, object] = {"start": [45.2663, -93.7019], "heading_deg": 95.0}
+    road["length_m"] = length_m
+    if isinstance(roughness, str):
+        road["roughness"] = roughness
+    else:
+        road["roughness_gd0"] = roughness
+    data: dict[str, object] = {
+        "name": "test",
+        "seed": 7,
+        "road": road,
+        "speed": {"mph": mph},
+        "surface": list(surfaces),
+        "truck": truck or {},
+    }
+    data.update(top)
+    return data
+
+
+def make_scenario(**kwargs: object) -> Scenario:
+    """:func:`scenario_dict` validated into a :class:`~edge_agent.sim.Scenario`."""
+    return scenario_from_dict(scenario_dict(**kwargs))  # type: ignore[arg-type]
 
 
 @pytest.fixture()
