@@ -211,9 +211,31 @@ def serve(
 def demo(
     host: str | None = typer.Option(None, help="interface to bind"),
     port: int | None = typer.Option(None, help="TCP port"),
+    trucks: int = typer.Option(4, min=1, max=4, help="how many simulated trucks"),
+    duration_s: float | None = typer.Option(None, help="stop after this many seconds"),
 ) -> None:
-    """Run the demo: embedded PostGIS, migrations, and the API server."""
-    serve(host=host, port=port, migrate=True)
+    """Run the demo: embedded PostGIS, the server and a fleet of simulated trucks."""
+    from server.demo.run import DemoOptions, run_demo
+
+    settings = get_settings()
+    opts = DemoOptions(
+        database_url=_ensure_database(settings),
+        work_dir=settings.data_dir / "demo",
+        host=host or settings.host,
+        port=port or settings.port,
+        trucks=trucks,
+        duration_s=duration_s,
+    )
+    try:
+        run_demo(opts, console)
+    except RuntimeError as exc:
+        console.print(f"[red]error:[/red] {exc}")
+        raise typer.Exit(1) from exc
+    finally:
+        if not settings.database_url:  # the demo started the embedded cluster: stop it too
+            from server.localdb import LocalCluster
+
+            LocalCluster(settings.data_dir / "postgres", port=settings.local_db_port).stop()
 
 
 def main() -> None:
