@@ -3,8 +3,10 @@
 * the **sensor loop** (250 Hz): each sample goes through the estimator, the wheel's
   odometer advances by the GPS speed, the controller decides, the applicator is
   commanded, the sample is recorded, and every 0.2 s an observation is queued;
-* the **GPS loop** (1 Hz): NMEA lines are recorded and parsed, fixes update the causal
-  positioner (dead-reckoned between fixes) and the speed;
+* the **GPS loop** (1 Hz): reads the receiver and queues its sentences; the sensor loop
+  takes them in before its next samples (so fixes and samples stay in time order however
+  busy the machine is): recorded, parsed, the causal positioner updated (dead-reckoned
+  past the last fix, interpolated when a fix arrives ahead of the samples);
 * the **watchdog** (10 Hz): sensor stream stalled (no sample processed for
   ``STALL_S``) -> the applicator is switched off and the operator told; accelerometer
   failed -> the estimator runs BQMF, flagged; GPS lost -> friction-only control (no new
@@ -22,6 +24,7 @@ from __future__ import annotations
 import json
 import logging
 import math
+import queue
 import threading
 import time
 from collections.abc import Sequence
@@ -44,7 +47,7 @@ from edge_agent.control import (
     Zone,
 )
 from edge_agent.estimator import EstimatorConfig, make_estimator
-from edge_agent.gps import DeadReckoner, Fix, NmeaParser, Position
+from edge_agent.gps import DeadReckoner, Fix, FixTrack, NmeaParser, Position
 from edge_agent.outbox import Outbox
 from edge_agent.runlog import RunMeta, RunWriter, SensorSample
 from edge_agent.runtime.config import AgentConfig
@@ -139,6 +142,38 @@ class AgentState:
     run_id: str
 
 
+class LivePositioner:
+    """The wheel's position at a sample time from the fixes received so far.
+
+    Past the last fix: dead-reckoned from its speed and course (``DeadReckoner``). Before
+    it (the GPS loop delivered a fix while the sensor loop was still behind it):
+    interpolated between the last two fixes, so no sample goes without a position.
+    """
+
+    def __init__(self, max_age_s: float) -> None:
+        self._dr = DeadReckoner(max_age_s=max_age_s)
+        self._prev: Fix | None = None
+
+    @property
+    def last_fix(self) -> Fix | None:
+        return self._dr.last_fix
+
+    def update(self, fix: Fix) -> None:
+        last = self._dr.last_fix
+        if last is not None and fix.t > last.t:
+            self._prev = last
+        self._dr.update(fix)
+
+    def at(self, t: float) -> Position | None:
+        p = self._dr.at(t)
+        last, prev = self._dr.last_fix, self._prev
+        if p is not None or last is None or t >= last.t:
+            return p
+        if prev is not None and prev.t <= t and last.t - prev.t <= self._dr.max_age_s:
+            return FixTrack([prev, last]).at(t)
+        return None
+
+
 def _utc(t: float) -> datetime:
     return datetime.fromtimestamp(t, UTC)
 
@@ -194,7 +229,7 @@ class Agent:
             )
         )
         self.parser = NmeaParser()
-        self.positioner = DeadReckoner(max_age_s=cfg.gps.max_age_s)
+        self.positioner = LivePositioner(cfg.gps.max_age_s)
         self._lock = threading.RLock()
         self.mode = Mode.AUTO
         self.manual = ManualMode.AUTO
@@ -220,6 +255,7 @@ class Agent:
         self.last_recording: MapRecording | None = None
         self._warnings: dict[str, str] = {}
         self._threads: list[threading.Thread] = []
+        self._gps_lines: queue.SimpleQueue[list[str]] = queue.SimpleQueue()
         self._stop = threading.Event()
 
     # -- the sensor loop ----------------------------------------------------------------
@@ -392,7 +428,12 @@ class Agent:
                         self._applied = (False, ApplicatorReason.NONE)
             if not self._accel_ok:
                 w["accel_fallback"] = "accelerometer failed: μ from BQMF (no vibration canceller)"
-            if self._t_prev is not None and self._position is None:
+            if self._t_prev is not None and self.positioner.last_fix is None:
+                w["gps_lost"] = (
+                    "no GPS fix yet: friction control only, distance from a held speed of "
+                    f"{self._speed_mps:.1f} m/s"
+                )
+            elif self._t_prev is not None and self._position is None:
                 w["gps_lost"] = (
                     "GPS lost: friction control continues; no new segments or look-ahead "
                     "spots (those already ahead are kept by odometer); speed held at "
@@ -519,8 +560,15 @@ class Agent:
             self._threads.append(th)
 
     def _sensor_loop(self) -> None:
+        """The 250 Hz loop; it also takes in the fixes the GPS loop queued, in order."""
         while not self._stop.is_set():
+            samples: list[SensorSample] = []
             try:
+                lines: list[str] = []
+                while not self._gps_lines.empty():
+                    lines += self._gps_lines.get_nowait()
+                if lines:
+                    self.on_nmea(lines)
                 samples = self.sensors.read()
                 self.on_samples(samples)
             except Exception:
@@ -528,9 +576,12 @@ class Agent:
             self._stop.wait(0.004 if not samples else 0.0)
 
     def _gps_loop(self) -> None:
+        """The 1 Hz loop: reads the receiver (polled at 20 Hz) and queues its sentences."""
         while not self._stop.is_set():
             try:
-                self.on_nmea(self.gps.read())
+                lines = self.gps.read()
+                if lines:
+                    self._gps_lines.put(lines)
             except Exception:
                 log.exception("GPS loop step failed")
             self._stop.wait(0.05)
@@ -553,6 +604,8 @@ class Agent:
         for th in self._threads:
             th.join(timeout=5)
         with self._lock:
+            while not self._gps_lines.empty():
+                self.on_nmea(self._gps_lines.get_nowait())
             if self._applied[0]:
                 self.applicator.command(False, ApplicatorReason.NONE, self._t_prev or 0.0)
                 self._applied = (False, ApplicatorReason.NONE)

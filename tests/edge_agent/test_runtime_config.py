@@ -28,7 +28,8 @@ REPO = Path(__file__).resolve().parents[2]
 
 def test_example_config_loads_and_paths_are_relative_to_it() -> None:
     cfg = load_config(REPO / "examples" / "truck.toml")
-    assert cfg.truck.id and cfg.sensors.source in ("sim", "replay", "serial")
+    assert cfg.truck.id and cfg.sensors.source == "sim"
+    assert cfg.sensors.scenario is not None and cfg.sensors.scenario.resolve().is_file()
     assert cfg.storage.dir.is_absolute() and cfg.storage.dir.parent == REPO / "examples"
 
 
