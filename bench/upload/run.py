@@ -4,8 +4,9 @@ Starts a throwaway PostGIS cluster (durable settings unless ``--unsafe-fast``), 
 it, makes the trucks, serves the app with uvicorn in a subprocess, and then measures in
 the same run, into the same ``observations`` table:
 
-1. raw COPY: ``--uploaders`` connections each COPYing pre-formatted 500-row batches,
-   one transaction per batch (the database's own ceiling for this table and indexes);
+1. raw COPY: ``--uploaders`` connections each COPYing 500-row batches, pre-formatted in
+   the server's own binary COPY format, one transaction per batch (the database's own
+   ceiling for this table and its indexes);
 2. HTTP: ``--uploaders`` threads each POSTing pre-serialised batches (gzip by default)
    to ``/api/v1/uploads`` with their truck's token, one request at a time.
 
@@ -39,13 +40,14 @@ import psycopg
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
+from domain.upload import UploadBatch  # noqa: E402
 from domain.vocabulary import ApplicatorKind  # noqa: E402
 from server.db import libpq_conninfo, make_engine, make_session_factory  # noqa: E402
 from server.localdb import LocalCluster  # noqa: E402
 from server.migrate import upgrade  # noqa: E402
 from server.schemas.trucks import TruckCreate  # noqa: E402
 from server.services import partitions  # noqa: E402
-from server.services.copy_format import ewkb_point_hex  # noqa: E402
+from server.services.copy_format import OBSERVATION_COLUMNS, observation_rows  # noqa: E402
 from server.services.trucks import create_truck  # noqa: E402
 
 _TICK_S = 1.0 / os.sysconf("SC_CLK_TCK")
@@ -161,27 +163,16 @@ def http_batches(seed: int, n_batches: int, size: int, start: datetime) -> list[
     ]
 
 
-def copy_text(run_id: int, batch: dict) -> bytes:
-    """The COPY text rows the server writes for ``batch``, formatted before timing."""
-    rx = datetime.now(UTC).isoformat()
-    lines = []
-    for o in batch["observations"]:
-        on = "t" if o["applicator_on"] else "f"
-        lines.append(
-            f"{run_id}\t{o['t']}\t{o['fix_time']}\t{rx}\t{ewkb_point_hex(o['lon'], o['lat'])}\t"
-            f"{o['mu']}\t{o['speed_mps']}\t{o['heading_deg']}\t{on}\t{o['applicator_reason']}\t"
-            "{calibrated}\tbench\n"
-        )
-    return "".join(lines).encode()
+def copy_data(run_id: int, batch: dict) -> bytes:
+    """The binary COPY stream the server writes for ``batch``, formatted before timing."""
+    rows = observation_rows(UploadBatch.model_validate(batch))
+    return rows.copy_data(run_id, datetime.now(UTC))
 
 
-COPY_SQL = (
-    "COPY observations (run_id, t, fix_time, received_at, geom, mu, speed_mps, heading_deg, "
-    "applicator_on, applicator_reason, quality, calibration_id) FROM STDIN"
-)
+COPY_SQL = f"COPY observations ({OBSERVATION_COLUMNS}) FROM STDIN (FORMAT BINARY)"
 
 
-def run_copy(conninfo: str, payloads: list[list[bytes]]) -> Phase:
+def run_copy(conninfo: str, payloads: list[list[bytes]], rows_per_payload: int) -> Phase:
     phase = Phase("raw COPY")
 
     def worker(rows: list[bytes]) -> None:
@@ -200,7 +191,7 @@ def run_copy(conninfo: str, payloads: list[list[bytes]]) -> Phase:
     for th in threads:
         th.join()
     phase.seconds = time.perf_counter() - t0
-    phase.observations = sum(data.count(b"\n") for p in payloads for data in p)
+    phase.observations = sum(len(p) for p in payloads) * rows_per_payload
     return phase
 
 
@@ -318,7 +309,7 @@ def main() -> None:  # noqa: C901 - a linear script
                 ).fetchone()
                 assert run is not None
                 batches = http_batches(1000 + i, args.batches, args.batch_size, start)
-                copy_payloads.append([copy_text(run[0], b) for b in batches])
+                copy_payloads.append([copy_data(run[0], b) for b in batches])
 
         encode = (lambda b: b) if args.no_gzip else (lambda b: gzip.compress(b, 6))
         warm, timed = [], []
@@ -332,7 +323,7 @@ def main() -> None:  # noqa: C901 - a linear script
 
         postmaster = int((cluster.pgdata / "postmaster.pid").read_text().split()[0])
         with CpuMeter(postmaster) as meter:
-            copy_phase = run_copy(libpq_conninfo(url), copy_payloads)
+            copy_phase = run_copy(libpq_conninfo(url), copy_payloads, args.batch_size)
         copy_phase.cpu_s = meter.used
 
         port = free_port()

@@ -1,15 +1,15 @@
 """Store a validated upload batch: idempotent by ``batch_id``, whole or nothing, fast.
 
-Stages, in one transaction on the request's connection: look the batch id up (a retry
-answers the stored result); make sure the months' partitions exist; upsert the run and
-record the batch (one statement); COPY the observations and events; move the truck's
-last state forward. The truck is acknowledged only after the commit. The hot path uses
-psycopg directly (prepared statements, COPY); see docs/server.md for the figures.
+Stages, in one transaction on the request's connection: make sure the months' partitions
+exist; upsert the run and record the batch id (one statement; when the id is taken, roll
+back and answer the stored result, or 409 if the content differs); COPY the observations
+and events; move the truck's last state forward (one statement). The truck is
+acknowledged only after the commit. The hot path uses psycopg directly (prepared
+statements, binary COPY); see docs/server.md for the figures.
 """
 
 from __future__ import annotations
 
-import hashlib
 from dataclasses import dataclass
 from datetime import datetime, timedelta
 from uuid import UUID
@@ -24,17 +24,13 @@ from server.services import partitions
 from server.services.copy_format import (
     EVENT_COLUMNS,
     OBSERVATION_COLUMNS,
+    content_digest,
     event_rows,
     observation_rows,
 )
 
 POSITION_CLOCK_TOLERANCE_S = 60.0
 """A fix dated more than this after receipt never becomes the truck's last position."""
-
-
-def batch_digest(batch: UploadBatch) -> str:
-    """SHA-256 of the batch's canonical JSON: equal content, equal digest, however sent."""
-    return hashlib.sha256(batch.model_dump_json().encode()).hexdigest()
 
 
 @dataclass(frozen=True)
@@ -131,10 +127,11 @@ def _upsert_run_and_record_batch(
     return int(row[0]), bool(row[1])
 
 
-def _copy(conn: psycopg.Connection, table: str, columns: str, data: bytes) -> None:
+def _copy(conn: psycopg.Connection, table: str, columns: str, data: bytes, binary: bool) -> None:
+    options = " (FORMAT BINARY)" if binary else ""
     if data:
-        with conn.cursor() as cur, cur.copy(f"COPY {table} ({columns}) FROM STDIN") as copy:
-            copy.write(data)
+        with conn.cursor() as cur, cur.copy(f"COPY {table} ({columns}) FROM STDIN{options}") as cp:
+            cp.write(data)
 
 
 def latest_position(batch: UploadBatch, received_at: datetime) -> ObservationIn | None:
@@ -145,39 +142,47 @@ def latest_position(batch: UploadBatch, received_at: datetime) -> ObservationIn 
     return max(usable, key=lambda o: o.fix_time or o.t, default=None)
 
 
-_MOVE_TRUCK = """
-UPDATE trucks SET last_position_time = %(pt)s,
-    last_position = ST_SetSRID(ST_MakePoint(%(lon)s, %(lat)s), 4326), last_mu = %(mu)s,
-    last_speed_mps = %(speed)s, last_heading_deg = %(heading)s,
-    last_applicator_on = %(on)s, last_applicator_reason = %(reason)s
-WHERE id = %(truck)s AND (last_position_time IS NULL OR last_position_time < %(pt)s)
-"""
+_MOVES = (
+    "(%(pt)s::timestamptz IS NOT NULL"
+    " AND (last_position_time IS NULL OR last_position_time < %(pt)s))"
+)
+_TRUCK_STATE = {
+    "last_position_time": "%(pt)s",
+    "last_position": "ST_SetSRID(ST_MakePoint(%(lon)s, %(lat)s), 4326)",
+    "last_mu": "%(mu)s",
+    "last_speed_mps": "%(speed)s",
+    "last_heading_deg": "%(heading)s",
+    "last_applicator_on": "%(on)s",
+    "last_applicator_reason": "%(reason)s",
+}
+_UPDATE_TRUCK = (
+    "UPDATE trucks SET last_report_at = GREATEST(last_report_at, %(rx)s), "
+    + ", ".join(
+        f"{col} = CASE WHEN {_MOVES} THEN {new} ELSE {col} END" for col, new in _TRUCK_STATE.items()
+    )
+    + " WHERE id = %(truck)s"
+)
+"""Last report time always; the state columns only when the position moves forward."""
 
 
 def _move_truck_state(
     conn: psycopg.Connection, truck_id: int, batch: UploadBatch, received_at: datetime
 ) -> None:
-    """Last report time always; last position only forward in position time."""
-    conn.execute(
-        "UPDATE trucks SET last_report_at = GREATEST(last_report_at, %s) WHERE id = %s",
-        (received_at, truck_id),
-    )
     newest = latest_position(batch, received_at)
+    params: dict[str, object] = {"rx": received_at, "truck": truck_id, "pt": None}
+    params.update(lon=None, lat=None, mu=None, speed=None, heading=None, on=None, reason=None)
     if newest is not None:
-        conn.execute(
-            _MOVE_TRUCK,
-            {
-                "pt": newest.fix_time or newest.t,
-                "lon": newest.lon,
-                "lat": newest.lat,
-                "mu": newest.mu,
-                "speed": newest.speed_mps,
-                "heading": newest.heading_deg,
-                "on": newest.applicator_on,
-                "reason": newest.applicator_reason.value,
-                "truck": truck_id,
-            },
+        params.update(
+            pt=newest.fix_time or newest.t,
+            lon=newest.lon,
+            lat=newest.lat,
+            mu=newest.mu,
+            speed=newest.speed_mps,
+            heading=newest.heading_deg,
+            on=newest.applicator_on,
+            reason=newest.applicator_reason.value,
         )
+    conn.execute(_UPDATE_TRUCK, params)
 
 
 def _overlap_error(conn: psycopg.Connection, batch: UploadBatch, truck_id: int) -> ConflictError:
@@ -204,28 +209,27 @@ def store_batch(
     Raises ``ConflictError`` when the batch id was used with other content or by another
     truck, or when observations overlap ones stored earlier for the run.
     """
-    digest = batch_digest(batch)
+    rows = observation_rows(batch)
+    digest = content_digest(batch, rows)
     conn = _driver_connection(session)
-    stored = _stored_batch(conn, batch.batch_id)
-    if stored is not None:
-        return _answer_retry(stored, truck_id, digest, batch)
     if batch.observations:
         months = partitions.months_between(batch.observations[0].t, batch.observations[-1].t)
         partitions.ensure_months(engine, session.connection(), months)
+    # optimistic: a new batch is the common case; a retry shows up as a batch-id conflict
     run_id, recorded = _upsert_run_and_record_batch(conn, truck_id, batch, digest, received_at)
-    if not recorded:  # a concurrent request stored this batch id first
+    if not recorded:  # stored before (a retry), or by a concurrent request just now
         session.rollback()
         stored = _stored_batch(_driver_connection(session), batch.batch_id)
         assert stored is not None
         return _answer_retry(stored, truck_id, digest, batch)
     try:
-        _copy(
-            conn, "observations", OBSERVATION_COLUMNS, observation_rows(run_id, batch, received_at)
-        )
+        data = rows.copy_data(run_id, received_at)
+        _copy(conn, "observations", OBSERVATION_COLUMNS, data, binary=True)
     except psycopg.errors.UniqueViolation:
         session.rollback()
         raise _overlap_error(_driver_connection(session), batch, truck_id) from None
-    _copy(conn, "applicator_events", EVENT_COLUMNS, event_rows(run_id, batch, received_at))
+    events = event_rows(run_id, batch, received_at)
+    _copy(conn, "applicator_events", EVENT_COLUMNS, events, binary=False)
     _move_truck_state(conn, truck_id, batch, received_at)
     session.commit()
     return UploadAck(
