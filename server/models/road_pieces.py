@@ -22,6 +22,7 @@ from sqlalchemy import (
     Identity,
     Index,
     Integer,
+    Text,
     UniqueConstraint,
 )
 from sqlalchemy.orm import Mapped, mapped_column
@@ -42,6 +43,12 @@ class RoadPiece(Base):
     start_m: Mapped[float] = mapped_column(Float)
     end_m: Mapped[float] = mapped_column(Float)
     geom: Mapped[WKBElement] = mapped_column(Geometry("LINESTRING", srid=4326), nullable=False)
+    feature_head: Mapped[str] = mapped_column(
+        Text,
+        server_default="",
+        doc="the piece's GeoJSON Feature up to its static properties (the map appends the "
+        "window's values): building thousands of features per request in SQL is slow",
+    )
 
 
 class RoadPieceStat(Base):

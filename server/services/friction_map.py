@@ -49,25 +49,33 @@ agg AS (
     GROUP BY st.piece_id
 )"""
 
+
+_UNOBSERVED = (
+    ',"latest_mu":null,"min_mu":null,"observations":0,"last_observed_at":null,'
+    '"last_truck_id":null,"last_truck":null,"treated":false}}'
+)
+
 _PIECES_SQL = f"""
 WITH pcs AS (
-    SELECT p.id, p.route_id, p.seq, p.start_m, p.end_m, p.geom FROM road_pieces p
+    SELECT p.id, p.route_id, p.seq, p.feature_head FROM road_pieces p
     WHERE (CAST(:w AS float8) IS NULL OR p.geom && ST_MakeEnvelope(:w, :s, :e, :n, 4326))
       AND (CAST(:route AS int) IS NULL OR p.route_id = :route)
 ), {PIECE_AGG_SQL}
-SELECT coalesce(json_agg(json_build_object(
-    'type', 'Feature', 'id', pcs.id,
-    'geometry', ST_AsGeoJSON(pcs.geom, 7)::json,
-    'properties', json_build_object(
-        'piece_id', pcs.id, 'route_id', pcs.route_id, 'seq', pcs.seq,
-        'start_m', round(pcs.start_m::numeric, 2), 'end_m', round(pcs.end_m::numeric, 2),
-        'latest_mu', agg.latest_mu, 'min_mu', agg.min_mu, 'observations', coalesce(agg.n, 0),
-        'last_observed_at', agg.last_t, 'last_truck_id', agg.truck_id, 'last_truck', t.name,
-        'treated', coalesce(agg.treated, false))
-    ) ORDER BY pcs.route_id, pcs.seq), '[]'::json)::text
+SELECT '[' || coalesce(string_agg(
+    pcs.feature_head || CASE WHEN agg.piece_id IS NULL THEN CAST(:unobserved AS text) ELSE concat(
+        ',"latest_mu":', agg.latest_mu, ',"min_mu":', agg.min_mu,
+        ',"observations":', agg.n,
+        ',"last_observed_at":', to_json(agg.last_t),
+        ',"last_truck_id":', agg.truck_id,
+        ',"last_truck":', to_json(t.name),
+        ',"treated":', CASE WHEN agg.treated THEN 'true' ELSE 'false' END, '}}}}')
+    END, ',' ORDER BY pcs.route_id, pcs.seq), '') || ']'
 FROM pcs LEFT JOIN agg ON agg.piece_id = pcs.id LEFT JOIN trucks t ON t.id = agg.truck_id
 WHERE (NOT :observed_only OR agg.piece_id IS NOT NULL)
 """
+"""Every value in the observed branch is non-null (aggregates over at least one row, and
+the truck exists), so plain concatenation is valid JSON; the piece's static part comes
+precomputed from ``road_pieces.feature_head``."""
 
 
 def pieces_features_json(
@@ -88,6 +96,7 @@ def pieces_features_json(
                 "until": window.until,
                 "route": route_id,
                 "observed_only": observed_only,
+                "unobserved": _UNOBSERVED,
             },
         ).scalar_one()
     )

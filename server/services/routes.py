@@ -45,6 +45,14 @@ from server.services.route_geometry import (
 
 Coords = list[list[float]]
 SIMPLIFY_M = 0.5
+FEATURE_HEAD_SQL = """
+UPDATE road_pieces SET feature_head = concat(
+    '{"type":"Feature","id":', id, ',"geometry":', ST_AsGeoJSON(geom, 6),
+    ',"properties":{"piece_id":', id, ',"route_id":', route_id, ',"seq":', seq,
+    ',"start_m":', round(start_m::numeric, 2), ',"end_m":', round(end_m::numeric, 2))
+WHERE route_id = :r
+"""
+"""a piece's static GeoJSON, kept so the map only appends the window's values"""
 """a route made from a run keeps the smoothed track to within this many metres"""
 
 
@@ -220,6 +228,7 @@ def _rebuild_pieces(session: Session, route_id: int, coords: Coords) -> None:
         ),
         rows,
     )
+    session.execute(text(FEATURE_HEAD_SQL), {"r": route_id})
     map_refresh.queue_runs_near(session, route_id)
 
 
