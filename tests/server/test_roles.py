@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import pytest
 from fastapi import FastAPI
-from fastapi.routing import APIRoute
 from fastapi.testclient import TestClient
 
 from server.models import Role
@@ -42,7 +41,7 @@ MATRIX: list[tuple[str, str, set[Role] | str]] = [
 OTHER_ISSUES_PREFIXES = ("/static", "/api/v1/maps", "/api/v1/routes", "/api/v1/segments")
 
 
-def _requests(accounts: Accounts, run_id: int, user_id: int, truck_id: int) -> dict[str, dict]:
+def _requests() -> dict[str, dict]:
     """A plausible request body for each endpoint that takes one."""
     return {
         "POST /api/v1/users": {
@@ -75,7 +74,7 @@ def test_roles_matrix(client: TestClient, accounts: Accounts, role: Role | None)
     run_id = upload.json()["run_id"]
     user_id = accounts.user(S, "someone")
     truck_id = accounts.truck_ids["plow-1"]
-    extras = _requests(accounts, run_id, user_id, truck_id)
+    extras = _requests()
     ids = {"run_id": run_id, "user_id": user_id, "truck_id": truck_id}
     caller = accounts.headers(role)
     for method, template, allowed in MATRIX:
@@ -97,11 +96,12 @@ def test_roles_matrix(client: TestClient, accounts: Accounts, role: Role | None)
 
 def test_every_api_route_is_in_the_matrix(app: FastAPI) -> None:
     listed = {(m, p) for m, p, _ in MATRIX}
-    routes = {
-        (method, route.path)
-        for route in app.routes
-        if isinstance(route, APIRoute) and not route.path.startswith(OTHER_ISSUES_PREFIXES)
-        for method in route.methods
-        if route.include_in_schema
+    documented = {
+        (method.upper(), path)
+        for path, operations in app.openapi()["paths"].items()
+        if not path.startswith(OTHER_ISSUES_PREFIXES)
+        for method in operations
     }
-    assert routes - listed == set(), "add these endpoints to MATRIX with their roles"
+    assert len(documented) >= len(MATRIX) - 1
+    assert documented - listed == set(), "add these endpoints to MATRIX with their roles"
+    assert listed - documented == set(), "MATRIX lists endpoints the app does not have"
