@@ -18,11 +18,13 @@ from edge_agent.operator_screen import OperatorScreen
 from edge_agent.outbox import OutboxError
 from edge_agent.runlog import RunLogError
 from edge_agent.runtime.agent import Agent
-from edge_agent.runtime.build import build_agent
+from edge_agent.runtime.build import build_agent, load_package
 from edge_agent.runtime.config import AgentConfig, ConfigError, load_config
 from edge_agent.runtime.route import package_geojson
 
 log = logging.getLogger(__name__)
+
+PACKAGE_REFRESH_S = 300.0
 
 
 def _saver(agent: Agent, cfg: AgentConfig) -> Any:
@@ -87,12 +89,14 @@ def run(
     agent.start()
     typer.echo(f"recording run {agent.run_id}; route package: {agent.route_status}")
     started = time.monotonic()
+    refresher = _PackageRefresher(agent, cfg)
     try:
         while not stop.wait(0.2):
             if duration_s and time.monotonic() - started >= duration_s:
                 break
             if agent.finished:
                 break
+            refresher.maybe_refresh()
     except KeyboardInterrupt:
         pass
     agent.stop()
@@ -112,6 +116,33 @@ def run(
             }
         )
     )
+
+
+class _PackageRefresher:
+    """Asks the server for a newer route package every ``PACKAGE_REFRESH_S`` (ETag)."""
+
+    def __init__(self, agent: Agent, cfg: AgentConfig) -> None:
+        self.agent, self.cfg = agent, cfg
+        self.token = cfg.server.resolved_token()
+        self.last = time.monotonic()
+        self._busy = threading.Lock()
+
+    def maybe_refresh(self) -> None:
+        if not (self.cfg.server.url and self.token):
+            return
+        if time.monotonic() - self.last < PACKAGE_REFRESH_S or self._busy.locked():
+            return
+        self.last = time.monotonic()
+        threading.Thread(target=self._refresh, name="route-package", daemon=True).start()
+
+    def _refresh(self) -> None:
+        with self._busy:
+            try:
+                tracker, status = load_package(self.cfg, self.token)
+            except Exception:  # a bad package must not stop the truck
+                log.exception("route package refresh failed")
+                return
+            self.agent.set_route(tracker, status)
 
 
 def _drain(agent: Agent, timeout_s: float) -> None:

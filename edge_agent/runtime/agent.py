@@ -482,6 +482,11 @@ class Agent:
                 self.last_recording, self.recording = self.recording, None
             self.mode = mode
 
+    def set_route(self, zones: ZoneTracker, status: str) -> None:
+        """A refreshed route package (the zones already handed to the controller stay)."""
+        with self._lock:
+            self.zones, self.route_status = zones, status
+
     def set_manual(self, manual: ManualMode) -> None:
         with self._lock:
             log.info("operator: manual override %s -> %s", self.manual, manual)

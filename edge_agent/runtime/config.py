@@ -172,6 +172,7 @@ def load_config(path: Path) -> AgentConfig:
         value = getattr(section, key)
         if value is not None and not value.is_absolute():
             setattr(section, key, base / value)
+    cfg.storage.dir = cfg.storage.dir.expanduser()
     if not cfg.storage.dir.is_absolute():
         cfg.storage.dir = base / cfg.storage.dir
     return cfg

@@ -30,7 +30,7 @@ def test_example_config_loads_and_paths_are_relative_to_it() -> None:
     cfg = load_config(REPO / "examples" / "truck.toml")
     assert cfg.truck.id and cfg.sensors.source == "sim"
     assert cfg.sensors.scenario is not None and cfg.sensors.scenario.resolve().is_file()
-    assert cfg.storage.dir.is_absolute() and cfg.storage.dir.parent == REPO / "examples"
+    assert cfg.storage.dir == Path("~/.local/share/frictionmap/agent").expanduser()
 
 
 @pytest.mark.parametrize(
@@ -56,6 +56,13 @@ def test_bad_config_names_file_and_key(tmp_path: Path, text: str, message: str) 
     with pytest.raises(ConfigError, match="truck.toml") as err:
         load_config(path)
     assert message in str(err.value)
+
+
+def test_relative_paths_are_relative_to_the_config(tmp_path: Path) -> None:
+    path = tmp_path / "truck.toml"
+    path.write_text('[truck]\nid = "p"\n[sensors]\nsource = "replay"\nrun_dir = "r"\n')
+    cfg = load_config(path)
+    assert cfg.sensors.run_dir == tmp_path / "r" and cfg.storage.dir == tmp_path / "truck-data"
 
 
 def test_missing_config_file_is_a_clear_error(tmp_path: Path) -> None:

@@ -32,6 +32,8 @@ from server.schemas.trucks import TruckCreate
 from server.services import trucks as truck_service
 
 REPO = Path(__file__).resolve().parents[2]
+OUTAGE_S = float(os.environ.get("FRICTIONMAP_OUTAGE_S", "2.5"))
+"""How long the server is down mid-run (the issue's 30 s: FRICTIONMAP_OUTAGE_S=30)."""
 
 
 def free_port() -> int:
@@ -137,9 +139,9 @@ def test_server_outage_mid_run_every_observation_arrives_once(
     produced = 0
     events = 0
     start = time.monotonic()
-    outage = (1.0, 3.5)  # seconds into the run: server down
+    outage = (1.0, 1.0 + OUTAGE_S)  # seconds into the run: server down
     down = False
-    while (elapsed := time.monotonic() - start) < 5.0:
+    while (elapsed := time.monotonic() - start) < outage[1] + 1.5:
         rows = [observation(t0 + 0.02 * (produced + k), produced + k) for k in range(10)]
         evs = []
         if produced % 200 == 0:
