@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 import pytest
@@ -70,11 +69,9 @@ def test_surfaces_keep_wet_asphalt_well_above_ice() -> None:
 
 
 @pytest.mark.slow
-def test_whole_library_generates_in_under_a_minute(tmp_path: Path) -> None:
-    start = time.perf_counter()
+def test_whole_library_generates_readable_runs(tmp_path: Path) -> None:
+    """Every library scenario and its calibration run (the time it takes: bench/sim)."""
     dirs = generate_library(tmp_path)
-    elapsed = time.perf_counter() - start
-    assert elapsed < 60.0, f"library took {elapsed:.1f} s"
     for d in dirs:
         open_run(d)
         open_run(d / "calibration")
