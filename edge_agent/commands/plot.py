@@ -122,9 +122,10 @@ def plot_run(run_dir: Path, out: Path, start_s: float = 0.0, end_s: float | None
         ax_v.plot(truth["t"] - t0, truth["speed_mps"], color="k", lw=1.0)
     ax_v.set_ylabel("speed [m/s]")
     ax_v.set_xlabel("time since start of run [s]")
-    _spectrum(fig.add_subplot(grid[4, 0]), force, acc, rate)
-    _overlay(fig.add_subplot(grid[4, 1]), t, force, acc, rate)
-    _xcorr(fig.add_subplot(grid[4, 2]), force, acc, rate)
+    steady = _steady_part(b.t, truth)
+    _spectrum(fig.add_subplot(grid[4, 0]), force[steady], acc[steady], rate, steady.stop > 0)
+    _overlay(fig.add_subplot(grid[4, 1]), t, force, acc, rate, steady)
+    _xcorr(fig.add_subplot(grid[4, 2]), force[steady], acc[steady], rate)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=90)
     plt.close(fig)
@@ -138,7 +139,22 @@ def _signal(ax: Any, t: NDArray, x: NDArray, rate: float, label: str) -> None:
     ax.legend(loc="upper left")
 
 
-def _spectrum(ax: Any, force: NDArray, acc: NDArray, rate: float) -> None:
+def _steady_part(t: NDArray, truth: dict[str, NDArray] | None) -> slice:
+    """Samples of the longest stretch of constant true μ (the whole run without truth).
+
+    Spectra and correlations of the vibration are then not swamped by the force's steps
+    at surface changes.
+    """
+    if truth is None:
+        return slice(0, t.size)
+    mu = np.interp(t, truth["t"], truth["mu_true"])
+    change = np.flatnonzero(np.abs(np.diff(mu)) > 1e-6) + 1
+    edges = np.concatenate([[0], change, [t.size]])
+    k = int(np.argmax(np.diff(edges)))
+    return slice(int(edges[k]), int(edges[k + 1]))
+
+
+def _spectrum(ax: Any, force: NDArray, acc: NDArray, rate: float, steady: bool) -> None:
     nper = int(min(4096, 2 ** np.floor(np.log2(force.size / 4))))
     f, pf = welch(force - force.mean(), fs=rate, nperseg=nper)
     _, pa = welch(acc - acc.mean(), fs=rate, nperseg=nper)
@@ -148,21 +164,22 @@ def _spectrum(ax: Any, force: NDArray, acc: NDArray, rate: float) -> None:
     ax.semilogy(f, pa, color="tab:orange", label="acc_vert [(m/s²)²/Hz]")
     ax.set_xlim(0, 30)
     ax.set_xlabel("frequency [Hz]")
-    ax.set_title("spectrum (Welch); bands of Fig. 2.5 shaded")
+    what = "longest steady stretch" if steady else "whole run"
+    ax.set_title(f"spectrum, {what}; Fig. 2.5 bands shaded", fontsize=10)
     ax.legend(loc="upper right", fontsize=8)
 
 
-def _overlay(ax: Any, t: NDArray, force: NDArray, acc: NDArray, rate: float) -> None:
+def _overlay(ax: Any, t: NDArray, force: NDArray, acc: NDArray, rate: float, steady: slice) -> None:
     n = int(2 * rate)
-    mid = max(0, force.size // 3)
-    sl = slice(mid, min(force.size, mid + n))
+    first = min(steady.start + int(2 * rate), max(steady.stop - n, steady.start))
+    sl = slice(first, min(force.size, first + n))
     fl, al = _vibration(force, rate)[sl], _vibration(acc, rate)[sl]
     fz = (fl - fl.mean()) / (fl.std() or 1.0)
     az = (al - al.mean()) / (al.std() or 1.0)
     sign = 1.0 if np.corrcoef(fz, az)[0, 1] >= 0 else -1.0
     ax.plot(t[sl], fz, color="tab:blue", lw=1.0, label="force, 0.5-10 Hz")
     ax.plot(t[sl], sign * az, color="tab:orange", lw=1.0, label=f"{'+' if sign > 0 else '-'}acc")
-    ax.set_title("normalised, 2 s (cf. Fig. 2.9)")
+    ax.set_title("normalised, 2 s (cf. Fig. 2.9)", fontsize=10)
     ax.set_xlabel("time [s]")
     ax.legend(loc="upper right", fontsize=8)
 
@@ -174,7 +191,9 @@ def _xcorr(ax: Any, force: NDArray, acc: NDArray, rate: float) -> None:
     ax.axvline(best, color="tab:red", lw=1)
     ax.set_xlabel("force lag behind acc_vert [samples], both 0.5-10 Hz")
     ax.set_ylabel("|correlation|")
-    ax.set_title(f"peak at {best} samples = {1000 * best / rate:.0f} ms (cf. Fig. 2.10)")
+    ax.set_title(
+        f"peak at {best} samples = {1000 * best / rate:.0f} ms (cf. Fig. 2.10)", fontsize=10
+    )
 
 
 def plot(

@@ -60,6 +60,8 @@ def simulate(
             result = run_scenario(scen, run_dir, calibration=calibration)
         except (OSError, RunLogError) as exc:
             raise fail(f"cannot write {run_dir}: {exc}", code=1) from None
+        except ValueError as exc:  # a scenario the physics cannot drive
+            raise fail(f"{scen.source}: {exc}", code=1) from None
         cal = f", calibration in {run_dir / CALIBRATION_DIR}" if calibration else ""
         dur = len(result.truth.t) / result.meta.sample_rate_hz
         typer.echo(

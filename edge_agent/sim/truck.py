@@ -137,6 +137,12 @@ class TruckParams:
             )
         if abs(self.meta_load_error) >= 0.5:
             problems.append(f"'meta_load_error' must be within ±0.5, got {self.meta_load_error!r}")
+        k_series = self.body_mass_kg * (2 * math.pi * self.body_freq_hz) ** 2
+        if k_series >= self.truck_tire_stiffness_n_per_m:
+            problems.append(
+                "'body_freq_hz' is too high for 'truck_tire_stiffness_n_per_m' and 'body_mass_kg'"
+                " (the body cannot bounce faster than on its tyres alone)"
+            )
         if self.antialias_hz >= self.sample_rate_hz * 2:
             problems.append("'antialias_hz' must be below the 1 kHz internal Nyquist limit")
         try:
