@@ -76,18 +76,24 @@ class SimResult:
     """Times the wheel enters and leaves each surface, what was injected (truth.json)."""
     labels: list[tuple[float, float, float]] = field(default_factory=list)
     """Steady surveyed stretches ``(t_start, t_end, mu)``: set for calibration runs."""
-    run_dir: Path | None = None
-    """Where the run log was written, if it was."""
+    written_to: Path | None = None
+    """Where the run log was written (by ``simulate(..., out)``), if it was."""
 
     @property
-    def truth_path(self) -> Path | None:
-        return None if self.run_dir is None else self.run_dir / TRUTH_FILE
+    def run_dir(self) -> Path:
+        """The run directory written; an error if the result was not written."""
+        if self.written_to is None:
+            raise RuntimeError(f"{self.scenario.name}: not written (pass out= to simulate)")
+        return self.written_to
+
+    @property
+    def truth_path(self) -> Path:
+        return self.run_dir / TRUTH_FILE
 
     @property
     def labels_path(self) -> Path | None:
-        if self.run_dir is None or not self.labels:
-            return None
-        return self.run_dir / LABELS_FILE
+        """``LABELS.csv`` of a written calibration run; None for a run without labels."""
+        return self.run_dir / LABELS_FILE if self.labels else None
 
 
 def simulate(scen: Scenario, out: Path | str | None = None) -> SimResult:

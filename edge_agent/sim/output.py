@@ -56,7 +56,7 @@ def write_result(result: SimResult, out: Path) -> None:
             f.write("t_start,t_end,mu\n")
             for ta, tb, mu in result.labels:
                 f.write(f"{ta:.3f},{tb:.3f},{mu:.3f}\n")
-    result.run_dir = out
+    result.written_to = out
 
 
 def write_truth(truth: Truth, path: Path) -> None:

@@ -109,3 +109,10 @@ def test_calibration_run_labels_steady_stretches(tmp_path: Path) -> None:
         assert tb - ta > 3.0
     assert cal.meta.truck_id == scen.truck.truck_id
     open_run(tmp_path / "cal")
+
+
+def test_a_result_kept_in_memory_has_no_run_dir() -> None:
+    r = simulate(make_scenario(length_m=100))
+    with pytest.raises(RuntimeError, match="not written"):
+        _ = r.run_dir
+    assert r.labels == []
