@@ -344,7 +344,9 @@ class Agent:
         if self._stalled:
             return
         if want[0] != self._applied[0]:
-            self.applicator.command(want[0], want[1], t)
+            # an off command names the treatment that ended, as the event does
+            why = out.switches[-1].reason if out.switches else want[1]
+            self.applicator.command(want[0], why, t)
         self._applied = want
 
     def _queue_observation(self, t: float, mu: float, position: Position | None, gap: bool) -> None:
