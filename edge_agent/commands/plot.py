@@ -9,7 +9,6 @@ beside the log, the true μ and speed are drawn too.
 
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 from typing import Any
 
@@ -20,20 +19,11 @@ from scipy.signal import butter, sosfilt, welch
 
 from edge_agent.commands import fail
 from edge_agent.runlog import RunLogError, SensorBlock, open_run
+from edge_agent.sim.engine import Truth
+from edge_agent.sim.output import TRUTH_FILE, read_truth
 
 BANDS_HZ = ((1.0, 2.0), (8.0, 12.0))
 """The two noise bands of Figure 2.5, shaded on the spectrum."""
-
-
-def read_truth_columns(path: Path, names: tuple[str, ...]) -> dict[str, NDArray]:
-    """Numeric columns of a simulator truth.csv."""
-    with path.open(encoding="utf-8", newline="") as f:
-        reader = csv.reader(f)
-        header = next(reader)
-        idx = [header.index(n) for n in names]
-        rows = [[float(r[i]) for i in idx] for r in reader if r]
-    data = np.array(rows, dtype=float).reshape(-1, len(names))
-    return {n: data[:, k] for k, n in enumerate(names)}
 
 
 def _filled(x: NDArray) -> NDArray:
@@ -89,12 +79,7 @@ def plot_run(run_dir: Path, out: Path, start_s: float = 0.0, end_s: float | None
     t = b.t - t0
     force = _filled(b.force_lat_n)
     acc = _filled(b.acc_vert_ms2)
-    truth_path = run_dir / "truth.csv"
-    truth = (
-        read_truth_columns(truth_path, ("t", "mu_true", "speed_mps"))
-        if truth_path.is_file()
-        else None
-    )
+    truth = read_truth(run_dir / TRUTH_FILE) if (run_dir / TRUTH_FILE).is_file() else None
 
     fig = plt.figure(figsize=(13, 12), constrained_layout=True)
     grid = fig.add_gridspec(5, 3, height_ratios=[1.3, 1, 1, 0.8, 1.2])
@@ -105,7 +90,7 @@ def plot_run(run_dir: Path, out: Path, start_s: float = 0.0, end_s: float | None
     ax_f.set_title(f"{run_dir.name}: {run.meta.truck_id}, {len(b)} samples at {rate:g} Hz")
     if truth is not None:
         ax_mu = ax_f.twinx()
-        ax_mu.plot(truth["t"] - t0, truth["mu_true"], color="k", lw=1.2, label="true μ")
+        ax_mu.plot(truth.t - t0, truth.mu_true, color="k", lw=1.2, label="true μ")
         ax_mu.set_ylim(0, 1.2)
         ax_mu.set_xlim(t[0], t[-1])
         ax_mu.set_ylabel("μ (truth)")
@@ -119,7 +104,7 @@ def plot_run(run_dir: Path, out: Path, start_s: float = 0.0, end_s: float | None
     ax_l.legend(loc="upper left")
     ax_v = fig.add_subplot(grid[3, :], sharex=ax_f)
     if truth is not None:
-        ax_v.plot(truth["t"] - t0, truth["speed_mps"], color="k", lw=1.0)
+        ax_v.plot(truth.t - t0, truth.speed_mps, color="k", lw=1.0)
     ax_v.set_ylabel("speed [m/s]")
     ax_v.set_xlabel("time since start of run [s]")
     steady = _steady_part(b.t, truth)
@@ -139,7 +124,7 @@ def _signal(ax: Any, t: NDArray, x: NDArray, rate: float, label: str) -> None:
     ax.legend(loc="upper left")
 
 
-def _steady_part(t: NDArray, truth: dict[str, NDArray] | None) -> slice:
+def _steady_part(t: NDArray, truth: Truth | None) -> slice:
     """Samples of the longest stretch of constant true μ (the whole run without truth).
 
     Spectra and correlations of the vibration are then not swamped by the force's steps
@@ -147,7 +132,7 @@ def _steady_part(t: NDArray, truth: dict[str, NDArray] | None) -> slice:
     """
     if truth is None:
         return slice(0, t.size)
-    mu = np.interp(t, truth["t"], truth["mu_true"])
+    mu = np.interp(t, truth.t, truth.mu_true)
     change = np.flatnonzero(np.abs(np.diff(mu)) > 1e-6) + 1
     edges = np.concatenate([[0], change, [t.size]])
     k = int(np.argmax(np.diff(edges)))

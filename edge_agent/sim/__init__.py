@@ -7,7 +7,7 @@
 
 from edge_agent.sim.calibration import calibration_scenario, labels, simulate_calibration
 from edge_agent.sim.engine import SimResult, Truth, simulate
-from edge_agent.sim.output import write_result
+from edge_agent.sim.output import read_truth, write_result
 from edge_agent.sim.runner import generate_library, run_scenario
 from edge_agent.sim.scenario import (
     MPH,
@@ -36,6 +36,7 @@ __all__ = [
     "library_names",
     "load_scenario",
     "run_scenario",
+    "read_truth",
     "scenario_from_dict",
     "scenario_from_toml",
     "scenario_library",

@@ -19,9 +19,9 @@ from domain.vocabulary import ApplicatorKind
 from edge_agent.runlog import ApplicatorMeta, RunMeta, SensorBlock
 from edge_agent.sim import dynamics
 from edge_agent.sim.faults import apply_faults
-from edge_agent.sim.gps import receiver_sentences
 from edge_agent.sim.motion import GRAVITY_MS2, Motion, drive, lateral_acceleration
 from edge_agent.sim.output import LABELS_FILE, TRUTH_FILE, write_result
+from edge_agent.sim.receiver import receiver_sentences
 from edge_agent.sim.road import (
     Geometry,
     add_bumps,

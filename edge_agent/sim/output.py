@@ -13,6 +13,7 @@
 
 from __future__ import annotations
 
+import csv
 import json
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -79,6 +80,37 @@ def write_truth(truth: Truth, path: Path) -> None:
     with path.open("w", encoding="utf-8", newline="\n") as f:
         f.write(",".join(TRUTH_COLUMNS) + "\n")
         f.write("".join(fmt % r for r in rows))
+
+
+def read_truth(path: Path) -> Truth:
+    """Read a ``truth.csv`` written by :func:`write_truth`."""
+    from edge_agent.sim.engine import Truth
+
+    with path.open(encoding="utf-8", newline="") as f:
+        reader = csv.reader(f)
+        header = next(reader, None)
+        if header is None or any(c not in header for c in TRUTH_COLUMNS):
+            raise ValueError(f"{path}: not a simulator truth.csv (header {header})")
+        idx = {name: header.index(name) for name in TRUTH_COLUMNS}
+        rows = [r for r in reader if r]
+    surface = [r[idx["surface"]] for r in rows]
+    numeric = [c for c in TRUTH_COLUMNS if c != "surface"]
+    data = np.array([[float(r[idx[c]]) for c in numeric] for r in rows], dtype=float)
+    col = {c: data[:, k] if rows else np.empty(0) for k, c in enumerate(numeric)}
+    return Truth(
+        t=col["t"],
+        distance_m=col["distance_m"],
+        mu_true=col["mu_true"],
+        surface=surface,
+        speed_mps=col["speed_mps"],
+        lat=col["lat"],
+        lon=col["lon"],
+        fz_n=col["fz_n"],
+        force_lat_n=col["force_lat_n"],
+        a_lat_ms2=col["a_lat_ms2"],
+        a_long_ms2=col["a_long_ms2"],
+        recorded=col["recorded"].astype(bool),
+    )
 
 
 def _jsonable(x: Any) -> Any:

@@ -11,7 +11,7 @@ import pytest
 from edge_agent.gps import FixTrack, NmeaParser
 from edge_agent.gps.geo import haversine_m
 from edge_agent.runlog import open_run
-from edge_agent.sim import simulate, simulate_calibration
+from edge_agent.sim import read_truth, simulate, simulate_calibration
 from edge_agent.sim.output import TRUTH_COLUMNS
 from tests.edge_agent.conftest import make_scenario
 
@@ -59,6 +59,12 @@ def test_truth_file_has_every_scheduled_sample(tmp_path: Path) -> None:
     assert len(lines) - 1 == r.truth.t.size
     assert r.truth.recorded.sum() == len(r.sensors) < r.truth.t.size
     assert r.truth_path == tmp_path / "run" / "truth.csv"
+    back = read_truth(r.truth_path)
+    np.testing.assert_allclose(back.t, r.truth.t, atol=1e-3)
+    np.testing.assert_allclose(back.mu_true, r.truth.mu_true, atol=1e-4)
+    np.testing.assert_allclose(back.lat, r.truth.lat, atol=1e-7)
+    assert back.surface == r.truth.surface
+    np.testing.assert_array_equal(back.recorded, r.truth.recorded)
 
 
 def test_faults_gaps_nan_and_stuck_accelerometer() -> None:
