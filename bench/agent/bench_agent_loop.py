@@ -66,9 +66,8 @@ def main() -> None:
             f"p99 {np.percentile(fl, 99):.1f} ms; load average {load:.1f} on "
             f"{os.cpu_count()} cores"
         )
-        print(
-            f"patches {r.agent.controller.patches}, untreated {r.agent.controller.untreated_m:.1f} m"
-        )
+        ctl = r.agent.controller
+        print(f"patches {ctl.patches}, untreated {ctl.untreated_m:.1f} m")
 
 
 if __name__ == "__main__":
