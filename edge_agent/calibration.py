@@ -12,9 +12,12 @@ from __future__ import annotations
 import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from edge_agent.estimator.config import EstimatorConfig
 
 CALIBRATION_FORMAT = "frictionmap-calibration/1"
 
@@ -40,6 +43,8 @@ class MethodCalibration:
     gain: float = 1.0
     offset: float = 0.0
     sigma: float = 0.03
+    rel_noise: tuple[float, ...] = ()
+    """Per detector window: std of the window mean relative to mu, on the labelled run."""
 
 
 @dataclass(frozen=True)
@@ -57,6 +62,8 @@ class Calibration:
     lateral_gain: float = 0.0
     xcorr_scale: float = 0.0
     bqmf_k: float = -1.0
+    vibration_rms_ms2: float = 0.0
+    """The vertical accelerometer's RMS on the labelled run (0: not fitted)."""
     methods: dict[str, MethodCalibration] = field(default_factory=dict)
     truck_id: str = ""
     source: dict[str, Any] = field(default_factory=dict)
@@ -83,6 +90,15 @@ def _num(doc: dict[str, Any], key: str, path: Path, default: float | None = None
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise CalibrationError(f"{path}: key {key!r} must be a number, got {value!r}")
     return float(value)
+
+
+def _rel_noise(doc: dict[str, Any], where: Path) -> tuple[float, ...]:
+    value = doc.get("rel_noise", [])
+    if not isinstance(value, list) or not all(
+        isinstance(v, int | float) and not isinstance(v, bool) and v > 0 for v in value
+    ):
+        raise CalibrationError(f"{where}: key 'rel_noise' must be a list of positive numbers")
+    return tuple(float(v) for v in value)
 
 
 def load_calibration(path: Path) -> Calibration:
@@ -113,6 +129,7 @@ def load_calibration(path: Path) -> Calibration:
             gain=_num(m, "gain", where, 1.0),
             offset=_num(m, "offset", where, 0.0),
             sigma=_num(m, "sigma", where, 0.03),
+            rel_noise=_rel_noise(m, where),
         )
     a = _num(doc, "a", path)
     if a == 0.0:
@@ -123,6 +140,7 @@ def load_calibration(path: Path) -> Calibration:
         lateral_gain=_num(doc, "lateral_gain", path, 0.0),
         xcorr_scale=_num(doc, "xcorr_scale", path, 0.0),
         bqmf_k=_num(doc, "bqmf_k", path, -1.0),
+        vibration_rms_ms2=_num(doc, "vibration_rms_ms2", path, 0.0),
         methods=methods,
         truck_id=str(doc.get("truck_id", "")),
         source=dict(doc.get("source", {})) if isinstance(doc.get("source"), dict) else {},
@@ -186,6 +204,11 @@ EDGE_S = 0.75
 SETTLE_S = 3.0
 """Seconds at the start of the run left out while the adaptive filters converge."""
 
+LATERAL_SLOW_HZ = 1.0
+LATERAL_MIN_STD_MS2 = 0.3
+"""The lateral gain is fitted only if the labelled samples hold this much steering;
+otherwise it starts at 0 and the canceller learns it on the road."""
+
 BQMF_K_GRID = (-20.0, -3.0, -1.5, -1.0, -0.6, -0.4, -0.2, -0.1, 0.0)
 
 
@@ -232,6 +255,7 @@ def fit_calibration(
     labels: list[Label],
     meta: TruckFactsLike,
     truck_id: str = "",
+    config: EstimatorConfig | None = None,
 ) -> Calibration:
     """Fit the truck's calibration from one labelled run (pure; see module docstring).
 
@@ -243,9 +267,12 @@ def fit_calibration(
     4. The BQMF bias K from a grid, the one whose output follows the labels best.
     5. Each method's chain over the run; its affine correction and noise sigma.
     """
-    from edge_agent.estimator import METHODS, make_estimator
+    from edge_agent.estimator import METHODS, EstimatorConfig, make_estimator
     from edge_agent.estimator.lowpass import ButterworthLowpass
+    from edge_agent.estimator.vibration import VibrationLevel
+    from edge_agent.estimator.window import MovingWeightedSum
 
+    cfg = config or EstimatorConfig()
     rate = float(meta.sample_rate_hz)
     target = label_track(sig.t, labels)
     settle = sig.t >= sig.t[0] + SETTLE_S
@@ -262,20 +289,25 @@ def fit_calibration(
         return ButterworthLowpass(5.0, rate).run(filled)
 
     d, u, x = lp(sig.force_lat_n), lp(sig.acc_vert_ms2), lp(sig.acc_lat_ms2)
+    # steering lives below ~1 Hz; the lateral axis also sees some vertical vibration
+    x_slow = ButterworthLowpass(LATERAL_SLOW_HZ, rate).run(np.where(np.isfinite(x), x, 0.0))
     mu_l = np.where(use, target, 0.0)
     lags = [np.concatenate([np.full(k, u[0]), u[: u.size - k]]) for k in range(8)]
     two_levels = np.ptp(target[use]) > 0.05
-    cols = [mu_l[use], x[use]] + [mu_l[use] * lag[use] for lag in lags]
+    steering = float(np.std(x_slow[use])) >= LATERAL_MIN_STD_MS2
+    cols = [mu_l[use]] + [mu_l[use] * lag[use] for lag in lags]
     if two_levels:
-        cols.insert(1, np.ones(int(use.sum())))
+        cols.append(np.ones(int(use.sum())))
+    if steering:
+        cols.append(x_slow[use])
     sol = _lstsq(cols, d[use])
     alpha = float(sol[0])
-    beta = float(sol[1]) if two_levels else 0.0
-    k_lat = float(sol[2] if two_levels else sol[1])
+    beta = float(sol[9]) if two_levels else 0.0
+    k_lat = float(sol[-1]) if steering else 0.0
     if abs(alpha) < 1e-6 * max(float(meta.vertical_load_n), 1.0):
         raise CalibrationError("the force does not follow the labelled friction (alpha ~ 0)")
     a, b = -1.0 / alpha, -beta
-    lateral_gain = k_lat / alpha  # mu per m/s^2, same sign convention as mu
+    lateral_gain = k_lat / alpha  # mu per m/s^2; 0 when the run had no steering to learn from
 
     # 3. xcorr scale on the highest-friction label, best delay from P = -3..3
     mu_inst = (d - beta) / alpha - lateral_gain * x
@@ -292,10 +324,10 @@ def fit_calibration(
     base = Calibration(a=a, b=b, lateral_gain=lateral_gain, xcorr_scale=scale)
 
     def chain_mu(method: str, cal: Calibration) -> np.ndarray:
-        est = make_estimator(method, meta, cal)
+        est = make_estimator(method, meta, cal, cfg)
         return est.run(
             sig.t, sig.force_lat_n, sig.acc_vert_ms2, sig.acc_lat_ms2, sig.acc_long_ms2
-        ).mu
+        ).mu_fast
 
     # 4. BQMF bias: the K whose (affinely corrected) output follows the labels best
     scores = []
@@ -305,12 +337,28 @@ def fit_calibration(
     bqmf_k = BQMF_K_GRID[int(np.argmin(scores))]
     base = Calibration(a=a, b=b, lateral_gain=lateral_gain, xcorr_scale=scale, bqmf_k=bqmf_k)
 
-    # 5. per-method correction and noise
+    # 5. per-method correction and noise: the fast estimate's affine correction, then
+    # the spread of each detector window's mean relative to mu (the noise model)
+    vib = VibrationLevel(rate, 1.0, window_s=cfg.vibration_window_s)
+    raw_u = np.where(np.isfinite(sig.acc_vert_ms2), sig.acc_vert_ms2, 0.0)
+    vibration_rms = float(np.mean(vib.run(raw_u)[0][use]))
+    windows = [max(2, int(round(w * rate))) for w in cfg.detector_windows_s]
     methods: dict[str, MethodCalibration] = {}
     fits: dict[str, Any] = {}
     for m in METHODS:
-        gain, offset, sigma = _affine(chain_mu(m, base)[use], target[use])
-        methods[m] = MethodCalibration(gain=gain, offset=offset, sigma=max(sigma, 0.005))
+        fast = chain_mu(m, base)
+        gain, offset, sigma = _affine(fast[use], target[use])
+        corrected = gain * np.where(np.isfinite(fast), fast, 0.0) + offset
+        rel = []
+        for n in windows:
+            mean_n = MovingWeightedSum(np.full(n, 1.0 / n)).run(corrected)
+            rel.append(float(np.std((mean_n[use] - target[use]) / np.maximum(target[use], 0.1))))
+        methods[m] = MethodCalibration(
+            gain=gain,
+            offset=offset,
+            sigma=max(sigma, 0.005),
+            rel_noise=tuple(max(r, 0.005) for r in rel),
+        )
         fits[m] = {"residual_std": sigma}
     return Calibration(
         a=a,
@@ -318,6 +366,7 @@ def fit_calibration(
         lateral_gain=lateral_gain,
         xcorr_scale=scale,
         bqmf_k=bqmf_k,
+        vibration_rms_ms2=vibration_rms,
         methods=methods,
         truck_id=truck_id,
         source={

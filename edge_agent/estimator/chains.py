@@ -27,12 +27,18 @@ import numpy as np
 from edge_agent.estimator.bqmf import BiasedQuadraticMeanFilter
 from edge_agent.estimator.config import EstimatorConfig
 from edge_agent.estimator.decision import ApplicatorDecision, Switch
-from edge_agent.estimator.detector import LikelihoodRatioDetector
+from edge_agent.estimator.detector import LOW, UNDECIDED, DetectorBank
 from edge_agent.estimator.health import AccelHealth
 from edge_agent.estimator.lms import LmsCanceller
-from edge_agent.estimator.lowpass import ButterworthLowpass, ExponentialSmoother
+from edge_agent.estimator.lowpass import (
+    ButterworthLowpass,
+    ExponentialSmoother,
+    LeakyIntegrator,
+)
 from edge_agent.estimator.maneuver import LateralCanceller
 from edge_agent.estimator.scaling import CalibratedScaling, MetaScaling
+from edge_agent.estimator.smoother import RestartingAverage
+from edge_agent.estimator.vibration import VibrationLevel
 from edge_agent.estimator.xcorr import XcorrCanceller
 
 
@@ -48,13 +54,19 @@ class Estimate:
 
 @dataclass
 class EstimateBatch:
-    """``run`` output: one value per sample and the applicator switches made."""
+    """``run`` output: one value per sample and the applicator switches made.
+
+    ``mu`` is the reported friction (:mod:`smoother`), ``mu_fast`` the chain's fast
+    estimate the detector decides on, ``state`` the detector's LOW/UNDECIDED/HIGH.
+    """
 
     t: np.ndarray
     mu: np.ndarray
     low_friction: np.ndarray
     accel_ok: np.ndarray
     switches: list[Switch] = field(default_factory=list)
+    mu_fast: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    state: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int8))
 
 
 class Core(Protocol):
@@ -91,13 +103,14 @@ class BqmfCore:
     def __init__(self, cfg: EstimatorConfig, rate_hz: float, bias_k: float, lat: float) -> None:
         self.lp = ButterworthLowpass(cfg.bqmf_prefilter_hz, rate_hz)
         self.lp_x = ButterworthLowpass(cfg.bqmf_prefilter_hz, rate_hz)
-        self.lateral = LateralCanceller(lat)
+        self.lateral = LateralCanceller(lat, rate_hz, step=cfg.lateral_step)
         n = max(2, int(round(cfg.bqmf_window_s * rate_hz)))
         self.bqmf = BiasedQuadraticMeanFilter(n, bias_k)
 
     def reset(self) -> None:
         self.lp.reset()
         self.lp_x.reset()
+        self.lateral.reset()
         self.bqmf.reset()
 
     def step(self, mu_inst: float, u: float, x: float, ok: bool) -> float:
@@ -110,37 +123,55 @@ class BqmfCore:
 
 
 class LmsCore:
-    """5 Hz low-passes, lateral share out, LMS canceller; mu is the bias tap (eq. 2.15)."""
+    """Low-passes, lateral share out, LMS canceller; mu is the bias tap (eq. 2.15).
+
+    The references are the filtered vertical acceleration (4 taps, eq. 2.6) and, with
+    ``lms_integrated_refs``, its leaky integrals: the wheel's vertical velocity and
+    displacement, which carry the arm's damper and spring force in the 1-2 Hz body band
+    that a 12 ms FIR on the acceleration cannot represent.
+    """
 
     def __init__(self, cfg: EstimatorConfig, rate_hz: float, lat: float) -> None:
         self.lp_d = ButterworthLowpass(cfg.prefilter_hz, rate_hz)
         self.lp_u = ButterworthLowpass(cfg.prefilter_hz, rate_hz)
         self.lp_x = ButterworthLowpass(cfg.prefilter_hz, rate_hz)
-        self.lateral = LateralCanceller(lat)
+        self.lateral = LateralCanceller(lat, rate_hz, step=cfg.lateral_step)
+        self.refs = cfg.lms_integrated_refs
+        self.int_v = LeakyIntegrator(cfg.integrator_corner_hz, cfg.integrator_scale_hz, rate_hz)
+        self.int_z = LeakyIntegrator(cfg.integrator_corner_hz, cfg.integrator_scale_hz, rate_hz)
         self.lms = LmsCanceller(
             n_taps=cfg.lms_taps,
             step=cfg.lms_step,
             bias_step=cfg.bias_step,
             normalized=cfg.lms_normalized,
-            lateral_step=cfg.lateral_step,
             tap_spacing=max(1, int(round(cfg.lms_tap_spacing_s * rate_hz))),
+            n_extra=2 if self.refs else 0,
         )
 
     def reset(self) -> None:
-        self.lp_d.reset()
-        self.lp_u.reset()
-        self.lp_x.reset()
+        for stage in (self.lp_d, self.lp_u, self.lp_x, self.lateral, self.int_v, self.int_z):
+            stage.reset()
         self.lms.reset()
 
     def step(self, mu_inst: float, u: float, x: float, ok: bool) -> float:
         xf = self.lp_x.step(x)
         d = self.lateral.step(self.lp_d.step(mu_inst), xf)
-        return self.lms.step(d, self.lp_u.step(u), xf, ok)[0]
+        uf = self.lp_u.step(u)
+        extra: tuple[float, ...] = ()
+        if self.refs:
+            v = self.int_v.step(uf)
+            extra = (v, self.int_z.step(v))
+        return self.lms.step(d, uf, xf, ok, extra)[0]
 
     def run(self, mu_inst: np.ndarray, u: np.ndarray, x: np.ndarray, ok: np.ndarray) -> np.ndarray:
         xf = self.lp_x.run(x)
         d = self.lateral.run(self.lp_d.run(mu_inst), xf)
-        return self.lms.run(d, self.lp_u.run(u), xf, ok).bias
+        uf = self.lp_u.run(u)
+        extra: tuple[np.ndarray, ...] = ()
+        if self.refs:
+            v = self.int_v.run(uf)
+            extra = (v, self.int_z.run(v))
+        return self.lms.run(d, uf, xf, ok, extra).bias
 
 
 class XcorrCore:
@@ -150,13 +181,13 @@ class XcorrCore:
         self.lp_d = ButterworthLowpass(cfg.prefilter_hz, rate_hz)
         self.lp_u = ButterworthLowpass(cfg.prefilter_hz, rate_hz)
         self.lp_x = ButterworthLowpass(cfg.prefilter_hz, rate_hz)
-        self.lateral = LateralCanceller(lat)
+        self.lateral = LateralCanceller(lat, rate_hz, step=cfg.lateral_step)
         n = max(2, int(round(cfg.xcorr_window_s * rate_hz)))
         self.xcorr = XcorrCanceller(n, scale)
         self.smooth = ExponentialSmoother(cfg.bias_step)
 
     def reset(self) -> None:
-        for stage in (self.lp_d, self.lp_u, self.lp_x, self.xcorr, self.smooth):
+        for stage in (self.lp_d, self.lp_u, self.lp_x, self.lateral, self.xcorr, self.smooth):
             stage.reset()
 
     def step(self, mu_inst: float, u: float, x: float, ok: bool) -> float:
@@ -180,7 +211,8 @@ class FrictionEstimator:
         correction: tuple[float, float],
         fallback: Core | None,
         fallback_correction: tuple[float, float],
-        detector: LikelihoodRatioDetector,
+        detector: DetectorBank,
+        vibration: VibrationLevel,
         cfg: EstimatorConfig,
     ) -> None:
         self.method = method
@@ -192,6 +224,8 @@ class FrictionEstimator:
         self.fallback = fallback
         self.fallback_correction = fallback_correction
         self.detector = detector
+        self.vibration = vibration
+        self.report = RestartingAverage(max(1, int(round(cfg.report_memory_s * sample_rate_hz))))
         self.decision = ApplicatorDecision(min_on_s=cfg.min_on_s)
         self.health_vert = AccelHealth(
             sample_rate_hz, stuck_s=cfg.health_stuck_s, recover_s=cfg.health_recover_s
@@ -201,15 +235,20 @@ class FrictionEstimator:
         )
         self._t_prev: float | None = None
         self._force_hold: float | None = None
+        self._state = UNDECIDED
+        self._warm_n = max(0, int(round(cfg.warmup_s * sample_rate_hz)))
+        self._since_reset = 0  # samples since the start or the last gap
         self.gaps = 0
 
     def _reset_filters(self) -> None:
         self.gaps += 1
+        self._since_reset = 0
         self.scaling.reset()
         self.core.reset()
         if self.fallback is not None:
             self.fallback.reset()
         self.detector.reset()
+        self.vibration.reset()
 
     def step(
         self,
@@ -241,8 +280,17 @@ class FrictionEstimator:
             mu_fb = fb_gain * self.fallback.step(mu_inst, 0.0, x, ok) + fb_offset
             if not ok:
                 mu = mu_fb
-        self.decision.step(t, self.detector.step(mu))
-        return Estimate(t, mu, self.decision.on, ok)
+        level, rolling = self.vibration.step(u)
+        if not ok_v:
+            level, rolling = 1.0, True
+        state = self.detector.step(mu, level)
+        self._since_reset += 1
+        if not rolling or self._since_reset <= self._warm_n:
+            state = UNDECIDED
+        restart = (state == LOW) != (self._state == LOW)  # entering or leaving LOW
+        self._state = state
+        self.decision.step(t, state)
+        return Estimate(t, self.report.step(mu, restart, not rolling), self.decision.on, ok)
 
     def run(
         self,
@@ -262,8 +310,9 @@ class FrictionEstimator:
         ok_l = self.health_lat.run(al)
         ok = ok_v & ok_l
         mu = np.full(n, np.nan)
+        state = np.zeros(n, dtype=np.int8)
         if n == 0:
-            return EstimateBatch(t, mu, np.zeros(0, dtype=bool), ok)
+            return EstimateBatch(t, mu, np.zeros(0, dtype=bool), ok, [], mu.copy(), state)
         # gaps: a jump in sample time restarts the filters at that sample
         prev = np.concatenate([[t[0] if self._t_prev is None else self._t_prev], t[:-1]])
         gap_at = np.flatnonzero(t - prev > self.cfg.gap_s).tolist()
@@ -285,14 +334,26 @@ class FrictionEstimator:
         for g in gap_at:
             if g <= start:
                 self._reset_filters()
-        state = np.zeros(n, dtype=np.int8)
+        rolling = np.ones(n, dtype=bool)
         for lo, hi in zip(bounds[:-1], bounds[1:], strict=True):
             if lo > start and lo in gap_at:
                 self._reset_filters()
-            mu[lo:hi] = self._run_segment(f[lo:hi], u[lo:hi], x[lo:hi], ok[lo:hi])
-            state[lo:hi] = self.detector.run(mu[lo:hi])
+            sl = slice(lo, hi)
+            mu[sl] = self._run_segment(f[sl], u[sl], x[sl], ok[sl])
+            level, roll = self.vibration.run(u[sl])
+            level = np.where(ok_v[sl], level, 1.0)
+            rolling[sl] = roll | ~ok_v[sl]
+            warm = self._since_reset + np.arange(1, hi - lo + 1) > self._warm_n
+            self._since_reset += hi - lo
+            state[sl] = np.where(rolling[sl] & warm, self.detector.run(mu[sl], level), UNDECIDED)
         low, switches = self.decision.run(t, state)
-        return EstimateBatch(t, mu, low, ok, switches)
+        prev_state = np.concatenate([[self._state], state[:-1]])
+        restart = (state == LOW) != (prev_state == LOW)
+        if start < n:
+            self._state = int(state[-1])
+        reported = np.full(n, np.nan)
+        reported[start:] = self.report.run(mu[start:], restart[start:], ~rolling[start:])
+        return EstimateBatch(t, reported, low, ok, switches, mu, state)
 
     def _run_segment(
         self, f: np.ndarray, u: np.ndarray, x: np.ndarray, ok: np.ndarray

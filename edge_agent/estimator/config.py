@@ -19,22 +19,31 @@ canceller, the biased quadratic mean filter and the naive 0.5 Hz low-pass baseli
 class EstimatorConfig:
     """Parameters of the chains (frequencies in Hz, times in s)."""
 
-    prefilter_hz: float = 5.0  # before the cancellers (report §2.9)
+    prefilter_hz: float = 20.0  # before the cancellers (report §2.9: 5 Hz; see docs)
     baseline_hz: float = 0.5  # the naive low-pass baseline (report §2.6, Fig. 2.7)
-    bqmf_prefilter_hz: float = 10.0  # the maneuver-case low-pass (report §2.12)
+    bqmf_prefilter_hz: float = 20.0  # (report §2.12 uses 10 Hz in the maneuver case)
     lms_taps: int = 4  # report §2.9
     lms_tap_spacing_s: float = 0.004  # one sample at 250 Hz, as the report
-    lms_step: float = 0.02  # NLMS step of the vibration taps
+    lms_integrated_refs: bool = True  # + wheel velocity and displacement (leaky integrals)
+    integrator_corner_hz: float = 1.0
+    integrator_scale_hz: float = 1.5  # the body band; makes the integrals as large as u there
+    lms_step: float = 0.005  # rho of eq. 2.14 (the report's 0.005), as an NLMS step
     lms_normalized: bool = True
-    bias_step: float = 0.08  # step of the bias tap h0 (and the xcorr smoother)
-    lateral_step: float = 0.0005  # NLMS step of the lateral-reference tap
+    bias_step: float = 0.35  # step of the bias tap h0 (and the xcorr smoother)
+    lateral_step: float = 0.002  # NLMS step of the lateral canceller's gain (slow band)
     xcorr_window_s: float = 0.5
-    bqmf_window_s: float = 0.2
-    detector_window_s: float = 0.04
-    lambda_threshold: float = 6.0
+    bqmf_window_s: float = 0.1
+    detector_windows_s: tuple[float, ...] = (0.02, 0.05, 0.1, 0.2, 0.4)
+    detector_z: float = 1.5  # deviation in noise sigmas that eq. 2.17's threshold stands for
+    rel_noise_default: tuple[float, ...] = (0.10, 0.09, 0.08, 0.07, 0.06)
+    vibration_window_s: float = 0.5
+    vibration_ref_ms2: float = 3.0  # accelerometer RMS the noise model refers to, uncalibrated
+    rolling_floor_ms2: float = 0.3
+    report_memory_s: float = 1.0  # averaging of the reported mu between detected changes
     threshold_mu: float = MU_THRESHOLD_DEFAULT
     hysteresis_mu: float = 0.1
     min_on_s: float = 0.5
     gap_s: float = 0.1  # a larger jump in sample time restarts the filters
+    warmup_s: float = 0.4  # no decision until the windows are full, at start and after a gap
     health_stuck_s: float = 0.5
     health_recover_s: float = 1.0

@@ -67,8 +67,8 @@ class LikelihoodRatioDetector:
         self._mean.reset()
         self._mean_sq.reset()
 
-    def _decide(self, ybar: float, ysq: float) -> tuple[int, float]:
-        var = max(ysq - ybar * ybar, self.var_floor)
+    def _decide(self, ybar: float, ysq: float, noise_var: float = 0.0) -> tuple[int, float]:
+        var = max(ysq - ybar * ybar, self.var_floor, noise_var)
         n = self.window_n
         if ybar < self.mu_low:
             lam = n * math.log1p((ybar - self.mu_low) ** 2 / var)
@@ -78,19 +78,99 @@ class LikelihoodRatioDetector:
             return (HIGH if lam > self.lambda_threshold else UNDECIDED), lam
         return UNDECIDED, 0.0
 
-    def step(self, y: float) -> int:
-        """One estimate in; LOW, UNDECIDED or HIGH out."""
-        return self._decide(self._mean.step(y), self._mean_sq.step(y * y))[0]
+    def step(self, y: float, noise_var: float = 0.0) -> int:
+        """One estimate in; LOW, UNDECIDED or HIGH out.
 
-    def run(self, y: np.ndarray) -> np.ndarray:
+        ``noise_var`` is a model variance of the window mean at this moment (e.g. from
+        the road's vibration); the larger of it, the floor and the window's own
+        variance is used.
+        """
+        return self._decide(self._mean.step(y), self._mean_sq.step(y * y), noise_var)[0]
+
+    def run(self, y: np.ndarray, noise_var: np.ndarray | None = None) -> np.ndarray:
         """An array of estimates in; one state per sample (int8), same as :meth:`step`."""
         y = np.asarray(y, dtype=float)
         ybar = self._mean.run(y)
         var = np.maximum(self._mean_sq.run(y * y) - ybar * ybar, self.var_floor)
+        if noise_var is not None:
+            var = np.maximum(var, noise_var)
         n = self.window_n
         lam_low = likelihood_ratio(ybar, var, self.mu_low, n)
         lam_high = likelihood_ratio(ybar, var, self.mu_high, n)
         out = np.zeros(y.size, dtype=np.int8)
         out[(ybar < self.mu_low) & (lam_low > self.lambda_threshold)] = LOW
         out[(ybar > self.mu_high) & (lam_high > self.lambda_threshold)] = HIGH
+        return out
+
+
+def threshold_for(window_n: int, z: float) -> float:
+    """Eq. 2.17's threshold for a window of n samples at a deviation of z sigma.
+
+    Lambda > n ln(1 + z^2) exactly when |ybar - mu_r| > z sigma, so every window of a
+    bank has the same odds of a false alarm for its own noise level.
+    """
+    return float(window_n * math.log1p(z * z))
+
+
+class DetectorBank:
+    """Likelihood-ratio detectors over several window lengths, each with its own noise.
+
+    A big friction drop passes the shortest window almost at once; a small one (packed
+    snow just under the threshold) needs a longer window whose mean is quieter; a brief
+    dip (a bump lifting the wheel) is averaged away by the long windows and is too small
+    for the short ones. The bank says LOW when any window says LOW, HIGH when the
+    longest says HIGH and none says LOW. The noise sigma of each window mean is
+    ``rel_noise[k] * mu_low * vibration`` (multiplicative: the force's vibration scales
+    with mu, eq. 2.2), ``vibration`` being the road's vibration level relative to the
+    calibration run.
+    """
+
+    def __init__(
+        self,
+        windows_n: tuple[int, ...],
+        rel_noise: tuple[float, ...],
+        mu_low: float,
+        mu_high: float,
+        z: float,
+        sigma_floor: float = 0.005,
+    ) -> None:
+        if len(windows_n) != len(rel_noise) or not windows_n:
+            raise ValueError(
+                f"windows_n and rel_noise need the same non-zero length; got "
+                f"{len(windows_n)} and {len(rel_noise)}"
+            )
+        self.rel_noise = tuple(float(r) for r in rel_noise)
+        self.mu_low = float(mu_low)
+        self.detectors = [
+            LikelihoodRatioDetector(n, mu_low, mu_high, threshold_for(n, z), sigma_floor)
+            for n in windows_n
+        ]
+
+    def reset(self) -> None:
+        """Forget all windows."""
+        for d in self.detectors:
+            d.reset()
+
+    def step(self, y: float, vibration: float = 1.0) -> int:
+        """One estimate and the vibration level in; LOW, UNDECIDED or HIGH out."""
+        states = [
+            d.step(y, (r * self.mu_low * vibration) ** 2)
+            for d, r in zip(self.detectors, self.rel_noise, strict=True)
+        ]
+        if LOW in states:
+            return LOW
+        return HIGH if states[-1] == HIGH else UNDECIDED
+
+    def run(self, y: np.ndarray, vibration: np.ndarray | None = None) -> np.ndarray:
+        """Arrays in; one state per sample, as :meth:`step`."""
+        y = np.asarray(y, dtype=float)
+        v = np.ones(y.size) if vibration is None else np.asarray(vibration, dtype=float)
+        states = np.stack(
+            [
+                d.run(y, (r * self.mu_low * v) ** 2)
+                for d, r in zip(self.detectors, self.rel_noise, strict=True)
+            ]
+        )
+        out = np.where(states[-1] == HIGH, HIGH, UNDECIDED).astype(np.int8)
+        out[(states == LOW).any(axis=0)] = LOW
         return out

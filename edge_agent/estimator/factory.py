@@ -13,8 +13,9 @@ from edge_agent.estimator.chains import (
     XcorrCore,
 )
 from edge_agent.estimator.config import METHODS, EstimatorConfig
-from edge_agent.estimator.detector import LikelihoodRatioDetector
+from edge_agent.estimator.detector import DetectorBank
 from edge_agent.estimator.scaling import CalibratedScaling, MetaScaling
+from edge_agent.estimator.vibration import VibrationLevel
 
 if TYPE_CHECKING:
     from edge_agent.calibration import Calibration
@@ -74,12 +75,25 @@ def make_estimator(
         core = LowpassCore(cfg, rate)
     uses_accel = method in ("lms", "xcorr")
     fallback = BqmfCore(cfg, rate, k, lat) if uses_accel else None
-    detector = LikelihoodRatioDetector(
-        window_n=max(2, int(round(cfg.detector_window_s * rate))),
+    windows = tuple(max(2, int(round(w * rate))) for w in cfg.detector_windows_s)
+    rel = cfg.rel_noise_default
+    vib_ref = cfg.vibration_ref_ms2
+    if calibration is not None:
+        fitted = calibration.method(method).rel_noise
+        if len(fitted) == len(windows):
+            rel = fitted
+        if calibration.vibration_rms_ms2 > 0:
+            vib_ref = calibration.vibration_rms_ms2
+    detector = DetectorBank(
+        windows_n=windows,
+        rel_noise=rel,
         mu_low=cfg.threshold_mu,
         mu_high=cfg.threshold_mu + cfg.hysteresis_mu,
-        lambda_threshold=cfg.lambda_threshold,
-        sigma_floor=max(corr[method][2], 1e-3),
+        z=cfg.detector_z,
+        sigma_floor=max(corr[method][2] * 0.1, 1e-3),
+    )
+    vibration = VibrationLevel(
+        rate, vib_ref, window_s=cfg.vibration_window_s, rolling_floor_ms2=cfg.rolling_floor_ms2
     )
     return FrictionEstimator(
         method=method,
@@ -90,5 +104,6 @@ def make_estimator(
         fallback=fallback,
         fallback_correction=corr["bqmf"][:2],
         detector=detector,
+        vibration=vibration,
         cfg=cfg,
     )

@@ -119,3 +119,42 @@ class ExponentialSmoother:
         y, _ = signal.lfilter([a], [1.0, a - 1.0], x, zi=[(1.0 - a) * y0])
         self._y = float(y[-1])
         return np.asarray(y, dtype=float)
+
+
+class LeakyIntegrator:
+    """First-order leaky integrator w_r / (s + w_c) (bilinear), with its state.
+
+    Twice applied to the wheel's vertical acceleration it gives its velocity and
+    displacement above ``corner_hz``; ``scale_hz`` (w_r = 2 pi scale_hz) makes the
+    output about as large as the input at that frequency, so a normalised LMS weighs
+    it like the acceleration taps. State starts at zero (the input is zero-mean).
+    """
+
+    def __init__(self, corner_hz: float, scale_hz: float, sample_rate_hz: float) -> None:
+        wc = 2 * np.pi * corner_hz
+        wr = 2 * np.pi * scale_hz
+        b, a = signal.bilinear([wr], [1.0, wc], fs=sample_rate_hz)
+        self.b0, self.b1 = float(b[0]), float(b[1])
+        self.a1 = float(a[1])
+        self._b = np.asarray(b, dtype=float)
+        self._a = np.asarray(a, dtype=float)
+        self._z = 0.0
+
+    def reset(self) -> None:
+        """Back to rest."""
+        self._z = 0.0
+
+    def step(self, x: float) -> float:
+        """One sample (direct form II transposed, as ``lfilter``)."""
+        y = self.b0 * x + self._z
+        self._z = self.b1 * x - self.a1 * y
+        return y
+
+    def run(self, x: np.ndarray) -> np.ndarray:
+        """An array, continuing from (and updating) the state."""
+        x = np.asarray(x, dtype=float)
+        if x.size == 0:
+            return x.copy()
+        y, zf = signal.lfilter(self._b, self._a, x, zi=[self._z])
+        self._z = float(zf[0])
+        return np.asarray(y, dtype=float)

@@ -1,32 +1,88 @@
 """Lateral-maneuver canceller (report §2.12 b).
 
 Steering puts a lateral acceleration on the wheel assembly, and the load cell reads
-the assembly's inertia and the load transfer as lateral force: weaving would look
-like a friction change. The lateral accelerometer is the reference: the calibrated
-share ``gain`` (mu per m/s^2; its sign also absorbs a reversed mounting) is taken
-out of the force, and the LMS canceller carries an adaptive tap on the same
-reference for what calibration missed (:mod:`edge_agent.estimator.lms`).
+the assembly's inertia (and load transfer) as lateral force: weaving would look like
+a friction change. The lateral accelerometer is the reference, and the canceller
+takes ``k x(n)`` out of the force (mu units; the sign of k also absorbs a reversed
+mounting).
 
-Longitudinal acceleration needs no canceller: the contact patch is centred on the
-hinge, so braking and accelerating do not reach the load cell (§2.12 a); the chain
-does not use ``acc_long_ms2`` and a test checks it cannot move mu.
+``k`` starts at the calibrated value and adapts (NLMS) in the *slow* band where
+steering lives: both signals through a ``slow_hz`` low-pass, the force's own slow
+baseline (time constant ``baseline_s``) removed, so the error is
+
+    r(n) = d_s(n) - k x_s(n) - B(n)
+    k   <- k + rho * x_s * clip(r, +-r_clip) / (x_eps^2 + x_s^2)
+
+The baseline follows friction changes, the normaliser makes small lateral
+accelerations (vibration seen across axes) teach nothing, and the clip bounds what a
+friction change during a curve can do to k. Longitudinal acceleration needs no
+canceller: the contact patch is centred on the hinge (§2.12 a); the chain does not
+use ``acc_long_ms2`` and a test checks it cannot move mu.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from edge_agent.estimator.lowpass import ButterworthLowpass
+
 
 class LateralCanceller:
-    """d(n) - gain * x(n): the calibrated lateral-acceleration share removed from the force."""
+    """d(n) - k(n) x(n), k adapted in the slow band; see the module docstring."""
 
-    def __init__(self, gain: float) -> None:
+    def __init__(
+        self,
+        gain: float,
+        sample_rate_hz: float,
+        step: float = 0.0,
+        slow_hz: float = 1.0,
+        baseline_s: float = 2.0,
+        x_eps_ms2: float = 0.5,
+        r_clip: float = 0.05,
+    ) -> None:
         self.gain = float(gain)
+        self.step_size = float(step)
+        self.r_clip = float(r_clip)
+        self.x_eps2 = float(x_eps_ms2) ** 2
+        self.beta = 1.0 / max(baseline_s * sample_rate_hz, 1.0)
+        self._lp_d = ButterworthLowpass(slow_hz, sample_rate_hz)
+        self._lp_x = ButterworthLowpass(slow_hz, sample_rate_hz)
+        self._base: float | None = None
+
+    def reset(self) -> None:
+        """Restart the slow filters and baseline (after a gap); keep the gain."""
+        self._lp_d.reset()
+        self._lp_x.reset()
+        self._base = None
+
+    def _adapt(self, ds: float, xs: float) -> None:
+        k = self.gain
+        c = ds - k * xs
+        if self._base is None:
+            self._base = c
+        r = c - self._base
+        r = min(max(r, -self.r_clip), self.r_clip)
+        self._base += self.beta * (c - self._base)
+        self.gain = k + self.step_size * xs * r / (self.x_eps2 + xs * xs)
 
     def step(self, d: float, x: float) -> float:
-        """One sample of (force in mu units, lateral acceleration in m/s^2)."""
-        return d - self.gain * x
+        """One sample of (force in mu units, lateral acceleration m/s^2) to d - k x."""
+        out = d - self.gain * x
+        if self.step_size:
+            self._adapt(self._lp_d.step(d), self._lp_x.step(x))
+        return out
 
     def run(self, d: np.ndarray, x: np.ndarray) -> np.ndarray:
         """Arrays in, the same numbers as :meth:`step`."""
-        return np.asarray(np.asarray(d, dtype=float) - self.gain * np.asarray(x, dtype=float))
+        d = np.asarray(d, dtype=float)
+        x = np.asarray(x, dtype=float)
+        if not self.step_size:
+            return np.asarray(d - self.gain * x)
+        ds = self._lp_d.run(d).tolist()
+        xs = self._lp_x.run(x).tolist()
+        gains = [0.0] * len(ds)
+        adapt = self._adapt
+        for k in range(len(ds)):
+            gains[k] = self.gain
+            adapt(ds[k], xs[k])
+        return np.asarray(d - np.array(gains) * x)

@@ -30,6 +30,8 @@ class Truth:
     t: np.ndarray
     mu: np.ndarray
     speed_mps: np.ndarray
+    surface: tuple[str, ...] = ()
+    """Surface name per sample (the simulator's), empty when unknown."""
 
 
 @dataclass(frozen=True)
@@ -40,6 +42,12 @@ class Patch:
     t_end: float
     speed_mps: float
     mu_min: float
+    surface: str = ""
+    """The surface where the patch is most slippery (e.g. ``hard_ice``)."""
+
+    @property
+    def is_ice(self) -> bool:
+        return "ice" in self.surface
 
 
 @dataclass
@@ -70,8 +78,10 @@ def low_patches(truth: Truth, threshold: float) -> list[Patch]:
     out = []
     for s, e in zip(starts.tolist(), ends.tolist(), strict=True):
         t_end = float(truth.t[e]) if e < truth.t.size else float(truth.t[-1])
+        k = s + int(np.argmin(truth.mu[s:e]))
+        surface = truth.surface[k] if truth.surface else ""
         out.append(
-            Patch(float(truth.t[s]), t_end, float(truth.speed_mps[s]), float(truth.mu[s:e].min()))
+            Patch(float(truth.t[s]), t_end, float(truth.speed_mps[s]), float(truth.mu[k]), surface)
         )
     return out
 

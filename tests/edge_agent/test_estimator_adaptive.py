@@ -154,3 +154,92 @@ def test_lms_spaced_taps_step_equals_run_and_identify(spacing: int) -> None:
     np.testing.assert_array_equal(stepped, ran)
     b.run(d[3000:], u[3000:])
     np.testing.assert_allclose(b.weights, [0.5, -0.25, 0.0, 0.0], atol=0.03)
+
+
+def test_bank_fires_fast_on_a_big_drop_slowly_on_a_small_one_never_above() -> None:
+    from edge_agent.estimator.detector import DetectorBank
+
+    rng = np.random.default_rng(19)
+    bank = DetectorBank((5, 25, 100), (0.1, 0.06, 0.04), 0.4, 0.5, z=2.0)
+    noise = 0.02 * rng.normal(size=3000)
+    big = np.where(np.arange(3000) < 1000, 0.85, 0.15) + noise
+    small = np.where(np.arange(3000) < 1000, 0.85, 0.36) + noise
+    above = 0.45 + 0.03 * rng.normal(size=3000)
+    first_big = int(np.argmax(bank.run(big) == LOW))
+    bank.reset()
+    first_small = int(np.argmax(bank.run(small) == LOW))
+    bank.reset()
+    assert 1000 <= first_big <= 1006  # the 5-sample window, at once
+    assert 1050 < first_small <= 1150  # only the longest, quietest window
+    assert not (bank.run(above) == LOW).any()
+    # vibration raises the noise model: the small drop is no longer significant
+    bank.reset()
+    assert not (bank.run(small, np.full(3000, 3.0)) == LOW).any()
+    b2 = DetectorBank((5, 25, 100), (0.1, 0.06, 0.04), 0.4, 0.5, z=2.0)
+    vib = rng.uniform(0.5, 2.0, size=3000)
+    stepped = [b2.step(y, v) for y, v in zip(small, vib, strict=True)]
+    bank.reset()
+    np.testing.assert_array_equal(stepped, bank.run(small, vib))
+
+
+def test_vibration_level_and_rolling_gate() -> None:
+    from edge_agent.estimator.vibration import VibrationLevel
+
+    rng = np.random.default_rng(20)
+    a = np.concatenate([0.05 * rng.normal(size=500), 3.0 * rng.normal(size=1000)])
+    v = VibrationLevel(250.0, reference_rms_ms2=3.0, window_s=0.5)
+    level, rolling = v.run(a)
+    assert not rolling[100:500].any() and rolling[700:].all()  # standing, then rolling
+    assert np.median(level[800:]) == pytest.approx(1.0, abs=0.1)
+    v2 = VibrationLevel(250.0, reference_rms_ms2=3.0, window_s=0.5)
+    stepped = [v2.step(x) for x in a]
+    np.testing.assert_allclose([s[0] for s in stepped], level, rtol=1e-9)
+
+
+def test_restarting_average_restarts_and_holds() -> None:
+    from edge_agent.estimator.smoother import RestartingAverage
+
+    x = np.concatenate([np.full(100, 0.8), np.full(100, 0.2)])
+    restart = np.zeros(200, dtype=bool)
+    restart[100] = True
+    hold = np.zeros(200, dtype=bool)
+    hold[150:160] = True
+    y = RestartingAverage(50).run(x, restart, hold)
+    assert y[99] == pytest.approx(0.8) and y[100] == pytest.approx(0.2)
+    r = RestartingAverage(50)
+    stepped = [r.step(a, b, c) for a, b, c in zip(x, restart, hold, strict=True)]
+    np.testing.assert_array_equal(stepped, y)
+    # without the restart the mean of the last 50 samples takes its time
+    assert RestartingAverage(50).run(x)[110] > 0.6
+
+
+def test_leaky_integrator_integrates_above_its_corner() -> None:
+    from edge_agent.estimator.lowpass import LeakyIntegrator
+
+    rate, f = 250.0, 8.0
+    t = np.arange(5000) / rate
+    y = LeakyIntegrator(1.0, 1.5, rate).run(np.cos(2 * np.pi * f * t))
+    # |w_r / (j w + w_c)| at 8 Hz with w_r = 2 pi 1.5, w_c = 2 pi 1
+    assert np.max(np.abs(y[2500:])) == pytest.approx(1.5 / np.hypot(8.0, 1.0), rel=0.02)
+    li = LeakyIntegrator(1.0, 1.5, rate)
+    np.testing.assert_allclose(
+        [li.step(v) for v in np.cos(t)], LeakyIntegrator(1.0, 1.5, rate).run(np.cos(t)), rtol=1e-12
+    )
+
+
+def test_lateral_canceller_learns_the_gain_from_steering() -> None:
+    from edge_agent.estimator.maneuver import LateralCanceller
+
+    rate = 250.0
+    rng = np.random.default_rng(21)
+    t = np.arange(int(60 * rate)) / rate
+    x = 2.5 * np.sin(2 * np.pi * t / 3.0) + 0.3 * rng.normal(size=t.size)
+    d = 0.85 - 0.044 * x + 0.05 * rng.normal(size=t.size)
+    lc = LateralCanceller(0.0, rate, step=0.002)
+    out = lc.run(d, x)
+    assert lc.gain == pytest.approx(-0.044, abs=0.006)
+    assert np.std(out[-2500:] - 0.85) < 0.06
+    lc2 = LateralCanceller(0.0, rate, step=0.002)
+    np.testing.assert_allclose(
+        [lc2.step(a, b) for a, b in zip(d[:3000], x[:3000], strict=True)], out[:3000], rtol=1e-12
+    )
