@@ -1,8 +1,9 @@
 """The calibration drive of a scenario: the same truck over surveyed stretches of known μ.
 
 It starts at the scenario's first road point, heads the way the road first heads, drives
-the stretches in order at a constant moderate speed, and labels the steady part of each
-stretch (``LABELS.csv``: ``t_start,t_end,mu``): from the end of the transition plus five
+the stretches in order at a constant moderate speed, weaves gently over the last one (so
+the load cell's share of lateral acceleration can be fitted), and labels the steady part
+of each stretch (``LABELS.csv``: ``t_start,t_end,mu``): from the end of the transition plus five
 relaxation lengths plus ``margin_m``, to ``margin_m`` before the next change.
 """
 
@@ -16,7 +17,15 @@ import numpy as np
 from edge_agent.gps.geo import bearing_deg, destination
 from edge_agent.sim.engine import SimResult, simulate
 from edge_agent.sim.output import write_result
-from edge_agent.sim.scenario import Calibration, Faults, Road, Scenario, Speed, Surface
+from edge_agent.sim.scenario import (
+    Calibration,
+    Faults,
+    Road,
+    Scenario,
+    Speed,
+    Surface,
+    Weave,
+)
 
 
 def calibration_scenario(scen: Scenario) -> Scenario:
@@ -44,10 +53,20 @@ def calibration_scenario(scen: Scenario) -> Scenario:
         seed=scen.seed + 1_000_003,
         road=road,
         speed=Speed("constant", ((0.0, cal.speed_mps),)),
-        weaves=(),
+        weaves=_weave(cal, surfaces[-1]) if len(surfaces) > 1 else (),
         faults=Faults(),
         calibration=Calibration(enabled=False),
     )
+
+
+def _weave(cal: Calibration, last: Surface) -> tuple[Weave, ...]:
+    """Weaving inside the last stretch's labelled part: μ is steady, a_lat is not."""
+    if cal.weave_amplitude_ms2 <= 0:
+        return ()
+    start, end = last.start_m + cal.transition_m + cal.margin_m, last.end_m - cal.margin_m
+    if end - start < 2 * cal.weave_period_s * cal.speed_mps:
+        return ()
+    return (Weave(start, end, "distance", cal.weave_amplitude_ms2, cal.weave_period_s),)
 
 
 def labels(result: SimResult, cal: Calibration) -> list[tuple[float, float, float]]:

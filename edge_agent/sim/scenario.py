@@ -143,6 +143,10 @@ class Calibration:
     transition_m: float = 2.0
     margin_m: float = 3.0
     """Labels stop this far (plus five relaxation lengths) from each surface change."""
+    weave_amplitude_ms2: float = 1.5
+    """Gentle weaving over the last stretch, so the lateral share (m a_lat) can be fitted
+    (0: drive straight)."""
+    weave_period_s: float = 3.0
 
 
 @dataclass(frozen=True)
@@ -319,7 +323,15 @@ SPEED_KEYS = (
     "max_brake_ms2",
 )
 WEAVE_KEYS = ("start_m", "end_m", "start_s", "end_s", "amplitude_ms2", "period_s")
-CALIBRATION_KEYS = ("enabled", "speed_mph", "stretches", "transition_m", "margin_m")
+CALIBRATION_KEYS = (
+    "enabled",
+    "speed_mph",
+    "stretches",
+    "transition_m",
+    "margin_m",
+    "weave_amplitude_ms2",
+    "weave_period_s",
+)
 
 
 class _Table:
@@ -671,6 +683,8 @@ def _calibration(t: _Table) -> Calibration:
         stretches=stretches,
         transition_m=t.num("transition_m", d.transition_m, lo=0.0),
         margin_m=t.num("margin_m", d.margin_m, lo=0.0),
+        weave_amplitude_ms2=t.num("weave_amplitude_ms2", d.weave_amplitude_ms2, lo=0.0, hi=4.0),
+        weave_period_s=t.num("weave_period_s", d.weave_period_s, lo=0.5),
     )
     t.done()
     return c

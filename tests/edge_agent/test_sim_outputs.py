@@ -115,6 +115,10 @@ def test_calibration_run_labels_steady_stretches(tmp_path: Path) -> None:
         assert tb - ta > 3.0
     assert cal.meta.truck_id == scen.truck.truck_id
     open_run(tmp_path / "cal")
+    # the last stretch is driven weaving, so the lateral share can be fitted
+    last = (tr.t >= cal.labels[-1][0]) & (tr.t <= cal.labels[-1][1])
+    assert np.abs(tr.a_lat_ms2[last]).max() == pytest.approx(1.5, abs=0.05)
+    assert np.abs(tr.a_lat_ms2[tr.t < cal.labels[1][1]]).max() < 1e-6
 
 
 def test_a_result_kept_in_memory_has_no_run_dir() -> None:
