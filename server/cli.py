@@ -213,6 +213,7 @@ def demo(
     port: int | None = typer.Option(None, help="TCP port"),
     trucks: int = typer.Option(4, min=1, max=4, help="how many simulated trucks"),
     duration_s: float | None = typer.Option(None, help="stop after this many seconds"),
+    screen_port: int = typer.Option(8470, help="first truck's cab-screen port (then +1, +2…)"),
 ) -> None:
     """Run the demo: embedded PostGIS, the server and a fleet of simulated trucks."""
     from server.demo.run import DemoOptions, run_demo
@@ -225,6 +226,7 @@ def demo(
         port=port or settings.port,
         trucks=trucks,
         duration_s=duration_s,
+        screen_port_base=screen_port,
     )
     try:
         run_demo(opts, console)

@@ -119,6 +119,7 @@ class DemoTruck:
     work_dir: Path
     server_url: str
     index: int
+    screen_port_base: int = SCREEN_PORT_BASE
     calibration: Path | None = None
     process: subprocess.Popen[bytes] | None = None
     drives: int = 0
@@ -135,7 +136,7 @@ class DemoTruck:
 
     @property
     def screen_url(self) -> str:
-        return f"http://127.0.0.1:{SCREEN_PORT_BASE + self.index}/"
+        return f"http://127.0.0.1:{self.screen_port_base + self.index}/"
 
     def start(self) -> None:
         """Write this drive's scenario and config and start the agent."""
@@ -152,7 +153,7 @@ class DemoTruck:
                 server_url=self.server_url,
                 token_file=token_file,
                 storage=self.work_dir / "truck-data",
-                screen_port=SCREEN_PORT_BASE + self.index,
+                screen_port=self.screen_port_base + self.index,
                 calibration=self.calibration,
             )
         )

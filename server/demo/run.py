@@ -20,7 +20,7 @@ import httpx
 from rich.console import Console
 
 from server.db import make_engine, make_session_factory
-from server.demo.fleet import DemoTruck
+from server.demo.fleet import SCREEN_PORT_BASE, DemoTruck
 from server.demo.seed import DEMO_LOGINS, seed_demo
 from server.demo.world import ROUTES
 from server.migrate import upgrade
@@ -35,6 +35,8 @@ class DemoOptions:
     trucks: int = len(ROUTES)
     duration_s: float | None = None
     """Stop after this long (tests); None = until Ctrl-C."""
+    screen_port_base: int = SCREEN_PORT_BASE
+    """The trucks' cab screens listen on this port and the next ones."""
 
 
 class _StopRequestedError(Exception):
@@ -123,7 +125,9 @@ def run_demo(opts: DemoOptions, console: Console) -> None:
             _wait_healthy(base_url, server)
         for i, seeded_truck in enumerate(seeded):
             route = seeded_truck.route
-            demo_truck = DemoTruck(seeded_truck, opts.work_dir / route.truck_id, base_url, i)
+            demo_truck = DemoTruck(
+                seeded_truck, opts.work_dir / route.truck_id, base_url, i, opts.screen_port_base
+            )
             with console.status(f"starting truck {route.truck_id} on {route.name}"):
                 demo_truck.start()
             fleet.append(demo_truck)
