@@ -37,5 +37,19 @@ services:
       retries: 5
     restart: unless-stopped
 
+  # optional: the demo's simulated trucks driving against the server
+  #   docker compose --profile demo up
+  trucks:
+    build: .
+    profiles: ["demo"]
+    depends_on:
+      server:
+        condition: service_healthy
+    environment:
+      DATABASE_URL: postgresql+psycopg://frictionmap:${POSTGRES_PASSWORD:-frictionmap}@db:5432/frictionmap
+      FRICTIONMAP_DATA_DIR: /tmp/frictionmap
+    command: ["frictionmap", "demo", "--server-url", "http://server:8000"]
+    restart: unless-stopped
+
 volumes:
   pgdata:

@@ -214,6 +214,9 @@ def demo(
     trucks: int = typer.Option(4, min=1, max=4, help="how many simulated trucks"),
     duration_s: float | None = typer.Option(None, help="stop after this many seconds"),
     screen_port: int = typer.Option(8470, help="first truck's cab-screen port (then +1, +2…)"),
+    server_url: str | None = typer.Option(
+        None, help="drive the trucks against this running server instead of starting one"
+    ),
 ) -> None:
     """Run the demo: embedded PostGIS, the server and a fleet of simulated trucks."""
     from server.demo.run import DemoOptions, run_demo
@@ -227,6 +230,7 @@ def demo(
         trucks=trucks,
         duration_s=duration_s,
         screen_port_base=screen_port,
+        server_url=server_url,
     )
     try:
         run_demo(opts, console)

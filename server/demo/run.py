@@ -37,6 +37,8 @@ class DemoOptions:
     """Stop after this long (tests); None = until Ctrl-C."""
     screen_port_base: int = SCREEN_PORT_BASE
     """The trucks' cab screens listen on this port and the next ones."""
+    server_url: str | None = None
+    """Use this running server (docker-compose's trucks service) instead of starting one."""
 
 
 class _StopRequestedError(Exception):
@@ -53,10 +55,10 @@ def _server_command(opts: DemoOptions) -> list[str]:
     return [*base, "serve", "--no-migrate", "--host", opts.host, "--port", str(opts.port)]
 
 
-def _wait_healthy(url: str, proc: subprocess.Popen[bytes], timeout_s: float = 60.0) -> None:
+def _wait_healthy(url: str, proc: subprocess.Popen[bytes] | None, timeout_s: float = 120.0) -> None:
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
-        if proc.poll() is not None:
+        if proc is not None and proc.poll() is not None:
             raise RuntimeError(f"the server exited with code {proc.returncode}")
         try:
             if httpx.get(url + "/health", timeout=2).status_code == 200:
@@ -105,23 +107,14 @@ def run_demo(opts: DemoOptions, console: Console) -> None:
         seeded = seed_demo(session, ROUTES[: opts.trucks])
     engine.dispose()
 
-    base_url = f"http://{opts.host}:{opts.port}"
+    base_url = (opts.server_url or f"http://{opts.host}:{opts.port}").rstrip("/")
     server: subprocess.Popen[bytes] | None = None
     fleet: list[DemoTruck] = []
     previous = {s: signal.signal(s, _raise_stop) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
-        env = {**os.environ, "DATABASE_URL": opts.database_url}
-        server_log = (opts.work_dir / "server.log").open("ab")
-        server = subprocess.Popen(
-            _server_command(opts),
-            env=env,
-            stdout=server_log,
-            stderr=subprocess.STDOUT,
-            stdin=subprocess.DEVNULL,
-            start_new_session=True,
-        )
-        server_log.close()
-        with console.status(f"starting the fleet server on {base_url}"):
+        if opts.server_url is None:
+            server = _start_server(opts)
+        with console.status(f"waiting for the fleet server on {base_url}"):
             _wait_healthy(base_url, server)
         for i, seeded_truck in enumerate(seeded):
             route = seeded_truck.route
@@ -144,12 +137,28 @@ def run_demo(opts: DemoOptions, console: Console) -> None:
         console.print("demo stopped: trucks and server are down")
 
 
+def _start_server(opts: DemoOptions) -> subprocess.Popen[bytes]:
+    env = {**os.environ, "DATABASE_URL": opts.database_url}
+    with (opts.work_dir / "server.log").open("ab") as server_log:
+        return subprocess.Popen(
+            _server_command(opts),
+            env=env,
+            stdout=server_log,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            start_new_session=True,
+        )
+
+
 def _supervise(
-    opts: DemoOptions, console: Console, server: subprocess.Popen[bytes], fleet: list[DemoTruck]
+    opts: DemoOptions,
+    console: Console,
+    server: subprocess.Popen[bytes] | None,
+    fleet: list[DemoTruck],
 ) -> None:
     started = time.monotonic()
     while opts.duration_s is None or time.monotonic() - started < opts.duration_s:
-        if server.poll() is not None:
+        if server is not None and server.poll() is not None:
             raise RuntimeError(f"the server exited (code {server.returncode}); see server.log")
         for truck in fleet:
             code = truck.poll()
