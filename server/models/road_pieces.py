@@ -55,7 +55,10 @@ class RoadPieceStat(Base):
     """Observations of one run on one piece within one UTC hour, aggregated."""
 
     __tablename__ = "road_piece_stats"
-    __table_args__ = (Index("ix_road_piece_stats_run_id", "run_id"),)
+    __table_args__ = (
+        Index("ix_road_piece_stats_run_id", "run_id"),
+        Index("ix_road_piece_stats_hour", "hour"),
+    )
 
     piece_id: Mapped[int] = mapped_column(
         BigInteger, ForeignKey("road_pieces.id", ondelete="CASCADE"), primary_key=True

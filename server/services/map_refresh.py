@@ -10,8 +10,9 @@ queues its run again:
   conventional spinner the forward throw while the material falls; report §3.3), its
   slippery spots and their treatment (``slippery_spots``);
 * km driven and km below the threshold per UTC hour (``run_hour_stats``);
-* its observations snapped to the road pieces of every route within ``SNAP_TOLERANCE_M``,
-  aggregated per piece and hour (``road_piece_stats``).
+* its observations snapped to the road pieces of every route within ``SNAP_TOLERANCE_M``
+  (the nearest piece per route, found with a shapely STRtree in a local metric
+  projection), aggregated per piece and hour (``road_piece_stats``).
 
 The queue row is deleted *before* the run is read, in the same transaction, so an upload
 that commits meanwhile queues the run again instead of being lost.
@@ -26,12 +27,14 @@ from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
 
 import numpy as np
+import shapely
 from numpy.typing import NDArray
 from sqlalchemy import text
 from sqlalchemy.orm import Session
 
 from domain.vocabulary import ApplicatorKind
 from server.services import slippery_spots as spots_logic
+from server.services.route_geometry import LocalProjection
 
 log = logging.getLogger(__name__)
 
@@ -298,43 +301,112 @@ def _store_hour_stats(
     )
 
 
-_SNAP_SQL = """
-INSERT INTO road_piece_stats
-    (piece_id, hour, run_id, truck_id, n, min_mu, first_t, last_t, last_mu, treated)
-SELECT p.id, date_trunc('hour', o.t, 'UTC'), :run, :truck, count(*), min(o.mu), min(o.t),
-       max(o.t), (array_agg(o.mu ORDER BY o.t DESC))[1], bool_or(o.treated)
-FROM (
-    SELECT u.t, u.mu, u.treated, ST_SetSRID(ST_MakePoint(u.lon, u.lat), 4326) AS g
-    FROM unnest(CAST(:t AS timestamptz[]), CAST(:lon AS float8[]), CAST(:lat AS float8[]),
-                CAST(:mu AS real[]), CAST(:treated AS boolean[])) AS u(t, lon, lat, mu, treated)
-) o
-CROSS JOIN LATERAL (
-    SELECT DISTINCT ON (rp.route_id) rp.id
-    FROM road_pieces rp
-    WHERE rp.geom && ST_Expand(o.g, :deg)
-      AND ST_DWithin(rp.geom::geography, o.g::geography, :tol)
-    ORDER BY rp.route_id, rp.geom <-> o.g
-) p
-GROUP BY p.id, date_trunc('hour', o.t, 'UTC')
-"""
+_INSERT_STATS = text(
+    "INSERT INTO road_piece_stats (piece_id, hour, run_id, truck_id, n, min_mu, first_t, "
+    "last_t, last_mu, treated) VALUES (:piece, :hour, :run, :truck, :n, :min_mu, :first_t, "
+    ":last_t, :last_mu, :treated)"
+)
+
+
+def snap_to_pieces(
+    x_m: NDArray[np.float64],
+    y_m: NDArray[np.float64],
+    piece_geoms: NDArray[np.object_],
+    piece_routes: NDArray[np.int64],
+    tolerance_m: float,
+) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """(observation index, piece index) pairs: for each observation and route, the nearest
+    piece of that route within ``tolerance_m`` (metric coordinates)."""
+    if not len(piece_geoms) or not x_m.size:
+        return np.zeros(0, np.intp), np.zeros(0, np.intp)
+    points: NDArray[np.object_] = np.asarray(shapely.points(x_m, y_m), dtype=object)
+    tree = shapely.STRtree(piece_geoms)
+    obs_i, piece_i = tree.query(points, predicate="dwithin", distance=tolerance_m)
+    if not obs_i.size:
+        return obs_i, piece_i
+    dist = shapely.distance(points[obs_i], piece_geoms[piece_i])
+    route = piece_routes[piece_i]
+    order = np.lexsort((dist, route, obs_i))
+    obs_i, piece_i, route = obs_i[order], piece_i[order], route[order]
+    first = np.ones(obs_i.size, dtype=bool)
+    first[1:] = (obs_i[1:] != obs_i[:-1]) | (route[1:] != route[:-1])
+    return obs_i[first], piece_i[first]
+
+
+def _run_pieces(
+    session: Session, run: RunData, proj: LocalProjection
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.object_]]:
+    """Ids, route ids and metric geometries of the pieces near the run."""
+    pad = (
+        2
+        * SNAP_TOLERANCE_M
+        / 111_320.0
+        / max(math.cos(math.radians(float(np.abs(run.lat).max()))), 0.05)
+    )
+    rows = session.execute(
+        text(
+            "SELECT id, route_id, ST_AsBinary(geom) FROM road_pieces "
+            "WHERE geom && ST_MakeEnvelope(:w, :s, :e, :n, 4326)"
+        ),
+        {
+            "w": float(run.lon.min()) - pad,
+            "s": float(run.lat.min()) - pad,
+            "e": float(run.lon.max()) + pad,
+            "n": float(run.lat.max()) + pad,
+        },
+    ).all()
+    ids = np.asarray([r[0] for r in rows], dtype=np.int64)
+    routes = np.asarray([r[1] for r in rows], dtype=np.int64)
+    geoms = shapely.from_wkb([bytes(r[2]) for r in rows]) if rows else np.zeros(0, object)
+
+    def to_metric(c: NDArray[np.float64]) -> NDArray[np.float64]:
+        x, y = proj.forward(c[:, 0], c[:, 1])
+        return np.column_stack([x, y])
+
+    return ids, routes, shapely.transform(geoms, to_metric)
 
 
 def _store_piece_stats(
     session: Session, run_id: int, run: RunData, treated: NDArray[np.bool_]
 ) -> None:
-    lat_max = float(np.abs(run.lat).max())
-    deg = SNAP_TOLERANCE_M / (111_320.0 * max(math.cos(math.radians(lat_max)), 0.05))
-    session.execute(
-        text(_SNAP_SQL),
+    """Snap the run's observations to pieces and store per piece and UTC hour: count,
+    min μ, first/last time, the last μ, and whether material landed there."""
+    proj = LocalProjection.centred_on(run.lon, run.lat)
+    ids, routes, geoms = _run_pieces(session, run, proj)
+    x, y = proj.forward(run.lon, run.lat)
+    obs_i, piece_i = snap_to_pieces(x, y, geoms, routes, SNAP_TOLERANCE_M)
+    if not obs_i.size:
+        return
+    epoch0 = run.t[0].timestamp()
+    t_abs = epoch0 + run.t_s[obs_i]
+    hour = np.floor(t_abs / 3600.0).astype(np.int64)
+    piece = ids[piece_i]
+    order = np.lexsort((t_abs, hour, piece))  # group by (piece, hour), time order within
+    piece, hour, t_abs = piece[order], hour[order], t_abs[order]
+    mu, tr = run.mu[obs_i][order], treated[obs_i][order]
+    start = np.flatnonzero(np.r_[True, (piece[1:] != piece[:-1]) | (hour[1:] != hour[:-1])])
+    end = np.r_[start[1:], piece.size] - 1
+    n = end - start + 1
+    rows = [
         {
+            "piece": int(piece[a]),
+            "hour": datetime.fromtimestamp(int(hour[a]) * 3600, UTC),
             "run": run_id,
             "truck": run.truck_id,
-            "t": run.t,
-            "lon": run.lon.tolist(),
-            "lat": run.lat.tolist(),
-            "mu": run.mu.tolist(),
-            "treated": treated.tolist(),
-            "deg": deg,
-            "tol": SNAP_TOLERANCE_M,
-        },
-    )
+            "n": int(k),
+            "min_mu": float(v),
+            "first_t": datetime.fromtimestamp(float(t_abs[a]), UTC),
+            "last_t": datetime.fromtimestamp(float(t_abs[b]), UTC),
+            "last_mu": float(mu[b]),
+            "treated": bool(w),
+        }
+        for a, b, k, v, w in zip(
+            start,
+            end,
+            n,
+            np.minimum.reduceat(mu, start),
+            np.maximum.reduceat(tr.astype(np.int8), start),
+            strict=True,
+        )
+    ]
+    session.execute(_INSERT_STATS, rows)

@@ -53,3 +53,25 @@ def test_sub_line_and_bad_lines() -> None:
     with pytest.raises(ValueError, match="max_length_m"):
         cut_into_pieces(line, 0)
     assert "LINESTRING(" in cut_into_pieces(line)[0].wkt()
+
+
+def test_observations_snap_to_the_nearest_piece_of_each_route_within_tolerance() -> None:
+    from shapely import LineString
+
+    from server.services.map_refresh import snap_to_pieces
+
+    # route 1: two pieces east along y=0; route 2: one piece along y=8 over the first
+    geoms = np.asarray(
+        [
+            LineString([(0, 0), (50, 0)]),
+            LineString([(50, 0), (100, 0)]),
+            LineString([(0, 8), (50, 8)]),
+        ],
+        dtype=object,
+    )
+    routes = np.asarray([1, 1, 2])
+    x = np.asarray([10.0, 70.0, 49.0, 10.0])
+    y = np.asarray([1.0, -2.0, 0.0, 40.0])  # the last is 32 m off every route
+    obs, piece = snap_to_pieces(x, y, geoms, routes, 15.0)
+    pairs = sorted(zip(obs.tolist(), piece.tolist(), strict=True))
+    assert pairs == [(0, 0), (0, 2), (1, 1), (2, 0), (2, 2)]
