@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from datetime import UTC, datetime
 from typing import Annotated
 
@@ -22,12 +23,12 @@ from server.services import body, ingest
 router = APIRouter(prefix="/api/v1", tags=["uploads"])
 
 
+@dataclass(frozen=True)
 class ReceivedUpload:
     """A validated batch and the server's receipt time (taken when the body arrived)."""
 
-    def __init__(self, batch: UploadBatch, received_at: datetime) -> None:
-        self.batch = batch
-        self.received_at = received_at
+    batch: UploadBatch
+    received_at: datetime
 
 
 async def received_upload(request: Request, settings: SettingsDep) -> ReceivedUpload:
