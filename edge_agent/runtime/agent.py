@@ -12,7 +12,9 @@
   failed -> the estimator runs BQMF, flagged; GPS lost -> friction-only control (no new
   segments or look-ahead spots can be located; those already ahead stay, by odometer;
   the speed is held), observations cannot be located and are not uploaded; the
-  applicator board not acknowledging, upload refused or a growing backlog -> warnings.
+  load cell silent for ``LOAD_CELL_DEAD_S`` -> no μ, friction control stopped (segments
+  and look-ahead still work); the applicator board not acknowledging, upload refused or a
+  growing backlog -> warnings.
 
 :class:`Agent` holds the logic and can be driven directly (tests feed it samples and
 lines); :meth:`Agent.start` runs the loops in threads. Every state change an operator
@@ -61,6 +63,8 @@ OBSERVATION_PERIOD_S = 0.2
 """5 observations per second (issue 8: at least 5/s)."""
 FLUSH_PERIOD_S = 1.0
 STALL_S = 0.5
+LOAD_CELL_DEAD_S = 1.0
+"""Lateral force missing this long: the estimator's held value is no measurement."""
 ADVISORY_SHOW_S = 10.0
 BACKLOG_WARN_S = 600.0
 MARK_KINDS = (
@@ -243,6 +247,7 @@ class Agent:
         self._zones: list[Zone] = []
         self._next_obs_t: float | None = None
         self._obs_due = False
+        self._force_missing_since: float | None = None
         self._obs: list[ObservationIn] = []
         self._events: list[ApplicatorEventIn] = []
         self._last_flush_wall = clock()
@@ -282,7 +287,13 @@ class Agent:
             gap = dt > 2.5 / self.meta.sample_rate_hz
             self.s_m += self._speed_mps * min(max(dt, 0.0), 1.0)
         self._t_prev = x.t
-        self._mu = est.mu if math.isfinite(est.mu) else None
+        if math.isnan(x.force_lat_n):
+            if self._force_missing_since is None:
+                self._force_missing_since = x.t
+        else:
+            self._force_missing_since = None
+        force_dead = self._load_cell_dead()
+        self._mu = est.mu if math.isfinite(est.mu) and not force_dead else None
         self._accel_ok = est.accel_ok
         position = self.positioner.at(x.t)
         self._position = position
@@ -302,7 +313,7 @@ class Agent:
                 t=x.t,
                 s_m=self.s_m,
                 speed_mps=self._speed_mps,
-                low_friction=est.low_friction,
+                low_friction=est.low_friction and not force_dead,
                 segments=[z for z in self._zones if z.reason is ApplicatorReason.GIS],
                 spots=[z for z in self._zones if z.reason is ApplicatorReason.LOOKAHEAD],
                 manual=self._effective_manual(),
@@ -310,9 +321,13 @@ class Agent:
         )
         self._act(x.t, out, position)
         self.applicator.tick(x.t, self.s_m, self._speed_mps)
-        if self._obs_due and math.isfinite(est.mu):  # no μ yet: the next sample's
+        if self._obs_due and math.isfinite(est.mu) and not force_dead:  # else the next one
             self._obs_due = False
             self._queue_observation(x.t, est.mu, position, gap)
+
+    def _load_cell_dead(self) -> bool:
+        since, now = self._force_missing_since, self._t_prev
+        return since is not None and now is not None and now - since >= LOAD_CELL_DEAD_S
 
     def _effective_manual(self) -> ManualMode:
         if self.manual is not ManualMode.AUTO:
@@ -320,34 +335,41 @@ class Agent:
         return ManualMode.AUTO if self.mode == Mode.AUTO else ManualMode.OFF
 
     def _act(self, t: float, out: ControlOutput, position: Position | None) -> None:
-        for sw in out.switches:
-            log.info(
-                "applicator %s (%s) at t=%.3f s=%.1f m",
-                "ON" if sw.on else "OFF",
-                sw.reason,
-                t,
-                sw.s_m,
-            )
-            self._events.append(
-                ApplicatorEventIn(
-                    t=_utc(t),
-                    event="applicator_on" if sw.on else "applicator_off",
-                    reason=sw.reason,
-                    lat=position.lat if position else None,
-                    lon=position.lon if position else None,
-                )
-            )
         for adv in out.advisories:
             log.warning("advisory: %s", adv.message)
             self._advisory = (adv.message, self._clock())
-        want = (out.command.on, out.command.reason)
         if self._stalled:
             return
-        if want[0] != self._applied[0]:
-            # an off command names the treatment that ended, as the event does
-            why = out.switches[-1].reason if out.switches else want[1]
-            self.applicator.command(want[0], why, t)
-        self._applied = want
+        on, reason = out.command.on, out.command.reason
+        if on != self._applied[0]:
+            # an off command names the treatment that ended, as the controller's switch does
+            why = out.switches[-1].reason if out.switches else reason
+            self._command(on, why, t, position)
+        self._applied = (on, reason)
+
+    def _command(
+        self, on: bool, reason: ApplicatorReason, t: float, position: Position | None
+    ) -> None:
+        """Send a command to the applicator and record it as an applicator event.
+
+        Events are what the hardware was told (controller switches, the watchdog's
+        switch-off on a stall, the switch-off at stop), so the server's record of where
+        the applicator was on is the truck's.
+        """
+        log.info(
+            "applicator %s (%s) at t=%.3f s=%.1f m", "ON" if on else "OFF", reason, t, self.s_m
+        )
+        self.applicator.command(on, reason, t)
+        self._applied = (on, reason if on else ApplicatorReason.NONE)
+        self._events.append(
+            ApplicatorEventIn(
+                t=_utc(t),
+                event="applicator_on" if on else "applicator_off",
+                reason=reason,
+                lat=position.lat if position else None,
+                lon=position.lon if position else None,
+            )
+        )
 
     def _queue_observation(self, t: float, mu: float, position: Position | None, gap: bool) -> None:
         if position is None:
@@ -413,38 +435,10 @@ class Agent:
     def watchdog(self) -> dict[str, str]:
         """Check every source of trouble; returns the current warnings (code -> text)."""
         with self._lock:
-            now = self._clock()
             w: dict[str, str] = {}
-            last = self._last_sample_wall
-            if last is not None and now - last > STALL_S:
-                w["sensor_stall"] = (
-                    f"no sensor samples for {now - last:.1f} s: friction control stopped, "
-                    "applicator OFF"
-                )
-                if not self._stalled:
-                    self._stalled = True
-                    if self.manual is ManualMode.ON:
-                        pass  # the operator's override still holds
-                    elif self._applied[0]:
-                        self.applicator.command(False, ApplicatorReason.NONE, self._t_prev or 0.0)
-                        self._applied = (False, ApplicatorReason.NONE)
-            if not self._accel_ok:
-                w["accel_fallback"] = "accelerometer failed: μ from BQMF (no vibration canceller)"
-            if self._t_prev is not None and self.positioner.last_fix is None:
-                w["gps_lost"] = (
-                    "no GPS fix yet: friction control only, distance from a held speed of "
-                    f"{self._speed_mps:.1f} m/s"
-                )
-            elif self._t_prev is not None and self._position is None:
-                w["gps_lost"] = (
-                    "GPS lost: friction control continues; no new segments or look-ahead "
-                    "spots (those already ahead are kept by odometer); speed held at "
-                    f"{self._speed_mps:.1f} m/s"
-                )
-            elif self._position is not None and self._position.age_s > 1.5:
-                w["gps_dead_reckoning"] = (
-                    f"GPS fix {self._position.age_s:.1f} s old: position dead-reckoned"
-                )
+            self._stall_check(self._clock(), w)
+            self._sensor_warnings(w)
+            self._gps_warnings(w)
             if not self.applicator.healthy:
                 w["applicator"] = "applicator board not acknowledging commands"
             self._uplink_warnings(w)
@@ -454,6 +448,48 @@ class Agent:
                 log.info("cleared: %s", self._warnings[code])
             self._warnings = w
             return dict(w)
+
+    def _stall_check(self, now: float, w: dict[str, str]) -> None:
+        """No sample processed for STALL_S: switch the applicator off (unless forced on)."""
+        last = self._last_sample_wall
+        if last is None or now - last <= STALL_S:
+            return
+        w["sensor_stall"] = (
+            f"no sensor samples for {now - last:.1f} s: friction control stopped, applicator OFF"
+        )
+        if self._stalled:
+            return
+        self._stalled = True
+        if self.manual is not ManualMode.ON and self._applied[0] and self._t_prev is not None:
+            # device time of the switch-off: the last sample's, plus the silence
+            self._command(False, self._applied[1], self._t_prev + (now - last), None)
+
+    def _sensor_warnings(self, w: dict[str, str]) -> None:
+        if self._load_cell_dead() and self._t_prev is not None:
+            assert self._force_missing_since is not None
+            w["load_cell"] = (
+                f"load cell silent for {self._t_prev - self._force_missing_since:.1f} s: "
+                "no μ, friction control stopped (segments and look-ahead still on)"
+            )
+        if not self._accel_ok:
+            w["accel_fallback"] = "accelerometer failed: μ from BQMF (no vibration canceller)"
+
+    def _gps_warnings(self, w: dict[str, str]) -> None:
+        if self._t_prev is not None and self.positioner.last_fix is None:
+            w["gps_lost"] = (
+                "no GPS fix yet: friction control only, distance from a held speed of "
+                f"{self._speed_mps:.1f} m/s"
+            )
+        elif self._t_prev is not None and self._position is None:
+            w["gps_lost"] = (
+                "GPS lost: friction control continues; no new segments or look-ahead "
+                "spots (those already ahead are kept by odometer); speed held at "
+                f"{self._speed_mps:.1f} m/s"
+            )
+        elif self._position is not None and self._position.age_s > 1.5:
+            w["gps_dead_reckoning"] = (
+                f"GPS fix {self._position.age_s:.1f} s old: position dead-reckoned"
+            )
 
     def _uplink_warnings(self, w: dict[str, str]) -> None:
         if self.uplink is None or self.uplink.last is None:
@@ -613,9 +649,8 @@ class Agent:
         with self._lock:
             while not self._gps_lines.empty():
                 self.on_nmea(self._gps_lines.get_nowait())
-            if self._applied[0]:
-                self.applicator.command(False, ApplicatorReason.NONE, self._t_prev or 0.0)
-                self._applied = (False, ApplicatorReason.NONE)
+            if self._applied[0] and self._t_prev is not None:
+                self._command(False, self._applied[1], self._t_prev + 1e-3, self._position)
             self.flush()
             self.recorder.close()
         self.applicator.close()

@@ -196,6 +196,20 @@ def test_gps_loss_keeps_friction_control_and_warns(tmp_path: Path) -> None:
     assert events and events[0].lat is None  # switched on while the fix was lost
 
 
+def test_silent_load_cell_stops_friction_control_and_warns(tmp_path: Path) -> None:
+    pkg = package(segments=[(150.0, 170.0)])
+    r = rig(tmp_path, pkg)
+    # the load cell is silent from 5 s to 18 s (56-201 m): over the ice and the segment
+    d = Drive(duration_s=22.0, ice_m=[(100.0, 130.0)], force_missing_s=(5.0, 18.0))
+    warnings = drive(r, d, watch_at_s=12.0)
+    assert "load_cell" in warnings and "friction control stopped" in warnings["load_cell"]
+    assert [s.reason for s in r.applicator.landed()] == [ApplicatorReason.GIS]
+    assert r.applicator.covered_m(150.0, 170.0) == pytest.approx(20.0)
+    times = [o.t.timestamp() - T0 for b in batches(r.outbox) for o in b.observations]
+    assert not any(6.1 < t < 18.0 for t in times)  # a held value is no measurement
+    assert any(t > 18.5 for t in times)  # back when the load cell is
+
+
 def test_sensor_stall_switches_the_applicator_off_and_warns(tmp_path: Path) -> None:
     r = rig(tmp_path)
     d = Drive(duration_s=12.0, ice_m=[(100.0, 400.0)])
@@ -207,6 +221,11 @@ def test_sensor_stall_switches_the_applicator_off_and_warns(tmp_path: Path) -> N
     assert not r.agent.state().applicator_on
     r.applicator.tick(T0 + 13.0, 200.0, 11.0)
     assert r.applicator.landed()[-1].end_m < 200.0  # the material stopped
+    r.agent.flush()
+    events = [e for b in batches(r.outbox) for e in b.events]
+    assert [e.event for e in events] == ["applicator_on", "applicator_off"]
+    # device time of the switch-off: the last sample, plus the 1.1 s of silence noticed
+    assert events[1].t.timestamp() == pytest.approx(T0 + 12.0 + 1.1, abs=0.05)
 
 
 def test_manual_override_and_modes(tmp_path: Path) -> None:

@@ -69,6 +69,7 @@ class Drive:
     duration_s: float = 20.0
     ice_m: list[tuple[float, float]] = field(default_factory=list)
     accel_stuck_from_s: float | None = None
+    force_missing_s: tuple[float, float] | None = None
     gps_gap_s: tuple[float, float] | None = None
     seed: int = 1
 
@@ -88,6 +89,9 @@ class Drive:
         al = rng.normal(0.0, 0.05, n)
         if self.accel_stuck_from_s is not None:
             av = np.where(t - T0 >= self.accel_stuck_from_s, 0.0, av)
+        if self.force_missing_s is not None:
+            a, b = self.force_missing_s
+            force = np.where((t - T0 >= a) & (t - T0 < b), np.nan, force)
         return [SensorSample(*row) for row in zip(t, force, av, al, np.zeros(n), strict=True)]
 
     def nmea(self) -> list[tuple[float, list[str]]]:

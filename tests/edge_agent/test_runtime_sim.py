@@ -2,13 +2,14 @@
 
 The library's ``sensor_faults_dead_accel`` scenario: 1 km at 30 mph with ice at 400-480 m
 and 750-810 m, dropped samples and NaN cells throughout, a GPS outage from 20 to 32 s and
-the vertical accelerometer dead from 45 s. Played at 20x real time to keep the test short.
+the vertical accelerometer dead from 45 s. The loops are pumped 0.1 s of driving at a time
+as fast as the CPU goes (the threaded loops in real time: test_runtime_serial.py and
+test_runtime_server.py), so the test is quick and does not depend on the machine's load.
 """
 
 from __future__ import annotations
 
 import csv
-import time
 from pathlib import Path
 
 import numpy as np
@@ -18,9 +19,10 @@ from domain.vocabulary import QualityFlag
 from edge_agent.applicator import SimulatedApplicator
 from edge_agent.runtime.build import build_agent
 from edge_agent.runtime.config import load_config
+from edge_agent.runtime.sources import ReplaySource
 from edge_agent.sim.scenario import library_path
 
-SPEED = 20.0
+SPEED = 1.0
 
 
 def truth_patches(sim_dir: Path) -> list[tuple[float, float]]:
@@ -45,15 +47,19 @@ def test_sensor_faults_and_gps_outage_on_the_simulator(tmp_path: Path) -> None:
         '[storage]\ndir = "data"\n[screen]\nenabled = false\n'
     )
     agent = build_agent(load_config(cfg_path))
+    replay = agent.sensors
+    assert isinstance(replay, ReplaySource)
+    data_s = [0.0]
+    replay._clock = lambda: data_s[0]  # noqa: SLF001 - pump the simulator deterministically
     seen: set[str] = set()
-    agent.start()
-    deadline = time.monotonic() + 30
-    while not agent.finished and time.monotonic() < deadline:
-        seen.update(w.split(":")[0] for w in agent.state().warnings)
-        time.sleep(0.02)
+    while not replay.finished:
+        data_s[0] += 0.1  # the loops, 0.1 s of driving at a time, as fast as the CPU goes
+        agent.on_nmea(replay.gps.read())
+        agent.on_samples(replay.read())
+        seen.update(w.split(":")[0] for w in agent.watchdog().values())
     agent.stop()
-    assert agent.finished
     assert {"GPS lost", "accelerometer failed"} <= seen
+    assert "no sensor samples" not in seen
 
     sim_dir = next((tmp_path / "data").glob("edge-agent-*/sim"))
     patches = truth_patches(sim_dir)
