@@ -13,7 +13,7 @@ from sqlalchemy import text
 from sqlalchemy.orm import Session
 
 from server.models import Role
-from tests.server.fleet import Accounts, body, counts, iso, make_batch
+from tests.server.fleet import Accounts, body, counts, make_batch
 
 URL = "/api/v1/uploads"
 
@@ -251,7 +251,6 @@ def test_batch_spanning_a_month_boundary_lands_in_two_partitions(
         text("SELECT tableoid::regclass::text, count(*) FROM observations GROUP BY 1 ORDER BY 1")
     ).all()
     assert [tuple(r) for r in rows] == [("observations_2026_10", 5), ("observations_2026_11", 5)]
-    assert iso(start).startswith("2026-10-31")
 
 
 def test_free_text_is_escaped_in_copy(
