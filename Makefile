@@ -26,6 +26,9 @@ typecheck:
 pytest:
 	.venv/bin/pytest
 
+openapi:
+	.venv/bin/frictionmap openapi > docs/openapi.json
+
 clean-db:
 	-.venv/bin/frictionmap db stop
 	rm -rf .data/postgres
