@@ -16,8 +16,7 @@ import numpy as np
 
 from edge_agent.gps.geo import bearing_deg, destination
 from edge_agent.sim.engine import SimResult, simulate
-from edge_agent.sim.output import write_result
-from edge_agent.sim.scenario import (
+from edge_agent.sim.model import (
     Calibration,
     Faults,
     Road,
@@ -26,6 +25,7 @@ from edge_agent.sim.scenario import (
     Surface,
     Weave,
 )
+from edge_agent.sim.output import write_result
 
 
 def calibration_scenario(scen: Scenario) -> Scenario:

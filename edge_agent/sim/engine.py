@@ -19,6 +19,7 @@ from domain.vocabulary import ApplicatorKind
 from edge_agent.runlog import ApplicatorMeta, RunMeta, SensorBlock
 from edge_agent.sim import dynamics
 from edge_agent.sim.faults import apply_faults
+from edge_agent.sim.model import Scenario
 from edge_agent.sim.motion import GRAVITY_MS2, Motion, drive, lateral_acceleration
 from edge_agent.sim.output import LABELS_FILE, TRUTH_FILE, write_result
 from edge_agent.sim.receiver import receiver_sentences
@@ -30,7 +31,6 @@ from edge_agent.sim.road import (
     friction,
     roughness_profile,
 )
-from edge_agent.sim.scenario import Scenario
 
 OVERSAMPLE = 4
 PREROLL_S = 2.0

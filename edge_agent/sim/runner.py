@@ -7,8 +7,9 @@ from pathlib import Path
 
 from edge_agent.sim.calibration import simulate_calibration
 from edge_agent.sim.engine import SimResult, simulate
+from edge_agent.sim.model import Scenario
 from edge_agent.sim.output import CALIBRATION_DIR
-from edge_agent.sim.scenario import Scenario, library_names, load_scenario
+from edge_agent.sim.scenario import library_names, load_scenario
 
 
 def run_scenario(scen: Scenario, out: Path, *, calibration: bool = True) -> SimResult:
