@@ -23,11 +23,12 @@ def _main() -> None:
 
 def _register() -> None:
     # one line per command module; each defines register(app)
-    from edge_agent.commands import calibrate, coverage, plot, replay, run, simulate
+    from edge_agent.commands import calibrate, coverage, plot, replay, run, simulate, validate
 
     coverage.register(app)
     replay.register(app)
     calibrate.register(app)
+    validate.register(app)
     run.register(app)
     simulate.register(app)
     plot.register(app)

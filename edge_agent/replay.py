@@ -42,12 +42,19 @@ class ReplaySummary:
     gaps: int = 0
     fixes: int = 0
     elapsed_s: float = 0.0
+    cpu_s: float = 0.0
     torn_line: int | None = None
 
     @property
     def real_time_factor(self) -> float:
         """Seconds of run replayed per second of wall clock."""
         return self.duration_s / self.elapsed_s if self.elapsed_s > 0 else float("inf")
+
+    @property
+    def cpu_real_time_factor(self) -> float:
+        """Seconds of run replayed per CPU second of this process (one core, unaffected
+        by other processes competing for it)."""
+        return self.duration_s / self.cpu_s if self.cpu_s > 0 else float("inf")
 
 
 def _fmt_pos(lat: np.ndarray, lon: np.ndarray) -> list[str]:
@@ -71,6 +78,7 @@ def replay_run(
     ``progress`` is called after each block with the number of samples in it.
     """
     started = time.perf_counter()
+    cpu_started = time.process_time()
     run = open_run(run_dir)
     fixes = list(run.fixes())
     track = FixTrack(fixes)
@@ -134,4 +142,5 @@ def replay_run(
     if first_t is not None:
         summary.duration_s = last_t - first_t + 1.0 / run.meta.sample_rate_hz
     summary.elapsed_s = time.perf_counter() - started
+    summary.cpu_s = time.process_time() - cpu_started
     return summary

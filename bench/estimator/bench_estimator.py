@@ -3,13 +3,16 @@
     .venv/bin/python bench/estimator/bench_estimator.py --out docs/validation/bench.md
 
 Writes a synthetic run of ``--minutes`` at 250 Hz (friction wheel over asphalt with
-ice patches, 1.6 Hz and 10 Hz road resonances), then measures on one core:
+ice patches, 1.6 Hz and 10 Hz road resonances) with 1 Hz GPS, then measures on one core:
 
 * ``edge-agent replay`` end to end (read sensors.csv, estimate, write mu.csv and
   events.csv): seconds of run per second of wall clock, per method;
 * the estimator alone on in-memory arrays (the batch path);
-* ``FrictionEstimator.step()`` one sample at a time: p50 / p99 / max per call, the
-  number that matters for the 4 ms a 250 Hz loop allows.
+* ``FrictionEstimator.step()`` one sample at a time: p50 / p99 per call in thread CPU
+  time (what the code costs) and p99 / max in wall time (what a loaded machine adds),
+  the number that matters for the 4 ms a 250 Hz loop allows.
+
+Wall-clock figures depend on what else runs on the machine; CPU-time figures much less.
 
 Targets (issue 4): replay >= 1000x real time; step() well under 4 ms.
 """
@@ -17,6 +20,8 @@ Targets (issue 4): replay >= 1000x real time; step() well under 4 ms.
 from __future__ import annotations
 
 import argparse
+import datetime as dt
+import os
 import platform
 import tempfile
 import time
@@ -27,6 +32,7 @@ from scipy import signal
 
 from domain.vocabulary import ApplicatorKind
 from edge_agent.estimator import METHODS, make_estimator
+from edge_agent.gps.nmea import nmea_checksum
 from edge_agent.replay import replay_run
 from edge_agent.runlog import ApplicatorMeta, RunMeta, RunWriter, SensorBlock
 
@@ -55,6 +61,20 @@ def synthetic(minutes: float, seed: int = 0) -> SensorBlock:
     )
 
 
+def nmea(t0: float, seconds: int) -> list[str]:
+    """RMC + GGA at 1 Hz, 25 km/h north (the replay interpolates positions from them)."""
+    out = []
+    for k in range(seconds):
+        d = dt.datetime.fromtimestamp(t0 + k, tz=dt.UTC)
+        hms = d.strftime("%H%M%S") + ".00"
+        lat = 44.97 + k * 6.2e-5
+        la = f"{int(lat):02d}{(lat % 1) * 60:07.4f}"
+        rmc = f"GPRMC,{hms},A,{la},N,09312.0000,W,13.5,0.0,{d.strftime('%d%m%y')},,,A"
+        gga = f"GPGGA,{hms},{la},N,09312.0000,W,1,08,0.9,280.0,M,-30.0,M,,"
+        out += [f"${b}*{nmea_checksum(b):02X}" for b in (rmc, gga)]
+    return out
+
+
 def meta() -> RunMeta:
     return RunMeta(
         truck_id="bench",
@@ -66,7 +86,7 @@ def meta() -> RunMeta:
     )
 
 
-def step_times_us(method: str, block: SensorBlock, n: int) -> np.ndarray:
+def step_times_us(method: str, block: SensorBlock, n: int, cpu: bool) -> np.ndarray:
     est = make_estimator(method, meta(), None)
     cols = [
         c[:n].tolist()
@@ -79,7 +99,7 @@ def step_times_us(method: str, block: SensorBlock, n: int) -> np.ndarray:
         )
     ]
     out = np.empty(n)
-    clock = time.perf_counter_ns
+    clock = time.thread_time_ns if cpu else time.perf_counter_ns
     step = est.step
     for k, (t, f, av, al, alo) in enumerate(zip(*cols, strict=True)):
         c0 = clock()
@@ -101,24 +121,26 @@ def main() -> None:
         run_dir = Path(tmp) / "run"
         with RunWriter(run_dir, meta()) as w:
             w.sensors.write_block(block)
+            w.gps.write_all(nmea(T0, int(duration_s)))
         for method in METHODS:
-            t0 = time.perf_counter()
             summary = replay_run(run_dir, Path(tmp) / f"out-{method}", method=method)
-            replay_s = time.perf_counter() - t0
             est = make_estimator(method, meta(), None)
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             est.run(block.t, block.force_lat_n, block.acc_vert_ms2, block.acc_lat_ms2)
-            batch_s = time.perf_counter() - t0
-            st = step_times_us(method, block, min(args.step_samples, len(block)))
+            batch_s = time.process_time() - t0
+            n_step = min(args.step_samples, len(block))
+            st_cpu = step_times_us(method, block, n_step, cpu=True)
+            st_wall = step_times_us(method, block, n_step, cpu=False)
             rows.append(
                 (
                     method,
-                    duration_s / replay_s,
+                    summary.cpu_real_time_factor,
+                    summary.real_time_factor,
                     duration_s / batch_s,
-                    np.percentile(st, 50),
-                    np.percentile(st, 99),
-                    st.max(),
-                    summary.samples,
+                    np.percentile(st_cpu, 50),
+                    np.percentile(st_cpu, 99),
+                    np.percentile(st_wall, 99),
+                    st_wall.max(),
                 )
             )
             print(rows[-1], flush=True)
@@ -126,12 +148,18 @@ def main() -> None:
         f"Synthetic run of {args.minutes:g} min at 250 Hz ({len(block)} samples); "
         f"{platform.machine()}, Python {platform.python_version()}, one core.",
         "",
-        "| method | replay (x real time) | estimator only (x real time) | step() p50 [us] "
-        "| step() p99 [us] | step() max [us] |",
-        "| --- | ---: | ---: | ---: | ---: | ---: |",
+        f"Load average while measuring: {os.getloadavg()[0]:.1f} (2 cores, shared).",
+        "",
+        "| method | replay, x real time (CPU) | replay, x real time (wall) "
+        "| estimator only, x real time (CPU) | step() p50 CPU [us] | step() p99 CPU [us] "
+        "| step() p99 wall [us] | step() max wall [us] |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
-    for m, rep, bat, p50, p99, mx, _n in rows:
-        lines.append(f"| {m} | {rep:.0f} | {bat:.0f} | {p50:.1f} | {p99:.1f} | {mx:.0f} |")
+    for m, rep_cpu, rep_wall, bat, p50, p99, p99w, mx in rows:
+        lines.append(
+            f"| {m} | {rep_cpu:.0f} | {rep_wall:.0f} | {bat:.0f} | {p50:.1f} | {p99:.1f} "
+            f"| {p99w:.0f} | {mx:.0f} |"
+        )
     text = "\n".join(lines) + "\n"
     print(text)
     if args.out:

@@ -100,10 +100,18 @@ class LowpassCore:
 class BqmfCore:
     """10 Hz low-pass, calibrated lateral share out, BQMF (eq. 2.20) in mu units."""
 
-    def __init__(self, cfg: EstimatorConfig, rate_hz: float, bias_k: float, lat: float) -> None:
+    def __init__(
+        self,
+        cfg: EstimatorConfig,
+        rate_hz: float,
+        bias_k: float,
+        lat: float,
+        adapt_lateral: bool = True,
+    ) -> None:
         self.lp = ButterworthLowpass(cfg.bqmf_prefilter_hz, rate_hz)
         self.lp_x = ButterworthLowpass(cfg.bqmf_prefilter_hz, rate_hz)
-        self.lateral = LateralCanceller(lat, rate_hz, step=cfg.lateral_step)
+        step = cfg.lateral_step if adapt_lateral else 0.0
+        self.lateral = LateralCanceller(lat, rate_hz, step=step)
         n = max(2, int(round(cfg.bqmf_window_s * rate_hz)))
         self.bqmf = BiasedQuadraticMeanFilter(n, bias_k)
 

@@ -74,7 +74,8 @@ def make_estimator(
     else:
         core = LowpassCore(cfg, rate)
     uses_accel = method in ("lms", "xcorr")
-    fallback = BqmfCore(cfg, rate, k, lat) if uses_accel else None
+    # the fallback's lateral gain stays at the calibrated value (the main core adapts)
+    fallback = BqmfCore(cfg, rate, k, lat, adapt_lateral=False) if uses_accel else None
     windows = tuple(max(2, int(round(w * rate))) for w in cfg.detector_windows_s)
     rel = cfg.rel_noise_default
     vib_ref = cfg.vibration_ref_ms2

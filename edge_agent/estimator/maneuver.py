@@ -61,7 +61,10 @@ class LateralCanceller:
         if self._base is None:
             self._base = c
         r = c - self._base
-        r = min(max(r, -self.r_clip), self.r_clip)
+        if r > self.r_clip:
+            r = self.r_clip
+        elif r < -self.r_clip:
+            r = -self.r_clip
         self._base += self.beta * (c - self._base)
         self.gain = k + self.step_size * xs * r / (self.x_eps2 + xs * xs)
 
@@ -80,9 +83,23 @@ class LateralCanceller:
             return np.asarray(d - self.gain * x)
         ds = self._lp_d.run(d).tolist()
         xs = self._lp_x.run(x).tolist()
-        gains = [0.0] * len(ds)
-        adapt = self._adapt
-        for k in range(len(ds)):
-            gains[k] = self.gain
-            adapt(ds[k], xs[k])
+        n = len(ds)
+        gains = [0.0] * n
+        # :meth:`_adapt` inlined (same operations, same order) for the batch path
+        k_gain, base = self.gain, self._base
+        rho, clip, eps2, beta = self.step_size, self.r_clip, self.x_eps2, self.beta
+        for i in range(n):
+            gains[i] = k_gain
+            xi = xs[i]
+            c = ds[i] - k_gain * xi
+            if base is None:
+                base = c
+            r = c - base
+            if r > clip:
+                r = clip
+            elif r < -clip:
+                r = -clip
+            base += beta * (c - base)
+            k_gain = k_gain + rho * xi * r / (eps2 + xi * xi)
+        self.gain, self._base = k_gain, base
         return np.asarray(d - np.array(gains) * x)

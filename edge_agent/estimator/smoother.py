@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy import signal
 
 
 class RestartingAverage:
@@ -46,21 +47,46 @@ class RestartingAverage:
     def run(
         self, x: np.ndarray, restart: np.ndarray | None = None, hold: np.ndarray | None = None
     ) -> np.ndarray:
-        """Arrays in; the same numbers as :meth:`step`."""
-        xs = np.asarray(x, dtype=float).tolist()
-        n = len(xs)
-        rs = [False] * n if restart is None else np.asarray(restart, dtype=bool).tolist()
-        hs = [False] * n if hold is None else np.asarray(hold, dtype=bool).tolist()
-        out = [0.0] * n
-        y, count, mem = self._y, self._count, self.memory_n
-        for k in range(n):
-            if not hs[k]:
-                if rs[k] or count == 0:
-                    count = 0
-                    y = xs[k]
-                else:
-                    y += (xs[k] - y) / min(count + 1, mem)
-                count += 1
-            out[k] = y
-        self._y, self._count = y, count
-        return np.asarray(out)
+        """Arrays in; the same numbers as :meth:`step` (vectorised between restarts)."""
+        x = np.asarray(x, dtype=float)
+        n = x.size
+        out = np.empty(n)
+        rs = np.zeros(n, dtype=bool) if restart is None else np.asarray(restart, dtype=bool)
+        hs = np.zeros(n, dtype=bool) if hold is None else np.asarray(hold, dtype=bool)
+        # pieces in which neither the restart flag nor the hold flag changes much:
+        # cut at every restart and at every start/end of a hold
+        edges = np.flatnonzero(rs | np.diff(np.concatenate([[False], hs])).astype(bool))
+        bounds = [0, *edges.tolist(), n]
+        for lo, hi in zip(bounds[:-1], bounds[1:], strict=False):
+            if hi <= lo:
+                continue
+            if hs[lo]:
+                out[lo:hi] = self._y
+                continue
+            out[lo:hi] = self._average(x[lo:hi], bool(rs[lo]))
+        return out
+
+    def _average(self, x: np.ndarray, restart: bool) -> np.ndarray:
+        """A piece without holds or further restarts."""
+        n = x.size
+        out = np.empty(n)
+        k = 0
+        if restart or self._count == 0:
+            self._count, self._y = 1, float(x[0])
+            out[0] = self._y
+            k = 1
+        # growing mean while count < memory: y_k = y_{k-1} + (x_k - y_{k-1}) / (count + 1)
+        grow = max(0, min(n - k, self.memory_n - self._count))
+        if grow:
+            counts = self._count + np.arange(1, grow + 1)
+            total = self._y * self._count + np.cumsum(x[k : k + grow])
+            out[k : k + grow] = total / counts
+            self._y, self._count = float(out[k + grow - 1]), self._count + grow
+            k += grow
+        if k < n:  # then exponential forgetting with 1/memory
+            a = 1.0 / self.memory_n
+            y, _ = signal.lfilter([a], [1.0, a - 1.0], x[k:], zi=[(1.0 - a) * self._y])
+            out[k:] = y
+            self._y = float(y[-1])
+            self._count += n - k
+        return out

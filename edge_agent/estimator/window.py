@@ -47,9 +47,9 @@ class MovingWeightedSum:
         # lfilter's FIR state from the past inputs (newest first)
         past = self._hist
         if self.n > 1:
-            zi = np.array(
-                [np.dot(self.weights[k + 1 :], past[: self.n - 1 - k]) for k in range(self.n - 1)]
-            )
+            # zi[k] = sum_i w[k + 1 + i] past[i]: a correlation of the weights with the past
+            c = np.correlate(self.weights[1:], past[: self.n - 1], mode="full")
+            zi = c[self.n - 2 : 2 * self.n - 3]
             y, _ = signal.lfilter(self.weights, [1.0], x, zi=zi)
         else:
             y = self.weights[0] * x

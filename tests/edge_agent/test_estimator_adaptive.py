@@ -208,7 +208,11 @@ def test_restarting_average_restarts_and_holds() -> None:
     assert y[99] == pytest.approx(0.8) and y[100] == pytest.approx(0.2)
     r = RestartingAverage(50)
     stepped = [r.step(a, b, c) for a, b, c in zip(x, restart, hold, strict=True)]
-    np.testing.assert_array_equal(stepped, y)
+    np.testing.assert_allclose(stepped, y, rtol=1e-12)
+    # chunked runs continue the state
+    r2 = RestartingAverage(50)
+    parts = [r2.run(x[a:b], restart[a:b], hold[a:b]) for a, b in [(0, 37), (37, 155), (155, 200)]]
+    np.testing.assert_allclose(np.concatenate(parts), y, rtol=1e-12)
     # without the restart the mean of the last 50 samples takes its time
     assert RestartingAverage(50).run(x)[110] > 0.6
 

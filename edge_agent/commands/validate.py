@@ -1,0 +1,75 @@
+"""``edge-agent validate --out DIR``: the scenario library through every estimator."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+from rich.console import Console
+
+from edge_agent.calibration import CalibrationError
+from edge_agent.commands.replay import fail
+from edge_agent.estimator import METHODS
+from edge_agent.runlog import RunLogError
+
+
+def validate(
+    out: Path = typer.Option(..., "--out", help="directory for report.md and its PNG figures"),
+    scenario: list[str] = typer.Option(
+        [], "--scenario", help="only these library scenarios (name or path); repeatable"
+    ),
+    method: list[str] = typer.Option([], "--method", help="only these estimators; repeatable"),
+    heldout: bool = typer.Option(
+        True, "--heldout/--no-heldout", help="also run every scenario on the held-out trucks"
+    ),
+) -> None:
+    """Simulate, calibrate, replay and score every scenario; write the validation report."""
+    from edge_agent.sim import load_scenario, scenario_library
+    from edge_agent.sim.scenario import ScenarioError
+    from edge_agent.validation.report import summarise
+    from edge_agent.validation.report import validate as run_validation
+
+    methods = list(method) or list(METHODS)
+    bad = [m for m in methods if m not in METHODS]
+    if bad:
+        raise fail(f"--method must be one of {', '.join(METHODS)}; got {', '.join(bad)}")
+    library = {p.stem: p for p in scenario_library()}
+    paths: list[Path] = []
+    for ref in scenario:
+        if ref in library:
+            paths.append(library[ref])
+        elif Path(ref).is_file():
+            paths.append(Path(ref))
+        else:
+            raise fail(f"--scenario {ref!r}: not a library scenario ({', '.join(library)}) or file")
+    paths = paths or list(library.values())
+    console = Console(emoji=False, soft_wrap=True)
+    try:
+        for p in paths:
+            load_scenario(p)  # fail fast on a bad file, before the long part
+        with console.status("validating") as status:
+            results = run_validation(
+                out,
+                paths,
+                methods,
+                progress=lambda name: status.update(f"scenario {name}"),
+                heldout=heldout,
+            )
+    except (ScenarioError, CalibrationError, RunLogError) as exc:
+        raise fail(str(exc)) from None
+    except OSError as exc:
+        raise fail(f"{exc.filename or out}: {exc.strerror}") from None
+    s = summarise(results)
+    fa = sum(s.false_alarms_by_scenario.values())
+    lat = sorted(s.lms_latencies_s)
+    med = f"{1000 * lat[len(lat) // 2]:.0f} ms" if lat else "n/a"
+    console.print(
+        f"wrote {out / 'report.md'}: {len(results)} scenarios; lms median latency {med}, "
+        f"{s.lms_misses} missed, {fa} false alarms, steady MAE {s.lms_steady_mae:.3f}",
+        highlight=False,
+    )
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``validate`` to the CLI."""
+    app.command("validate")(validate)
