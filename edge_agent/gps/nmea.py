@@ -224,14 +224,11 @@ class NmeaParser:
         if not isinstance(date, dt.date) or date < self._min_date:
             self.stats.bad_date += 1
             return []
-        try:
-            lat, lon = float(msg.latitude), float(msg.longitude)
-        except (ValueError, TypeError):
+        pos = _latlon(msg)
+        if pos is None:
             self.stats.malformed += 1
             return []
-        if not msg.lat or not msg.lon:
-            self.stats.malformed += 1
-            return []
+        lat, lon = pos
         self.stats.used += 1
         out, ep = self._epoch(tod)
         ep.has_rmc, ep.date, ep.lat, ep.lon = True, date, lat, lon
@@ -256,14 +253,11 @@ class NmeaParser:
         if quality == 0:
             self.stats.no_fix += 1
             return []
-        try:
-            lat, lon = float(msg.latitude), float(msg.longitude)
-        except (ValueError, TypeError):
+        pos = _latlon(msg)
+        if pos is None:
             self.stats.malformed += 1
             return []
-        if not msg.lat or not msg.lon:
-            self.stats.malformed += 1
-            return []
+        lat, lon = pos
         self.stats.used += 1
         out, ep = self._epoch(tod)
         ep.has_gga, ep.quality = True, quality
@@ -349,9 +343,11 @@ class NmeaParser:
         ]
 
 
-def parse_nmea(lines: Iterable[str], **kwargs: object) -> tuple[list[Fix], NmeaStats]:
+def parse_nmea(
+    lines: Iterable[str], *, date_hint: dt.date | None = None
+) -> tuple[list[Fix], NmeaStats]:
     """Parse a finished input (a capture file's lines): all its fixes and the counts."""
-    parser = NmeaParser(**kwargs)  # type: ignore[arg-type]
+    parser = NmeaParser(date_hint=date_hint)
     fixes = list(parser.parse_lines(lines))
     return fixes, parser.stats
 
@@ -381,6 +377,16 @@ def _checksum_ok(text: str) -> bool:
 def nmea_checksum(body: str) -> int:
     """XOR of the characters between ``$`` and ``*`` (NMEA 0183 checksum, via pynmea2)."""
     return int(pynmea2.NMEASentence.checksum(body))
+
+
+def _latlon(msg: pynmea2.RMC | pynmea2.GGA) -> tuple[float, float] | None:
+    """Decimal degrees of a sentence's position, or None when the fields are empty or torn."""
+    if not msg.lat or not msg.lon:
+        return None
+    try:
+        return float(msg.latitude), float(msg.longitude)
+    except (ValueError, TypeError):
+        return None
 
 
 def _naive(tod: dt.time) -> dt.time:

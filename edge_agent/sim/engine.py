@@ -8,7 +8,7 @@ added to the samples. See ``docs/simulator.md`` for the model and its arguments.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +31,7 @@ from edge_agent.sim.road import (
     friction,
     roughness_profile,
 )
+from edge_agent.sim.truck import TruckParams
 
 OVERSAMPLE = 4
 PREROLL_S = 2.0
@@ -104,69 +105,52 @@ def simulate(scen: Scenario, out: Path | str | None = None) -> SimResult:
     return result
 
 
+@dataclass(frozen=True)
+class _Physics:
+    """The true state on the internal grid (``OVERSAMPLE`` times the sample rate)."""
+
+    mu: NDArray
+    surface_index: NDArray
+    fz_n: NDArray
+    load_cell_n: NDArray
+    """Force the load cell carries, before its sign, gain, offset and noise."""
+    a_lat_ms2: NDArray
+    acc_vert_ms2: NDArray
+    acc_lat_ms2: NDArray
+    acc_long_ms2: NDArray
+
+
 def _simulate(scen: Scenario) -> SimResult:
     truck = scen.truck
     fs_out = truck.sample_rate_hz
-    fs = fs_out * OVERSAMPLE
     geom = build_geometry(scen.road)
-    motion = drive(scen.speed, geom, fs, PREROLL_S)
-    rng = {
-        k: np.random.default_rng([scen.seed, i])
-        for i, k in enumerate(("wheel_road", "truck_road", "noise", "gps", "faults"), start=1)
-    }
+    motion = drive(scen.speed, geom, fs_out * OVERSAMPLE, PREROLL_S)
+    streams = ("wheel_road", "truck_road", "noise", "gps", "faults")
+    rng = {k: np.random.default_rng([scen.seed, i]) for i, k in enumerate(streams, start=1)}
+    phys = _physics(scen, geom, motion, rng)
 
-    u = _road_inputs(scen, geom, motion, rng)
-    vert = dynamics.simulate_vertical(truck, u, fs)
-    mu, which = friction(scen.road, motion.s)
-    fz = vert.fz_n
-    grip = mu * fz * dynamics.load_sensitivity(fz, truck.vertical_load_n, truck.load_sensitivity)
-    contact = dynamics.relax(grip, motion.v, fs, truck.relaxation_length_m, contact=fz > 0)
-    a_lat = lateral_acceleration(motion, geom, scen.weaves)
-    load_cell = dynamics.delay(contact - truck.lateral_mass_kg * a_lat, truck.loadcell_delay_s, fs)
-    grade = np.interp(np.clip(motion.s, 0, geom.length_m), geom.s, geom.grade)
-    r = truck.accel_body_coupling  # the accelerometer on the frame, between wheel and hinge
-    acc_vert = (1 - r) * vert.wheel_acc_ms2 + r * vert.body_acc_ms2
-    cross = truck.accel_cross_axis * vert.wheel_acc_ms2
-    acc_lat = a_lat + cross
-    acc_long = motion.a_long + GRAVITY_MS2 * np.sin(np.arctan(grade)) + cross
-
-    i0 = int(round(PREROLL_S * fs))
-    n_out = int(math.floor(motion.duration_s * fs_out))
-    idx = i0 + OVERSAMPLE * np.arange(n_out)
+    i0 = int(round(PREROLL_S * fs_out * OVERSAMPLE))
+    idx = i0 + OVERSAMPLE * np.arange(int(math.floor(motion.duration_s * fs_out)))
     idx = idx[idx < motion.t.size]
-    n_out = idx.size
-
-    def sample(x: NDArray) -> NDArray:
-        return dynamics.antialias(x, truck.antialias_hz, fs)[idx]
-
-    noise = rng["noise"]
-    gain = truck.loadcell_sign * (1 + truck.loadcell_gain_error)
-    signals = {
-        "force_lat_n": gain * sample(load_cell)
-        + truck.loadcell_offset_n
-        + truck.loadcell_noise_n * noise.standard_normal(n_out),
-        "acc_vert_ms2": sample(acc_vert) + _sensor_noise(truck, noise, n_out),
-        "acc_lat_ms2": truck.accel_lat_sign * sample(acc_lat) + _sensor_noise(truck, noise, n_out),
-        "acc_long_ms2": sample(acc_long) + _sensor_noise(truck, noise, n_out),
-    }
+    signals = _measure(truck, phys, idx, rng["noise"])
     recorded = apply_faults(signals, scen.faults, fs_out, rng["faults"])
 
     t0 = scen.start_time.timestamp()
-    t_out = np.round(t0 + np.arange(n_out) / fs_out, 6)
+    t_out = np.round(t0 + np.arange(idx.size) / fs_out, 6)
     s_out = motion.s[idx]
     pos = geom.at(s_out)
-    names = [scen.road.default_surface, *(st.name for st in scen.road.surfaces)]
+    surfaces = [scen.road.default_surface, *(st.name for st in scen.road.surfaces)]
     truth = Truth(
         t=t_out,
         distance_m=s_out,
-        mu_true=mu[idx],
-        surface=[names[w + 1] for w in which[idx].tolist()],
+        mu_true=phys.mu[idx],
+        surface=[surfaces[w + 1] for w in phys.surface_index[idx].tolist()],
         speed_mps=motion.v[idx],
         lat=pos["lat"],
         lon=pos["lon"],
-        fz_n=fz[idx],
-        force_lat_n=load_cell[idx],
-        a_lat_ms2=a_lat[idx],
+        fz_n=phys.fz_n[idx],
+        force_lat_n=phys.load_cell_n[idx],
+        a_lat_ms2=phys.a_lat_ms2[idx],
         a_long_ms2=motion.a_long[idx],
         recorded=recorded,
     )
@@ -178,11 +162,59 @@ def _simulate(scen: Scenario) -> SimResult:
         acc_long_ms2=signals["acc_long_ms2"][recorded],
     )
     sentences = _gps(scen, geom, motion, t0, rng["gps"])
-    return SimResult(scen, _meta(scen), sensors, sentences, truth, _summary(scen, motion, fz, t0))
+    summary = _summary(scen, motion, phys.fz_n, t0)
+    return SimResult(scen, _meta(scen), sensors, sentences, truth, summary)
 
 
-def _sensor_noise(truck: Any, rng: np.random.Generator, n: int) -> NDArray:
-    return truck.accel_bias_ms2 + truck.accel_noise_ms2 * rng.standard_normal(n)
+def _physics(
+    scen: Scenario, geom: Geometry, motion: Motion, rng: dict[str, np.random.Generator]
+) -> _Physics:
+    """Road, vertical dynamics, lateral force at the contact patch, what each sensor feels."""
+    truck = scen.truck
+    fs = truck.sample_rate_hz * OVERSAMPLE
+    vert = dynamics.simulate_vertical(truck, _road_inputs(scen, geom, motion, rng), fs)
+    mu, which = friction(scen.road, motion.s)
+    fz = vert.fz_n
+    grip = mu * fz * dynamics.load_sensitivity(fz, truck.vertical_load_n, truck.load_sensitivity)
+    contact = dynamics.relax(grip, motion.v, fs, truck.relaxation_length_m, contact=fz > 0)
+    a_lat = lateral_acceleration(motion, geom, scen.weaves)
+    load_cell = dynamics.delay(contact - truck.lateral_mass_kg * a_lat, truck.loadcell_delay_s, fs)
+    grade = np.interp(np.clip(motion.s, 0, geom.length_m), geom.s, geom.grade)
+    r = truck.accel_body_coupling  # the accelerometer on the frame, between wheel and hinge
+    cross = truck.accel_cross_axis * vert.wheel_acc_ms2
+    return _Physics(
+        mu=mu,
+        surface_index=which,
+        fz_n=fz,
+        load_cell_n=load_cell,
+        a_lat_ms2=a_lat,
+        acc_vert_ms2=(1 - r) * vert.wheel_acc_ms2 + r * vert.body_acc_ms2,
+        acc_lat_ms2=a_lat + cross,
+        acc_long_ms2=motion.a_long + GRAVITY_MS2 * np.sin(np.arctan(grade)) + cross,
+    )
+
+
+def _measure(
+    truck: TruckParams, phys: _Physics, idx: NDArray, rng: np.random.Generator
+) -> dict[str, NDArray]:
+    """Anti-alias filter, sample at ``idx``, then each sensor's mounting, gain and noise."""
+    fs = truck.sample_rate_hz * OVERSAMPLE
+    n = idx.size
+
+    def sample(x: NDArray) -> NDArray:
+        return dynamics.antialias(x, truck.antialias_hz, fs)[idx]
+
+    def accel_noise() -> NDArray:
+        return truck.accel_bias_ms2 + truck.accel_noise_ms2 * rng.standard_normal(n)
+
+    gain = truck.loadcell_sign * (1 + truck.loadcell_gain_error)
+    force = gain * sample(phys.load_cell_n) + truck.loadcell_offset_n
+    return {
+        "force_lat_n": force + truck.loadcell_noise_n * rng.standard_normal(n),
+        "acc_vert_ms2": sample(phys.acc_vert_ms2) + accel_noise(),
+        "acc_lat_ms2": truck.accel_lat_sign * sample(phys.acc_lat_ms2) + accel_noise(),
+        "acc_long_ms2": sample(phys.acc_long_ms2) + accel_noise(),
+    }
 
 
 def _road_inputs(
@@ -280,6 +312,6 @@ def _summary(scen: Scenario, motion: Motion, fz: NDArray, t0: float) -> dict[str
         ],
         "lift_off_fraction": round(float(np.mean(fz[rec] <= 0.0)), 5),
         "true_vertical_load_n": scen.truck.vertical_load_n,
-        "truck": {k: v for k, v in vars(scen.truck).items()},
-        "faults": {k: v for k, v in vars(scen.faults).items()},
+        "truck": asdict(scen.truck),
+        "faults": asdict(scen.faults),
     }
