@@ -40,12 +40,6 @@ FT_PER_M = 1 / 0.3048
 TABLE_2_1_MPH = (20, 30, 40, 50)
 """Speeds of the report's Table 2.1."""
 
-REPORT_POINTS = (
-    # (speed mph, distance delay m, label): the numbers the report's text states
-    (25.0, 0.0, "report §3.5: system zero delay at ~25 mph"),
-    (26.0, 20 / FT_PER_M, "report §3.3: conventional +20 ft at ~26 mph"),
-)
-
 
 @dataclass(frozen=True)
 class CoverageParams:
@@ -211,7 +205,12 @@ def plot(params: CoverageParams, path: Path, max_mph: float = 50.0) -> None:
             f"margin {params.lookahead_margin_m:g} m)"
         ),
     )
-    for point_mph, delay, label in REPORT_POINTS:
+    zv_alone_26 = distance_delay_m(26 * MPS_PER_MPH, params.model(ApplicatorKind.ZERO_VELOCITY), 0)
+    report_points = (  # what the report's text states, where it says it
+        (25.0, 0.0, "report §3.5: system zero delay at ~25 mph"),
+        (26.0, zv_alone_26 + 20 / FT_PER_M, "report §3.3: conventional 20 ft past zero-velocity"),
+    )
+    for point_mph, delay, label in report_points:
         ax.plot([point_mph], [delay], "ko", markersize=6)
         ax.annotate(label, (point_mph, delay), textcoords="offset points", xytext=(6, -12))
     ax.axhline(0.0, color="black", linewidth=1)
