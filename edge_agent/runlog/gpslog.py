@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Iterator
 from pathlib import Path
-from types import TracebackType
 from typing import IO
 
 from edge_agent.gps.nmea import Fix, NmeaParser
+from edge_agent.runlog.closing import Closing
 from edge_agent.runlog.errors import RunLogError
 
 
@@ -28,7 +28,7 @@ def iter_fixes(path: Path | str, parser: NmeaParser | None = None) -> Iterator[F
         yield from parser.parse_lines(f)
 
 
-class NmeaWriter:
+class NmeaWriter(Closing):
     """Appends NMEA sentences to ``gps.nmea`` (CRLF-free, one sentence per line)."""
 
     def __init__(self, path: Path | str) -> None:
@@ -50,14 +50,3 @@ class NmeaWriter:
 
     def close(self) -> None:
         self._f.close()
-
-    def __enter__(self) -> NmeaWriter:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()

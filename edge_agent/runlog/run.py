@@ -5,9 +5,9 @@ from __future__ import annotations
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from types import TracebackType
 
 from edge_agent.gps.nmea import Fix, NmeaParser
+from edge_agent.runlog.closing import Closing
 from edge_agent.runlog.errors import RunLogError
 from edge_agent.runlog.gpslog import NmeaWriter, iter_fixes
 from edge_agent.runlog.meta import RunMeta, read_meta, write_meta
@@ -67,7 +67,7 @@ def open_run(path: Path | str) -> RunLog:
     return RunLog(p, meta)
 
 
-class RunWriter:
+class RunWriter(Closing):
     """Creates a run directory and writes it: ``with RunWriter(path, meta) as run: ...``.
 
     ``run.sensors`` is a :class:`SensorWriter`, ``run.gps`` an :class:`NmeaWriter`.
@@ -84,14 +84,3 @@ class RunWriter:
     def close(self) -> None:
         self.sensors.close()
         self.gps.close()
-
-    def __enter__(self) -> RunWriter:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()

@@ -15,12 +15,12 @@ import math
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from types import TracebackType
 from typing import IO, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from edge_agent.runlog.closing import Closing
 from edge_agent.runlog.errors import RunLogError
 
 log = logging.getLogger(__name__)
@@ -262,7 +262,7 @@ def _cell(path: Path, line: int, name: str, cell: str) -> float:
     return v
 
 
-class SensorWriter:
+class SensorWriter(Closing):
     """Writes ``sensors.csv``: the header, then rows one by one or in blocks.
 
     Rows are written whole (a crash leaves at most one torn last line, which readers
@@ -305,17 +305,6 @@ class SensorWriter:
 
     def close(self) -> None:
         self._f.close()
-
-    def __enter__(self) -> SensorWriter:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()
 
 
 def read_sensors(path: Path | str) -> SensorBlock:
