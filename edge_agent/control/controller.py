@@ -82,7 +82,13 @@ class Zone:
 
 @dataclass(frozen=True)
 class ControlInput:
-    """One tick: time (s), wheel odometer (m), speed, the wheel's decision, zones ahead."""
+    """One tick: time (s), wheel odometer (m), speed, the wheel's decision, zones ahead.
+
+    ``zones_complete``: ``segments`` and ``spots`` are all the zones there are now (the
+    truck was located on its route, or located off every route): zones given earlier and
+    missing here are forgotten, so a truck that leaves its route does not treat the route's
+    segments by odometer. False (GPS lost): zones are added or updated, none forgotten.
+    """
 
     t: float
     s_m: float
@@ -91,6 +97,7 @@ class ControlInput:
     segments: Sequence[Zone] = ()
     spots: Sequence[Zone] = ()
     manual: ManualMode = ManualMode.AUTO
+    zones_complete: bool = False
 
 
 @dataclass(frozen=True)
@@ -209,6 +216,8 @@ class ApplicatorController:
         x = self._landing.landing_m(inp.s_m, inp.speed_mps)
         out = ControlOutput(command=ApplicatorCommand(self._on, self._reason))
         self._track_friction(inp, x, out)
+        if inp.zones_complete:
+            self._zones = {}
         for zone in (*inp.segments, *inp.spots):
             self._zones[zone.zone_id] = _Demand(zone.start_m, zone.end_m, zone.reason)
         want, reason = self._automatic(inp, x)

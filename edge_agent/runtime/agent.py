@@ -245,6 +245,7 @@ class Agent:
         self._mu: float | None = None
         self._accel_ok = True
         self._zones: list[Zone] = []
+        self._zones_located = False
         self._next_obs_t: float | None = None
         self._obs_due = False
         self._force_missing_since: float | None = None
@@ -301,12 +302,13 @@ class Agent:
             self._speed_mps = max(0.0, position.speed_mps)
         if self._next_obs_t is None or x.t >= self._next_obs_t:
             self._next_obs_t = x.t + OBSERVATION_PERIOD_S
-            if position is not None:
+            if position is not None:  # located: these are all the zones there are
                 self._zones = self.zones.zones(
                     self.s_m, position.lat, position.lon, position.course_deg
                 )
-            else:
-                self._zones = []  # GPS lost: friction-only control
+                self._zones_located = True
+            else:  # GPS lost: nothing new; the controller keeps what it has, by odometer
+                self._zones, self._zones_located = [], False
             self._obs_due = True
         out = self.controller.step(
             ControlInput(
@@ -317,6 +319,7 @@ class Agent:
                 segments=[z for z in self._zones if z.reason is ApplicatorReason.GIS],
                 spots=[z for z in self._zones if z.reason is ApplicatorReason.LOOKAHEAD],
                 manual=self._effective_manual(),
+                zones_complete=self._zones_located,
             )
         )
         self._act(x.t, out, position)

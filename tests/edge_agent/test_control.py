@@ -237,3 +237,26 @@ def test_bad_input_is_named() -> None:
         Zone("z", 10.0, 5.0, ApplicatorReason.GIS)
     with pytest.raises(ValueError, match="min_on_s"):
         ControllerConfig(zv(), min_on_s=-1.0)
+
+
+def test_complete_zone_list_forgets_zones_no_longer_ahead() -> None:
+    ctl = ApplicatorController(ControllerConfig(zv(), min_on_s=0.0))
+    seg = Zone("bridge", 50.0, 60.0, ApplicatorReason.GIS)
+    ctl.step(ControlInput(0.0, 0.0, 10.0, False, segments=(seg,), zones_complete=True))
+    # GPS lost: nothing supplied, nothing forgotten
+    ctl.step(ControlInput(0.1, 1.0, 10.0, False, zones_complete=False))
+    # located again, off the route: the bridge is no longer ahead
+    ctl.step(ControlInput(0.2, 2.0, 10.0, False, zones_complete=True))
+    switched = []
+    for i in range(3, 100):
+        res = ctl.step(ControlInput(i / 10, i * 1.0, 10.0, False, zones_complete=True))
+        switched += res.switches
+    assert switched == []
+    kept = ApplicatorController(ControllerConfig(zv(), min_on_s=0.0))
+    kept.step(ControlInput(0.0, 0.0, 10.0, False, segments=(seg,), zones_complete=True))
+    on = [
+        sw
+        for i in range(1, 100)
+        for sw in kept.step(ControlInput(i / 10, i * 1.0, 10.0, False)).switches
+    ]
+    assert [sw.reason for sw in on] == [ApplicatorReason.GIS, ApplicatorReason.GIS]

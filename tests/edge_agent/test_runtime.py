@@ -13,13 +13,14 @@ from domain.upload import UploadBatch
 from domain.vocabulary import ApplicatorReason, QualityFlag
 from edge_agent.applicator import SimulatedApplicator
 from edge_agent.control import LandingModel, ManualMode
+from edge_agent.gps.geo import destination
 from edge_agent.outbox import Outbox
 from edge_agent.runlog import SensorSample, open_run
 from edge_agent.runtime.agent import Agent, Mode
 from edge_agent.runtime.config import AgentConfig
 from edge_agent.runtime.route import ZoneTracker, parse_package
 from edge_agent.runtime.sources import NoGps
-from tests.edge_agent.test_runtime_data import RATE_HZ, T0, Drive, meta, package
+from tests.edge_agent.test_runtime_data import RATE_HZ, T0, Drive, meta, package, position
 
 
 class FakeClock:
@@ -162,6 +163,19 @@ def test_gis_segment_treated_from_its_start_and_lookahead_spot(tmp_path: Path) -
     assert spot.start_m <= 258.0 and spot.end_m >= 272.0  # the spot and its margins
     reasons = {o.applicator_reason for b in batches(r.outbox) for o in b.observations}
     assert {ApplicatorReason.GIS, ApplicatorReason.LOOKAHEAD} <= reasons
+
+
+def test_leaving_the_route_forgets_its_segments(tmp_path: Path) -> None:
+    pkg = package(segments=[(150.0, 170.0)], length_m=300.0)
+    # the route turns east at 100 m; the truck drives on north and leaves it
+    corner = position(100.0)
+    east = [destination(corner[0], corner[1], 90.0, d) for d in (50.0, 100.0, 200.0)]
+    coords = [[position(x)[1], position(x)[0], 250.0] for x in (0.0, 50.0, 100.0)]
+    coords += [[float(lon), float(lat), 250.0] for lat, lon in east]
+    pkg["routes"][0]["geometry"]["coordinates"] = coords
+    r = rig(tmp_path, pkg)
+    drive(r, Drive(duration_s=25.0))
+    assert r.applicator.landed() == []  # the segment 50-70 m down the east branch
 
 
 def test_accelerometer_failure_falls_back_to_bqmf_and_says_so(tmp_path: Path) -> None:
