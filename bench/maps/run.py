@@ -211,6 +211,31 @@ def counts(url: str) -> dict:
         }
 
 
+_TICK_S = 1.0 / os.sysconf("SC_CLK_TCK")
+
+
+def _cpu_s(pid: int) -> float:
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except FileNotFoundError:
+        return 0.0
+    return (int(fields[11]) + int(fields[12])) * _TICK_S
+
+
+def server_cpu_s(app_pid: int, postmaster_pid: int) -> float:
+    """CPU seconds used so far by the app process and the database's backends."""
+    total = _cpu_s(app_pid)
+    for proc in Path("/proc").iterdir():
+        if proc.name.isdigit():
+            try:
+                ppid = int((proc / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            except (FileNotFoundError, ProcessLookupError, IndexError):
+                continue
+            if ppid == postmaster_pid:
+                total += _cpu_s(int(proc.name))
+    return total
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -260,19 +285,26 @@ def tiles_in_box(z: int, rng: np.random.Generator, n: int) -> list[tuple[int, in
     return out
 
 
-def timed(client: httpx.Client, requests: list[tuple[str, dict]], warmup: int = 3) -> dict:
+def timed(
+    client: httpx.Client, requests: list[tuple[str, dict]], cpu: Any, warmup: int = 3
+) -> dict:
+    """Sequential requests: wall-clock p50/p95/max, and the server's CPU per request (app
+    plus database backends), which on an idle machine is close to the latency."""
     for path, params in requests[:warmup]:
         client.get(path, params=params).raise_for_status()
     ms, sizes = [], []
+    cpu0 = cpu()
     for path, params in requests:
         t0 = time.perf_counter()
         r = client.get(path, params=params)
         ms.append((time.perf_counter() - t0) * 1000)
         r.raise_for_status()
         sizes.append(len(r.content))
+    cpu_ms = (cpu() - cpu0) * 1000 / len(ms)
     q = statistics.quantiles(ms, n=20, method="inclusive")
     return {
         "n": len(ms),
+        "cpu_ms": round(cpu_ms, 1),
         "p50_ms": round(statistics.median(ms), 1),
         "p95_ms": round(q[18], 1),
         "max_ms": round(max(ms), 1),
@@ -280,7 +312,9 @@ def timed(client: httpx.Client, requests: list[tuple[str, dict]], warmup: int = 
     }
 
 
-def measure(base: str, token: str, trucks: list[int], rng: np.random.Generator, n: int) -> dict:
+def measure(
+    base: str, token: str, trucks: list[int], rng: np.random.Generator, n: int, cpu: Any
+) -> dict:
     now = datetime.now(UTC)
     bbox = box_bbox()
 
@@ -293,7 +327,7 @@ def measure(base: str, token: str, trucks: list[int], rng: np.random.Generator, 
     ) as c:
         for label, hours in (("24 h", 24), ("7 d", 168), ("30 d", 720)):
             out[f"pieces, 20×20 km, {label}"] = timed(
-                c, [("/api/v1/maps/pieces", {"bbox": bbox, **win(hours)})] * n
+                c, [("/api/v1/maps/pieces", {"bbox": bbox, **win(hours)})] * n, cpu
             )
         for z in (12, 14):
             for label, hours in (("24 h", 24), ("7 d", 168)):
@@ -301,23 +335,23 @@ def measure(base: str, token: str, trucks: list[int], rng: np.random.Generator, 
                     (f"/api/v1/maps/tiles/{zz}/{x}/{y}.mvt", win(hours))
                     for zz, x, y in tiles_in_box(z, rng, n)
                 ]
-                out[f"tile z{z} (pieces+observations), {label}"] = timed(c, reqs)
+                out[f"tile z{z} (pieces+observations), {label}"] = timed(c, reqs, cpu)
         reqs = [
             (f"/api/v1/maps/tiles/{z}/{x}/{y}.mvt", win(24)) for z, x, y in tiles_in_box(16, rng, n)
         ]
-        out["tile z16 (raw observations), 24 h"] = timed(c, reqs)
+        out["tile z16 (raw observations), 24 h"] = timed(c, reqs, cpu)
         for label, hours in (("24 h", 24), ("7 d", 168), ("30 d", 720)):
             out[f"spots with treatment, 20×20 km, {label}"] = timed(
-                c, [("/api/v1/maps/spots", {"bbox": bbox, **win(hours)})] * n
+                c, [("/api/v1/maps/spots", {"bbox": bbox, **win(hours)})] * n, cpu
             )
-        out["fleet figures, 7 d"] = timed(c, [("/api/v1/maps/figures", win(168))] * n)
+        out["fleet figures, 7 d"] = timed(c, [("/api/v1/maps/figures", win(168))] * n, cpu)
         lon, lat = PROJ.inverse([-2000.0, 2000.0], [-2000.0, 2000.0])
         small = f"{lon[0]},{lat[0]},{lon[1]},{lat[1]}"
         out["observations, 4×4 km, 7 d, first page of 5000"] = timed(
-            c, [("/api/v1/maps/observations", {"bbox": small, "limit": 5000, **win(168)})] * n
+            c, [("/api/v1/maps/observations", {"bbox": small, "limit": 5000, **win(168)})] * n, cpu
         )
         out["route package (20 km route, 24 h spots)"] = timed(
-            c, [(f"/api/v1/routes/packages/{trucks[i % len(trucks)]}", {}) for i in range(n)]
+            c, [(f"/api/v1/routes/packages/{trucks[i % len(trucks)]}", {}) for i in range(n)], cpu
         )
     return out
 
@@ -329,6 +363,45 @@ def _write(results: dict[str, Any]) -> None:
     (out / f"{stamp}.json").write_text(json.dumps(results, indent=2, default=str))
 
 
+def _postmaster_pid(base_dir: Path) -> int:
+    return int((base_dir / "pgdata" / "postmaster.pid").read_text().split()[0])
+
+
+def measure_step(url: str, base_dir: Path, trucks: list[int], token: str, args: Any) -> dict:
+    rng = np.random.default_rng(7)
+    proc, base = serve(url)
+    pm = _postmaster_pid(base_dir)
+    load0 = os.getloadavg()
+    try:
+        timings = measure(
+            base, token, trucks, rng, args.requests, lambda: server_cpu_s(proc.pid, pm)
+        )
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+    load1 = os.getloadavg()
+    c = counts(url)
+    print(
+        f"\n### {c['observations']:,} observations (load average {load0[0]:.1f} → {load1[0]:.1f})\n"
+    )
+    print("| query | p50 ms | p95 ms | max ms | server CPU ms/request | mean kB |")
+    print("|---|---:|---:|---:|---:|---:|")
+    for k, v in timings.items():
+        print(
+            f"| {k} | {v['p50_ms']} | {v['p95_ms']} | {v['max_ms']} | {v['cpu_ms']} "
+            f"| {v['mean_kb']} |"
+        )
+    print(json.dumps(c), flush=True)
+    return {"load_average": [load0, load1], "counts": c, "timings": timings}
+
+
+def _existing(url: str) -> tuple[list[int], str]:
+    with psycopg.connect(libpq_conninfo(url)) as conn:
+        trucks = [r[0] for r in conn.execute("SELECT id FROM trucks ORDER BY name")]
+        (uid,) = conn.execute("SELECT id FROM users WHERE username = 'boss'").fetchone()
+    return trucks, UserTokens(SECRET).issue(uid, "api")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -336,18 +409,27 @@ def main() -> None:
     ap.add_argument("--sizes", default="1000000,10000000", help="total observations per step")
     ap.add_argument("--requests", type=int, default=40, help="timed requests per query")
     ap.add_argument("--keep", action="store_true", help="keep the cluster (path printed)")
+    ap.add_argument("--reuse", type=Path, help="measure again on a kept cluster (no seeding)")
     args = ap.parse_args()
     sizes = [int(v) for v in args.sizes.split(",")]
     rng = np.random.default_rng(2010)
-    base_dir = Path(tempfile.mkdtemp(prefix="fm-bench-maps-"))
-    os.chmod(base_dir, 0o755)
+    if args.reuse:
+        base_dir = args.reuse
+    else:
+        base_dir = Path(tempfile.mkdtemp(prefix="fm-bench-maps-"))
+        os.chmod(base_dir, 0o755)
     cluster = LocalCluster(base_dir, port=None, fast_unsafe=True)
     cluster.start()
     results: dict[str, Any] = {"started": datetime.now(UTC).isoformat(), "steps": []}
+    url = cluster.url("bench")
     try:
-        admin = cluster.url("postgres")
-        create_database(admin, "bench")
-        url = cluster.url("bench")
+        if args.reuse:
+            trucks, token = _existing(url)
+            results["steps"].append(
+                {"reused": str(base_dir), **measure_step(url, base_dir, trucks, token, args)}
+            )
+            return
+        create_database(cluster.url("postgres"), "bench")
         upgrade(url)
         lines, trucks, token = setup(url)
         have = 0
@@ -358,31 +440,14 @@ def main() -> None:
             print(f"  {seeded}", flush=True)
             refreshed = refresh(url)
             print(f"  {refreshed}", flush=True)
-            proc, base = serve(url)
-            try:
-                timings = measure(base, token, trucks, rng, args.requests)
-            finally:
-                proc.terminate()
-                proc.wait(timeout=10)
-            step = {
-                "load_average": os.getloadavg(),
-                "target": size,
-                "seed": seeded,
-                "refresh": refreshed,
-                "counts": counts(url),
-                "timings": timings,
-            }
-            results["steps"].append(step)
-            print(f"\n### {have:,} observations\n")
-            print("| query | p50 ms | p95 ms | max ms | mean kB |\n|---|---:|---:|---:|---:|")
-            for k, v in timings.items():
-                print(f"| {k} | {v['p50_ms']} | {v['p95_ms']} | {v['max_ms']} | {v['mean_kb']} |")
-            print(json.dumps(step["counts"]), "load average", os.getloadavg(), flush=True)
+            step = measure_step(url, base_dir, trucks, token, args)
+            results["steps"].append({"target": size, "seed": seeded, "refresh": refreshed, **step})
             _write(results)
     finally:
         _write(results)
-        if args.keep:
-            print(f"cluster kept at {base_dir} (url {cluster.url('bench')})")
+        if args.keep or args.reuse:
+            cluster.stop(mode="fast")
+            print(f"cluster kept at {base_dir} (--reuse {base_dir})")
         else:
             cluster.stop(mode="immediate")
             shutil.rmtree(base_dir, ignore_errors=True)

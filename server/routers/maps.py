@@ -141,10 +141,10 @@ def get_observations(
     limit: Annotated[int, Query(ge=1, le=10_000)] = 1000,
     cursor: Annotated[str | None, Query(description="next_cursor of the previous page")] = None,
 ) -> Response:
-    rows, nxt = friction_map.observation_rows(
+    body = friction_map.observations_geojson(
         session, window, bbox, limit=limit, cursor=cursor, run_id=run_id
     )
-    return geojson_response(friction_map.observations_geojson(rows, nxt))
+    return geojson_response(body)
 
 
 @router.get(

@@ -113,16 +113,32 @@ def pieces_geojson(
 # ---- raw observations ------------------------------------------------------------------------
 
 _OBS_SQL = """
-SELECT o.run_id, o.t, ST_X(o.geom) AS lon, ST_Y(o.geom) AS lat, o.mu, o.speed_mps,
-       o.heading_deg, o.applicator_on, o.applicator_reason, o.quality, o.fix_time,
-       r.truck_id
-FROM observations o JOIN runs r ON r.id = o.run_id
-WHERE o.t >= :since AND o.t < :until
-  AND (CAST(:w AS float8) IS NULL OR o.geom && ST_MakeEnvelope(:w, :s, :e, :n, 4326))
-  AND (CAST(:run AS bigint) IS NULL OR o.run_id = :run)
-  AND (CAST(:ct AS timestamptz) IS NULL OR (o.t, o.run_id) > (:ct, :cr))
-ORDER BY o.t, o.run_id
-LIMIT :limit
+WITH page AS (
+    SELECT o.run_id, o.t, o.geom, o.mu, o.speed_mps, o.heading_deg, o.applicator_on,
+           o.applicator_reason, o.quality, o.fix_time, r.truck_id
+    FROM observations o JOIN runs r ON r.id = o.run_id
+    WHERE o.t >= :since AND o.t < :until
+      AND (CAST(:w AS float8) IS NULL OR o.geom && ST_MakeEnvelope(:w, :s, :e, :n, 4326))
+      AND (CAST(:run AS bigint) IS NULL OR o.run_id = :run)
+      AND (CAST(:ct AS timestamptz) IS NULL OR (o.t, o.run_id) > (:ct, :cr))
+    ORDER BY o.t, o.run_id
+    LIMIT :limit
+), numbered AS (
+    SELECT page.*, row_number() OVER (ORDER BY t, run_id) AS k FROM page
+)
+SELECT coalesce(string_agg(concat(
+    '{"type":"Feature","geometry":', ST_AsGeoJSON(geom, 7),
+    ',"properties":{"run_id":', run_id, ',"truck_id":', truck_id, ',"t":', to_json(t),
+    ',"fix_time":', coalesce(to_json(fix_time)::text, 'null'), ',"mu":', mu,
+    ',"speed_mps":', coalesce(speed_mps::text, 'null'),
+    ',"heading_deg":', coalesce(heading_deg::text, 'null'),
+    ',"applicator_on":', CASE WHEN applicator_on THEN 'true' ELSE 'false' END,
+    ',"applicator_reason":', to_json(applicator_reason), ',"quality":', to_json(quality), '}}'
+    ), ',' ORDER BY k) FILTER (WHERE k <= :page_size), '') AS features,
+    count(*) AS n,
+    (array_agg(t ORDER BY k) FILTER (WHERE k = :page_size))[1] AS last_t,
+    (array_agg(run_id ORDER BY k) FILTER (WHERE k = :page_size))[1] AS last_run
+FROM numbered
 """
 
 
@@ -143,7 +159,7 @@ def parse_cursor(cursor: str | None) -> tuple[datetime | None, int | None]:
         ) from exc
 
 
-def observation_rows(
+def observations_geojson(
     session: Session,
     window: Window,
     bbox: BBox | None,
@@ -151,45 +167,28 @@ def observation_rows(
     limit: int,
     cursor: str | None = None,
     run_id: int | None = None,
-) -> tuple[list[dict[str, Any]], str | None]:
-    """Observations in time order, one page; the cursor for the next page or None."""
+) -> str:
+    """One page of observations in time order as a FeatureCollection (JSON text) with the
+    cursor of the next page (null on the last); built in SQL."""
     ct, cr = parse_cursor(cursor)
-    rows = (
-        session.execute(
-            text(_OBS_SQL),
-            {
-                **_bbox_params(bbox),
-                "since": window.since,
-                "until": window.until,
-                "run": run_id,
-                "ct": ct,
-                "cr": cr,
-                "limit": limit + 1,
-            },
-        )
-        .mappings()
-        .all()
+    row = session.execute(
+        text(_OBS_SQL),
+        {
+            **_bbox_params(bbox),
+            "since": window.since,
+            "until": window.until,
+            "run": run_id,
+            "ct": ct,
+            "cr": cr,
+            "limit": limit + 1,
+            "page_size": limit,
+        },
+    ).one()
+    nxt = f"{row.last_t.isoformat()}|{row.last_run}" if row.n > limit else None
+    return (
+        f'{{"type": "FeatureCollection", "features": [{row.features}], '
+        f'"next_cursor": {json.dumps(nxt)}}}'
     )
-    more = len(rows) > limit
-    page = [dict(r) for r in rows[:limit]]
-    nxt = f"{page[-1]['t'].isoformat()}|{page[-1]['run_id']}" if more and page else None
-    return page, nxt
-
-
-def observations_geojson(rows: list[dict[str, Any]], next_cursor: str | None) -> dict[str, Any]:
-    features = []
-    for r in rows:
-        props = {k: v for k, v in r.items() if k not in ("lon", "lat")}
-        for k in ("t", "fix_time"):
-            props[k] = props[k].isoformat() if props[k] is not None else None
-        features.append(
-            {
-                "type": "Feature",
-                "geometry": {"type": "Point", "coordinates": [r["lon"], r["lat"]]},
-                "properties": props,
-            }
-        )
-    return {"type": "FeatureCollection", "features": features, "next_cursor": next_cursor}
 
 
 # ---- slippery spots --------------------------------------------------------------------------

@@ -62,7 +62,7 @@ def cut_into_pieces(
     total = line.length
     if total <= 0:
         raise ValueError("route line has zero length")
-    n = max(1, math.ceil(total / max_length_m - 1e-9))
+    n = max(1, math.ceil(round(total, 3) / max_length_m))  # to the mm: no sliver piece
     step = total / n
     pieces = []
     for k in range(n):

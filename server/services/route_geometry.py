@@ -19,6 +19,7 @@ Pure functions, no I/O.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -61,6 +62,18 @@ class GeometryParams:
             raise ValueError(f"grade_min_pct must be > 0, got {self.grade_min_pct}")
 
 
+@lru_cache(maxsize=256)
+def _transformers(lon0_deg: float, lat0_deg: float) -> tuple[Transformer, Transformer]:
+    crs = (
+        f"+proj=tmerc +lat_0={lat0_deg} +lon_0={lon0_deg} +k=1 +x_0=0 +y_0=0 "
+        "+ellps=WGS84 +units=m +no_defs"
+    )
+    return (
+        Transformer.from_crs("EPSG:4326", crs, always_xy=True),
+        Transformer.from_crs(crs, "EPSG:4326", always_xy=True),
+    )
+
+
 class LocalProjection:
     """Transverse Mercator centred on a point: metres east (x) and north (y) of it.
 
@@ -72,18 +85,18 @@ class LocalProjection:
             raise ValueError(f"centre out of range: lon={lon0_deg}, lat={lat0_deg}")
         self.lon0_deg = lon0_deg
         self.lat0_deg = lat0_deg
-        crs = (
-            f"+proj=tmerc +lat_0={lat0_deg} +lon_0={lon0_deg} +k=1 +x_0=0 +y_0=0 "
-            "+ellps=WGS84 +units=m +no_defs"
-        )
-        self._fwd = Transformer.from_crs("EPSG:4326", crs, always_xy=True)
-        self._inv = Transformer.from_crs(crs, "EPSG:4326", always_xy=True)
+        self._fwd, self._inv = _transformers(lon0_deg, lat0_deg)
 
     @classmethod
     def centred_on(cls, lon_deg: ArrayLike, lat_deg: ArrayLike) -> LocalProjection:
+        """Centred on the middle of the points' extent, rounded to 0.01° (about 1 km) so
+        that nearby tracks share one cached transformer (making one costs ~40 ms)."""
         lon = np.asarray(lon_deg, dtype=float)
         lat = np.asarray(lat_deg, dtype=float)
-        return cls(float((lon.min() + lon.max()) / 2), float((lat.min() + lat.max()) / 2))
+        return cls(
+            round(float((lon.min() + lon.max()) / 2), 2),
+            round(float((lat.min() + lat.max()) / 2), 2),
+        )
 
     def forward(self, lon_deg: ArrayLike, lat_deg: ArrayLike) -> tuple[FloatArray, FloatArray]:
         x, y = self._fwd.transform(np.asarray(lon_deg, float), np.asarray(lat_deg, float))
