@@ -27,6 +27,8 @@ from server.schemas.routes import (
 from server.services.map_refresh import SNAP_TOLERANCE_M
 from server.services.routes import RouteLine
 
+_DEG_PAD = SNAP_TOLERANCE_M / 50_000.0
+"""the snap tolerance in degrees, generous up to 63° of latitude (a bbox prefilter)"""
 SPOTS_RECENT_H = 24.0
 """slippery spots seen within this many hours go into the package"""
 
@@ -97,10 +99,11 @@ def _spots(session: Session, lines: dict[int, RouteLine], since: datetime) -> li
             "SELECT sp.id, r.id AS route_id, sp.length_m, sp.min_mu, sp.t_start, sp.truck_id, "
             "sp.status, sp.untreated_m, ST_AsGeoJSON(sp.geom, 8) AS gj "
             "FROM slippery_spots sp JOIN routes r "
-            "  ON ST_DWithin(sp.geom::geography, ST_Force2D(r.geom)::geography, :tol) "
+            "  ON sp.geom && ST_Expand(ST_Force2D(r.geom), :deg) "
+            "  AND ST_DWithin(sp.geom::geography, ST_Force2D(r.geom)::geography, :tol) "
             "WHERE r.id = ANY(:ids) AND sp.t_end >= :since ORDER BY r.id, sp.t_start, sp.id"
         ),
-        {"ids": list(lines), "since": since, "tol": SNAP_TOLERANCE_M},
+        {"ids": list(lines), "since": since, "tol": SNAP_TOLERANCE_M, "deg": _DEG_PAD},
     ).all()
     out = []
     for r in rows:
