@@ -2,15 +2,19 @@
 
 Every method shares the front end (missing-force hold, accelerometer health,
 force-to-mu scaling of eq. 2.15) and the back end (per-method calibration
-correction, accelerometer fallback to the BQMF, likelihood-ratio detector,
-applicator decision). Only the core in between differs:
+correction, accelerometer fallback to the BQMF, vibration level and rolling gate,
+the likelihood-ratio detector bank, applicator decision, reported-mu averaging).
+Only the core in between differs (cut-offs from :class:`EstimatorConfig`):
 
-* ``lms``: 5 Hz low-pass, lateral canceller, LMS feed-forward canceller whose bias
-  tap is mu (§2.9, §2.12)
-* ``xcorr``: 5 Hz low-pass, lateral canceller, cross-correlation canceller, the same
-  first-order smoothing as the LMS bias tap (§2.8)
-* ``bqmf``: 10 Hz low-pass, lateral canceller, biased quadratic mean filter (§2.13)
+* ``lms``: low-pass (``prefilter_hz``), lateral canceller, LMS feed-forward canceller
+  on the acceleration and its integrals, whose bias tap is mu (§2.9, §2.12)
+* ``xcorr``: the same low-pass, lateral canceller, cross-correlation canceller, the
+  same first-order smoothing as the LMS bias tap (§2.8)
+* ``bqmf``: low-pass (``bqmf_prefilter_hz``), lateral canceller, biased quadratic mean
+  filter (§2.13)
 * ``lowpass``: the naive 0.5 Hz Butterworth (§2.6)
+
+See docs/estimator.md for the reasons behind each choice.
 
 ``FrictionEstimator.step`` handles one sample; ``run`` a whole chunk with the same
 numbers (vectorised wherever the recursion allows).
@@ -98,7 +102,7 @@ class LowpassCore:
 
 
 class BqmfCore:
-    """10 Hz low-pass, calibrated lateral share out, BQMF (eq. 2.20) in mu units."""
+    """Low-pass, lateral share out, BQMF (eq. 2.20) in mu units."""
 
     def __init__(
         self,
@@ -183,7 +187,7 @@ class LmsCore:
 
 
 class XcorrCore:
-    """5 Hz low-passes, lateral share out, cross-correlation canceller, smoothing."""
+    """Low-passes, lateral share out, cross-correlation canceller, smoothing."""
 
     def __init__(self, cfg: EstimatorConfig, rate_hz: float, lat: float, scale: float) -> None:
         self.lp_d = ButterworthLowpass(cfg.prefilter_hz, rate_hz)

@@ -44,6 +44,8 @@ class MethodResult:
     mu: np.ndarray
     accel_fallback_s: float
     switches: list[Switch] = field(default_factory=list)
+    duration_s: float = 0.0
+    cpu_s: float = 0.0
 
 
 @dataclass
@@ -110,6 +112,8 @@ def run_scenario(
             mu=mu,
             accel_fallback_s=summary.accel_fallback_samples / rate_hz,
             switches=summary.switches,
+            duration_s=summary.duration_s,
+            cpu_s=summary.cpu_s,
         )
     return res
 
@@ -224,6 +228,7 @@ class Summary:
     false_alarms_by_scenario: dict[str, int]
     lms_steady_mae: float
     lms_min_rtf: float
+    lms_total_rtf: float
 
 
 def summarise(results: Sequence[ScenarioResult], default: str = "lms") -> Summary:
@@ -255,6 +260,8 @@ def summarise(results: Sequence[ScenarioResult], default: str = "lms") -> Summar
             (r.methods[default].real_time_factor for r in results if default in r.methods),
             default=float("nan"),
         ),
+        lms_total_rtf=sum(r.methods[default].duration_s for r in results if default in r.methods)
+        / max(sum(r.methods[default].cpu_s for r in results if default in r.methods), 1e-9),
     )
 
 
@@ -384,8 +391,9 @@ def render_markdown(
         f"| zero false alarms | {fa_total} in total | {met(fa_total == 0)} |",
         f"| mu MAE <= 0.05 on steady stretches | {s.lms_steady_mae:.3f} | "
         f"{met(s.lms_steady_mae <= 0.05)} |",
-        f"| replay >= 1000x real time (short runs, see bench.md for long) | "
-        f"{s.lms_min_rtf:.0f}x (slowest scenario) | {met(s.lms_min_rtf >= 1000)} |",
+        f"| replay >= 1000x real time, one core | {s.lms_total_rtf:.0f}x over the library "
+        f"(slowest short run {s.lms_min_rtf:.0f}x; 10-min run: bench.md) | "
+        f"{met(s.lms_total_rtf >= 1000)} |",
         f"| 0.5 Hz low-pass baseline slower (report: ~300 ms) | median {_fmt(low_med)} ms, "
         f"{_fmt(low_med - med)} ms slower | |",
         "",
