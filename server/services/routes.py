@@ -37,6 +37,7 @@ from server.schemas.routes import (
 from server.services import map_refresh
 from server.services.road_pieces import cut_into_pieces, line_length_m, sub_line
 from server.services.route_geometry import (
+    AutoSegment,
     GeometryParams,
     LocalProjection,
     TrackProfile,
@@ -282,20 +283,37 @@ def _auto_params(p: AutoSegmentParams) -> GeometryParams:
     return GeometryParams(curve_radius_max_m=p.curve_radius_max_m, grade_min_pct=p.grade_min_pct)
 
 
+def densify(coords: Coords, step_m: float = 5.0) -> Coords:
+    """The line with vertices at most ``step_m`` apart (lon/lat/z interpolated linearly),
+    so that a line drawn with a few clicks can be profiled like a recorded track."""
+    arr = np.asarray([[c[0], c[1], c[2] if len(c) > 2 else 0.0] for c in coords], dtype=float)
+    line = RouteLine(coords)
+    xy = np.asarray(line.line.coords)
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+    su = np.unique(np.concatenate([s, np.arange(0.0, s[-1], step_m)]))
+    return np.column_stack([np.interp(su, s, arr[:, k]) for k in range(3)]).tolist()
+
+
 def _insert_auto_segments(
-    session: Session, route_id: int, route: RouteLine, coords: Coords, params: AutoSegmentParams
+    session: Session,
+    route_id: int,
+    route: RouteLine,
+    track: Coords,
+    params: AutoSegmentParams,
+    found: tuple[TrackProfile, list[AutoSegment]] | None = None,
 ) -> None:
-    """Find curves (and grades, when the line has altitude) and store them as ``auto``."""
-    lon = [c[0] for c in coords]
-    lat = [c[1] for c in coords]
-    alt = [c[2] for c in coords] if _has_elevation(coords) else None
-    try:
-        prof, segs = auto_segments(lon, lat, alt, _auto_params(params))
-    except ValueError as exc:
-        raise InvalidInputError(
-            f"cannot find segments on this line: {exc}",
-            [FieldProblem(field="geometry", message=str(exc), type="value_error")],
-        ) from exc
+    """Find curves (and grades, when the track has altitude) along ``track`` (or take the
+    ones ``found`` already) and store them as ``auto`` segments located on ``route``."""
+    if found is None:
+        dense = densify(track)
+        lon = [c[0] for c in dense]
+        lat = [c[1] for c in dense]
+        alt = [c[2] for c in dense] if _has_elevation(track) else None
+        try:
+            found = auto_segments(lon, lat, alt, _auto_params(params))
+        except ValueError:
+            return  # too short to profile: no curves or grades to find
+    prof, segs = found
     p_lon, p_lat = prof.lonlat()
     rows = []
     for seg in segs:
@@ -405,7 +423,7 @@ def create_route_from_run(session: Session, data: RouteFromRun) -> RouteOut:
         {"r": data.run_id, "a": data.since, "b": data.until},
     ).all()
     try:
-        prof, _ = auto_segments(
+        prof, segs = auto_segments(
             [r[0] for r in rows], [r[1] for r in rows], None, _auto_params(data.auto)
         )
     except ValueError as exc:
@@ -417,7 +435,9 @@ def create_route_from_run(session: Session, data: RouteFromRun) -> RouteOut:
     _check_trucks(session, data.truck_ids, "truck_ids")
     route_id = _insert_route(session, data.name, data.description, coords)
     _rebuild_pieces(session, route_id, coords)
-    _insert_auto_segments(session, route_id, RouteLine(coords), coords, data.auto)
+    _insert_auto_segments(
+        session, route_id, RouteLine(coords), coords, data.auto, found=(prof, segs)
+    )
     _set_trucks(session, route_id, data.truck_ids, "truck_ids")
     session.commit()
     return get_route(session, route_id)

@@ -244,3 +244,98 @@ def test_radius_threshold_is_configurable(
     )
     assert r.status_code == 201, r.text
     assert len(r.json()["segments"]) == (1 if radius_m < 250 else 0)
+
+
+def test_roles_matrix_for_map_and_route_endpoints(client: TestClient, accounts: Accounts) -> None:
+    """Each issue-6 endpoint: a role that may (not 401/403) and roles that may not (403)."""
+    route = create_route(client, accounts)
+    rid = route["id"]
+    seg = client.post(
+        f"/api/v1/routes/{rid}/segments",
+        json={"kind": "bridge", "start_m": 10, "end_m": 20},
+        headers=accounts.headers(OP),
+    ).json()["id"]
+    accounts.truck("plow-1")
+    run_id = upload_track(client, accounts, curve_xy()[:200], "roles")
+    readers = {Role.ADMIN, Role.OPERATOR, Role.SUPERVISOR}
+    editors = {Role.ADMIN, Role.OPERATOR}
+    line = {"type": "LineString", "coordinates": route_line()}
+    matrix = [
+        ("GET", "/api/v1/maps/pieces", readers, None),
+        ("GET", "/api/v1/maps/observations", readers, None),
+        ("GET", "/api/v1/maps/spots", readers, None),
+        ("GET", "/api/v1/maps/figures", readers, None),
+        ("GET", "/api/v1/maps/tiles/1/0/0.mvt", readers, None),
+        ("GET", "/api/v1/maps/export.csv", readers, None),
+        ("GET", f"/api/v1/maps/runs/{run_id}/export.gpx", readers, None),
+        ("GET", "/api/v1/segments", readers, None),
+        ("GET", "/api/v1/routes", readers, None),
+        ("GET", f"/api/v1/routes/{rid}", readers, None),
+        ("GET", f"/api/v1/routes/{rid}/segments", readers, None),
+        ("GET", f"/api/v1/routes/{rid}/segments/{seg}", readers, None),
+        ("PATCH", f"/api/v1/routes/{rid}", editors, {"description": "d"}),
+        ("PUT", f"/api/v1/routes/{rid}/trucks", editors, {"truck_ids": []}),
+        ("POST", f"/api/v1/routes/{rid}/publish", editors, None),
+        (
+            "POST",
+            f"/api/v1/routes/{rid}/segments",
+            editors,
+            {"kind": "custom", "start_m": 1, "end_m": 2},
+        ),
+        ("PATCH", f"/api/v1/routes/{rid}/segments/{seg}", editors, {"enabled": False}),
+        ("POST", "/api/v1/routes", editors, {"name": "n-{role}", "geometry": line}),
+        ("POST", "/api/v1/routes/from-run", editors, {"run_id": run_id, "name": "r-{role}"}),
+        ("GET", f"/api/v1/routes/packages/{accounts.truck_ids['plow-1']}", readers, None),
+        ("GET", "/api/v1/routes/packages/mine", {Role.TRUCK}, None),
+    ]
+    for role in (Role.ADMIN, Role.OPERATOR, Role.SUPERVISOR, Role.TRUCK):
+        for method, path, allowed, body in matrix:
+            payload = None
+            if body is not None:
+                payload = {
+                    k: v.format(role=role.value) if isinstance(v, str) else v
+                    for k, v in body.items()
+                }
+            r = client.request(method, path, json=payload, headers=accounts.headers(role))
+            where = f"{method} {path} as {role.value}"
+            if role in allowed:
+                assert r.status_code < 400, f"{where}: {r.status_code} {r.text}"
+            else:
+                assert r.status_code == 403, f"{where}: {r.status_code}"
+        assert client.request("GET", matrix[0][1]).status_code == 401
+    for path in (f"/api/v1/routes/{rid}/segments/{seg}", f"/api/v1/routes/{rid}"):
+        assert client.delete(path, headers=accounts.headers(Role.SUPERVISOR)).status_code == 403
+        assert client.delete(path, headers=accounts.headers(Role.TRUCK)).status_code == 403
+        assert client.delete(path, headers=accounts.headers(OP)).status_code == 204
+
+
+def test_a_drawn_line_is_densified_for_auto_segments(
+    client: TestClient, accounts: Accounts
+) -> None:
+    """Five clicks around a 200 m corner: densified, the corner is found; a straight
+    two-click line has no segment (and is no error)."""
+    a = np.linspace(0, np.pi / 2, 3)
+    xy = [(0.0, -400.0), *[(200 * (1 - np.cos(v)), 200 * np.sin(v)) for v in a], (600.0, 200.0)]
+    lon, lat = PROJ.inverse(np.array([p[0] for p in xy]), np.array([p[1] for p in xy]))
+    coords = [[float(x), float(y)] for x, y in zip(lon, lat, strict=True)]
+    r = client.post(
+        "/api/v1/routes",
+        json={
+            "name": "clicks",
+            "auto_segments": True,
+            "geometry": {"type": "LineString", "coordinates": coords},
+        },
+        headers=accounts.headers(OP),
+    )
+    assert r.status_code == 201, r.text
+    assert [s["kind"] for s in r.json()["segments"]] == ["curve"]
+    r = client.post(
+        "/api/v1/routes",
+        json={
+            "name": "straight",
+            "auto_segments": True,
+            "geometry": {"type": "LineString", "coordinates": [coords[0], coords[1]]},
+        },
+        headers=accounts.headers(OP),
+    )
+    assert r.status_code == 201 and r.json()["segments"] == []
