@@ -384,7 +384,7 @@ def render_markdown(
         "",
         "| target | measured | |",
         "| --- | --- | --- |",
-        f"| median latency <= 100 ms over 20-40 mph onsets | {_fmt(med)} ms "
+        f"| median latency <= 100 ms over the ice onsets at 20-40 mph | {_fmt(med)} ms "
         f"(n = {len(s.lms_latencies_s)}) | {met(med <= 0.100)} |",
         f"| p90 latency <= 150 ms | {_fmt(p90)} ms | {met(p90 <= 0.150)} |",
         f"| no missed patch | {s.lms_misses} missed | {met(s.lms_misses == 0)} |",
