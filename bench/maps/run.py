@@ -329,13 +329,19 @@ def measure(
             out[f"pieces, 20×20 km, {label}"] = timed(
                 c, [("/api/v1/maps/pieces", {"bbox": bbox, **win(hours)})] * n, cpu
             )
-        for z in (12, 14):
+        for z, layers, what in (
+            (10, None, "pieces"),
+            (12, None, "pieces"),
+            (12, "observations", "observation grid"),
+            (14, None, "pieces+observations"),
+        ):
             for label, hours in (("24 h", 24), ("7 d", 168)):
+                extra = {"layers": layers} if layers else {}
                 reqs = [
-                    (f"/api/v1/maps/tiles/{zz}/{x}/{y}.mvt", win(hours))
+                    (f"/api/v1/maps/tiles/{zz}/{x}/{y}.mvt", {**win(hours), **extra})
                     for zz, x, y in tiles_in_box(z, rng, n)
                 ]
-                out[f"tile z{z} (pieces+observations), {label}"] = timed(c, reqs, cpu)
+                out[f"tile z{z} ({what}), {label}"] = timed(c, reqs, cpu)
         reqs = [
             (f"/api/v1/maps/tiles/{z}/{x}/{y}.mvt", win(24)) for z, x, y in tiles_in_box(16, rng, n)
         ]

@@ -23,7 +23,7 @@ MVT = "application/vnd.mapbox-vector-tile"
     description="Layers: `pieces` (latest_mu, min_mu, last_observed_at in Unix seconds, "
     "last_truck_id, treated) and `observations` (from zoom 15 each observation with mu, t, "
     "run_id, applicator_on; below, one point per 16-pixel cell with min_mu, mu and count). "
-    "An empty tile is an empty body.",
+    "By default tiles below zoom 14 carry only `pieces`. An empty tile is an empty body.",
     response_class=Response,
     responses={
         200: {"content": {MVT: {"schema": {"type": "string", "format": "binary"}}}},
@@ -39,8 +39,9 @@ def get_tile(
     x: Annotated[int, Path(ge=0)],
     y: Annotated[int, Path(ge=0)],
     layers: Annotated[
-        str, Query(description="comma-separated: pieces, observations")
-    ] = "pieces,observations",
+        str | None,
+        Query(description="comma-separated: pieces, observations (default: by zoom)"),
+    ] = None,
 ) -> Response:
-    body = tile_service.tile(session, z, x, y, window, tile_service.parse_layers(layers))
+    body = tile_service.tile(session, z, x, y, window, tile_service.parse_layers(layers, z))
     return Response(content=body, media_type=MVT, headers={"Cache-Control": "max-age=30"})

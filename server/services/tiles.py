@@ -5,6 +5,11 @@ Layer ``pieces``: the road friction map's pieces with ``latest_mu``, ``min_mu``,
 Layer ``observations``: from zoom ``RAW_ZOOM`` the observations themselves (at most
 ``MAX_POINTS``, newest first); below it one point per 16 × 16 tile-pixel cell with the
 cell's ``min_mu``, ``mu`` (mean) and ``count``, so a zoomed-out tile stays small.
+
+By default a tile below ``OBSERVATIONS_MIN_ZOOM`` has only the pieces layer: zoomed out,
+the pieces (aggregated as data arrives) are the map, and gridding raw observations costs
+time in proportion to the observations in the tile and window (bench/maps). Ask for
+``layers=observations`` explicitly to get the grid anyway.
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ RAW_ZOOM = 15
 MAX_POINTS = 20_000
 CELL_PX = 16
 LAYERS = ("pieces", "observations")
+OBSERVATIONS_MIN_ZOOM = 14
 
 _ENV = """
 env AS (SELECT ST_TileEnvelope(:z, :x, :y) AS e3857,
@@ -85,7 +91,13 @@ def check_tile(z: int, x: int, y: int) -> None:
             )
 
 
-def parse_layers(value: str) -> tuple[str, ...]:
+def default_layers(z: int) -> tuple[str, ...]:
+    return LAYERS if z >= OBSERVATIONS_MIN_ZOOM else ("pieces",)
+
+
+def parse_layers(value: str | None, z: int) -> tuple[str, ...]:
+    if value is None:
+        return default_layers(z)
     names = tuple(v.strip() for v in value.split(",") if v.strip())
     for i, name in enumerate(names):
         if name not in LAYERS:
@@ -93,7 +105,7 @@ def parse_layers(value: str) -> tuple[str, ...]:
                 f"unknown tile layer {name!r}; known: {', '.join(LAYERS)}",
                 [FieldProblem(field="layers", index=i, message="unknown layer", type="enum")],
             )
-    return names or LAYERS
+    return names or default_layers(z)
 
 
 def tile(

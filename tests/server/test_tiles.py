@@ -47,7 +47,8 @@ def test_zoomed_out_tile_has_every_piece_and_a_grid_of_observations(
     client: TestClient, accounts: Accounts, seeded: None
 ) -> None:
     x, y = tile_of(*ORIGIN, 10)  # a 39 km tile holds the whole 1 km route
-    layers = decode(_tile(client, accounts, 10, x, y))
+    assert set(decode(_tile(client, accounts, 10, x, y))) == {"pieces"}  # zoomed out: pieces
+    layers = decode(_tile(client, accounts, 10, x, y, layers="pieces,observations"))
     assert set(layers) == {"pieces", "observations"}
     pieces = layers["pieces"]
     assert len(pieces) == 20 and all(p["_type"] == 2 for p in pieces)
