@@ -17,8 +17,11 @@ from fastapi.responses import HTMLResponse, RedirectResponse, Response
 
 from server.deps import SessionDep
 from server.errors import NotFoundError
-from server.services import folium_pages
+from server.routers.maps import REFRESH_BUDGET_S, BBoxDep, WindowDep
+from server.services import folium_pages, friction_map, map_refresh
+from server.services import routes as route_service
 from server.services import runs as run_service
+from server.services import trucks as truck_service
 from server.services.pages import PageUser, page_user
 from server.settings import Settings
 from server.web_assets import STATIC_PREFIX, WEB_DIR
@@ -124,3 +127,37 @@ def _not_found_page(message: str) -> str:
         '<!doctype html><html lang="en"><meta charset="utf-8"><title>Not found</title>'
         f'<p>{escape(message)}. <a href="/map">Back to the map</a></p></html>'
     )
+
+
+@router.get("/pages/snapshot.html", response_class=HTMLResponse)
+def map_snapshot(
+    request: Request,
+    session: SessionDep,
+    window: WindowDep,
+    bbox: BBoxDep,
+) -> Response:
+    """The friction map of a window (and bbox) as one self-contained HTML file, to share."""
+    if page_user(request) is None:
+        return _login_redirect(request)
+    settings: Settings = request.app.state.settings
+    map_refresh.refresh_pending(session, settings.mu_threshold, budget_s=REFRESH_BUDGET_S)
+    pieces = json.loads(
+        friction_map.pieces_geojson(
+            session, window, bbox, settings.mu_threshold, observed_only=True
+        )
+    )
+    spots = json.loads(friction_map.spots_geojson(session, window, bbox, untreated=True))
+    segments = route_service.segments_geojson(session, bbox)
+    trucks = [t.model_dump(mode="json") for t in truck_service.list_trucks(session)]
+    html = folium_pages.snapshot_html(
+        pieces=pieces,
+        spots=spots,
+        segments=segments,
+        trucks=trucks,
+        since=window.since,
+        until=window.until,
+        settings=settings,
+        asset_base=_asset_base(request),
+    )
+    name = f"friction-map-{window.until:%Y%m%dT%H%M}Z.html"
+    return HTMLResponse(html, headers={"Content-Disposition": f'attachment; filename="{name}"'})

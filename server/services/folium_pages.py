@@ -205,12 +205,15 @@ def snapshot_html(
         style_function=lambda f: {"color": "#d7191c", "weight": 9, "dashArray": "10 6"},
     ).add_to(m)
     for t in trucks:
-        pos = (t.get("state") or {}).get("position")
+        state = t.get("state") or {}
+        pos = state.get("position")
         if pos:
             folium.Marker(
                 (pos["lat"], pos["lon"]),
-                tooltip=html.escape(t["name"]),
-                icon=folium.Icon(color="black", icon="truck", prefix="fa"),
+                tooltip=html.escape(
+                    f"{t['name']} · applicator {'on' if state.get('applicator_on') else 'off'}"
+                ),
+                icon=_truck_icon(state.get("heading_deg"), bool(state.get("applicator_on"))),
             ).add_to(m)
             bounds.append((pos["lat"], pos["lon"]))
     for fc in (pieces, spots, segments):
@@ -230,6 +233,20 @@ def snapshot_html(
         )
     )
     return str(_root(m).render())
+
+
+def _truck_icon(heading_deg: float | None, applicator_on: bool) -> folium.DivIcon:
+    """A round marker with an arrow along the heading (no icon font: a snapshot opened from
+    a file could not load one from our server)."""
+    colour = "#d7191c" if applicator_on else "#34495e"
+    return folium.DivIcon(
+        icon_size=(26, 26),
+        icon_anchor=(13, 13),
+        html=f'<div style="width:24px;height:24px;border-radius:50%;background:{colour};'
+        "border:2px solid #fff;box-shadow:0 0 3px rgba(0,0,0,.6);color:#fff;display:flex;"
+        "align-items:center;justify-content:center;font:bold 13px sans-serif;"
+        f'transform:rotate({heading_deg or 0:.0f}deg)">&#9650;</div>',
+    )
 
 
 def _coords(geometry: dict[str, Any] | None) -> list[list[float]]:

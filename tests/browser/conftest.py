@@ -156,7 +156,7 @@ class NetworkGuard:
 
     def route(self, route: Route) -> None:
         url = route.request.url
-        if url.startswith(self.origin) or url.startswith("data:") or url.startswith("blob:"):
+        if url.startswith((self.origin, "data:", "blob:", "file:")):
             route.continue_()
         else:
             self.blocked.append(url)
@@ -208,8 +208,13 @@ def guard(guarded: tuple[Page, NetworkGuard]) -> NetworkGuard:
 @pytest.hookimpl(wrapper=True)
 def pytest_runtest_call(item: pytest.Item) -> Iterator[None]:
     """After the test body: fail it on any network or console problem its page had."""
-    result = yield
     guard = getattr(item, "_network_guard", None)
+    try:
+        result = yield
+    except BaseException as exc:
+        if guard is not None and guard.problems:  # say what the page saw, too
+            exc.add_note("the page had problems:\n  " + "\n  ".join(guard.problems))
+        raise
     if guard is not None:
         guard.check()
     return result

@@ -38,6 +38,8 @@ class Seeded:
     run_ids: list[int] = field(default_factory=list)
     untreated_spot_m: tuple[float, float] = (0.0, 0.0)
     """(start, end) distance along the run of the untreated icy stretch."""
+    tokens: list[str] = field(default_factory=list)
+    """the trucks' upload tokens, in truck_ids order"""
     route_id: int | None = None
     """a route made from the first run (``seed_route``), so the map has road pieces"""
 
@@ -140,6 +142,7 @@ def seed(database_url: str, base_url: str) -> Seeded:
             tokens = _trucks(session, seeded)
     finally:
         engine.dispose()
+    seeded.tokens = tokens
     start = datetime.now(UTC) - timedelta(minutes=20)
     obs, spot = _observations(start, speed_mps=10.0)
     seeded.untreated_spot_m = spot

@@ -90,7 +90,9 @@ def test_operator_builds_a_route_from_a_run_and_publishes_it(
     bridge.get_by_role("button", name=re.compile("^Adjust")).click()  # its handles show
     expect(page.locator(".seg-handle")).to_have_count(2)
     page.wait_for_timeout(600)  # the zoom to the segment has ended
-    page.evaluate("fmEditor.map.fitBounds(fmEditor.state.route.line.latlngs, {animate: false})")
+    page.evaluate(
+        "void fmEditor.map.fitBounds(fmEditor.state.route.line.latlngs, {animate: false})"
+    )
     screenshot(page, "route-editor")
 
 

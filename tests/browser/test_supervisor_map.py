@@ -22,8 +22,9 @@ def test_map_shows_pieces_trucks_and_the_untreated_spot(
 ) -> None:
     seeded = seeded_with_route
     log_in(page, live_server, seeded.users["supervisor"])
-    page.goto(live_server.url("/map"))
+    page.goto(live_server.url("/map?window=day"))  # the seeded runs are 20 min old
     expect(page.locator("body")).to_have_attribute("data-ready", "true")
+    expect(page.get_by_label("Show data from")).to_have_value("day")
 
     summary = _summary(page)
     # road pieces of the seeded route, coloured by μ: dry ones and icy ones

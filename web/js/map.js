@@ -10,7 +10,8 @@ import { windowRange, toLocalInput } from "./timewindow.js";
 
 const ZOOM_TILES_BELOW = 12; // vector tiles under this zoom, GeoJSON pieces from it
 const ZOOM_OBSERVATIONS = 16; // raw observations from this zoom
-const LIVE_EVERY_S = 30;
+/** Live refresh period; `?refresh_s=` overrides it (at least 2 s), e.g. for a wall screen. */
+const LIVE_EVERY_S = Math.max(2, Number(new URLSearchParams(location.search).get("refresh_s")) || 30);
 
 renderHeader("map");
 const $ = (id) => document.getElementById(id);
@@ -41,8 +42,11 @@ L.control.layers(null, {
   "Truck trail": layers.trail,
 }, { collapsed: true }).addTo(map);
 
+// the window can be given in the URL: ?window=hour|shift|day|storm[&from=...&to=...]
+const urlParams = new URLSearchParams(location.search);
+if (["hour", "shift", "day", "storm"].includes(urlParams.get("window"))) $("window").value = urlParams.get("window");
 const state = {
-  range: windowRange("shift"),
+  range: windowRange($("window").value, urlParams.get("from"), urlParams.get("to")),
   spots: [],
   trucks: [],
   selectedTruck: null,
@@ -106,6 +110,9 @@ function ensureTiles(on) {
         observations: (p) => ({ radius: 2, fill: true, fillColor: muColor(p.mu), fillOpacity: 0.9, stroke: false }),
         pieces: (p) => ({ color: muColor(p.latest_mu ?? p.mu), weight: 3 }),
       },
+    }).on("load", () => {
+      if (!performance.getEntriesByName("fm-tiles-loaded").length) performance.mark("fm-tiles-loaded");
+      document.body.dataset.tilesLoaded = "true";
     }).addTo(map);
   } else if (!on && layers.tiles) {
     map.removeLayer(layers.tiles);
@@ -333,6 +340,8 @@ function finished(errors) {
   document.body.dataset.loads = String(state.loads);
   document.body.dataset.ready = "true";
   document.body.dataset.refreshedAt = new Date().toISOString();
+  shareLinks();
+  if (state.loads === 1) performance.mark("fm-layers-drawn"); // the benchmark reads these
   window.dispatchEvent(new CustomEvent("fm:layers-drawn"));
 }
 
@@ -396,11 +405,20 @@ function applyWindow() {
 $("window").addEventListener("change", () => { if ($("window").value !== "storm") applyWindow(); else $("storm-range").hidden = false; });
 $("storm-apply").addEventListener("click", applyWindow);
 $("live").addEventListener("change", (e) => setLive(e.target.checked));
-$("storm-from").value = toLocalInput(new Date(Date.now() - 86400e3));
-$("storm-to").value = toLocalInput(new Date());
-$("snapshot-link").addEventListener("click", (e) => {
-  e.currentTarget.href = paths.snapshot + qs({ ...windowParams(), bbox: bboxParam() });
-});
+$("storm-from").value = toLocalInput(urlParams.get("from") ? new Date(urlParams.get("from")) : new Date(Date.now() - 86400e3));
+$("storm-to").value = toLocalInput(urlParams.get("to") ? new Date(urlParams.get("to")) : new Date());
+$("storm-range").hidden = $("window").value !== "storm";
+/** Share links follow the window and the view (set on focus and click, before the download). */
+function shareLinks() {
+  const params = { ...windowParams(), bbox: bboxParam() };
+  $("snapshot-link").href = paths.snapshot + qs(params);
+  document.querySelectorAll("#map-exports a").forEach((a) => { a.href = paths.mapExport(a.dataset.format) + qs(params); });
+}
+for (const el of [$("snapshot-link"), ...document.querySelectorAll("#map-exports a")]) {
+  el.addEventListener("focus", shareLinks);
+  el.addEventListener("mousedown", shareLinks);
+  el.addEventListener("click", shareLinks);
+}
 
 describeWindow();
 setLive(true);

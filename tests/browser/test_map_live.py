@@ -1,0 +1,117 @@
+"""The supervisor map beyond the first view: live refresh, far zoom, sharing, tablet width."""
+
+from __future__ import annotations
+
+import json
+import re
+from datetime import UTC, datetime, timedelta
+from pathlib import Path
+
+import pytest
+from playwright.sync_api import Page, expect
+
+from tests.browser.conftest import LiveServer, log_in
+from tests.browser.seed import Seeded, upload_run
+
+pytestmark = pytest.mark.browser
+
+
+def _open_map(page: Page, server: LiveServer, seeded: Seeded, query: str = "") -> None:
+    """The map over the last 24 hours (the seeded runs are 20 min old; a shift may be newer)."""
+    log_in(page, server, seeded.users["supervisor"])
+    page.goto(server.url("/map?window=day" + query))
+    expect(page.locator("body")).to_have_attribute("data-ready", "true")
+
+
+def _truck_lon(page: Page, name: str) -> float:
+    return float(page.evaluate(f"fm.state.trucks.find(t => t.name === {json.dumps(name)}).lon"))
+
+
+def test_live_refresh_moves_a_truck_without_reloading(
+    page: Page, live_server: LiveServer, seeded_with_route: Seeded
+) -> None:
+    seeded = seeded_with_route
+    _open_map(page, live_server, seeded, "&refresh_s=2")
+    page.evaluate("window.__sameDocument = true")
+    lon_before = _truck_lon(page, "Plow 7")
+    # Plow 7 reports again, 200 m further east, on a new run
+    start = datetime.now(UTC) - timedelta(seconds=30)
+    lat = float(page.evaluate("fm.state.trucks.find(t => t.name === 'Plow 7').lat"))
+    obs = [
+        {
+            "t": (start + timedelta(seconds=i)).isoformat(),
+            "lat": lat,
+            "lon": lon_before + 0.0026 * (i + 1) / 10,
+            "mu": 0.7,
+            "heading_deg": 90.0,
+            "applicator_on": True,
+            "applicator_reason": "manual",
+        }
+        for i in range(10)
+    ]
+    upload_run(live_server.base_url, seeded.tokens[1], "run-102", obs)
+    page.wait_for_function(
+        f"fm.state.trucks.find(t => t.name === 'Plow 7').lon > {lon_before + 0.002}",
+        timeout=8000,
+    )
+    assert page.evaluate("window.__sameDocument") is True  # refreshed in place
+    plow7 = page.locator("#trucks li", has_text="Plow 7")
+    expect(plow7).to_contain_text("applicator on")
+    expect(page.locator(".truck-icon .body.on")).to_have_count(1)
+
+
+def test_far_zoom_draws_vector_tiles_instead_of_pieces(
+    page: Page, live_server: LiveServer, seeded_with_route: Seeded
+) -> None:
+    _open_map(page, live_server, seeded_with_route)
+    assert page.evaluate("fm.summary().pieces") > 0
+    with page.expect_response(re.compile(r"/api/v1/maps/tiles/\d+/\d+/\d+\.mvt")) as tile:
+        page.evaluate("void fm.map.setZoom(10, {animate: false})")
+    assert tile.value.status == 200
+    page.wait_for_function("fm.summary().tiles && fm.summary().pieces === 0")
+    page.evaluate("void fm.map.setZoom(16, {animate: false})")
+    page.wait_for_function("!fm.summary().tiles && fm.summary().pieces > 0")
+
+
+def test_snapshot_and_exports_download(
+    page: Page, live_server: LiveServer, seeded_with_route: Seeded, tmp_path: Path
+) -> None:
+    _open_map(page, live_server, seeded_with_route)
+    with page.expect_download() as download:
+        page.get_by_role("link", name="Snapshot of this map (HTML file)").click()
+    snapshot = tmp_path / download.value.suggested_filename
+    download.value.save_as(snapshot)
+    html = snapshot.read_text(encoding="utf-8")
+    urls = re.findall(r'(?:src|href)="([^"]+)"', html)
+    assert urls and all(u.startswith(live_server.base_url + "/static/") for u in urls if "://" in u)
+
+    with page.expect_download() as download:
+        page.locator("#map-exports").get_by_role("link", name="GeoJSON").click()
+    exported = tmp_path / "map.geojson"
+    download.value.save_as(exported)
+    assert json.loads(exported.read_text())["features"]
+
+    # the snapshot opened as a file: Leaflet from our server draws the spot (red, dashed)
+    page.goto(snapshot.as_uri())
+    page.wait_for_function("typeof L === 'object'")
+    expect(page.locator('path[stroke="#d7191c"]')).to_have_count(1)
+    expect(page.locator(".leaflet-marker-icon")).to_have_count(2)  # the two trucks
+
+
+@pytest.mark.parametrize("path", ["/map", "/editor"])
+def test_tablet_portrait_puts_the_panel_under_the_map(
+    page: Page, live_server: LiveServer, seeded: Seeded, path: str
+) -> None:
+    page.set_viewport_size({"width": 810, "height": 1080})
+    log_in(page, live_server, seeded.users["operator"])
+    page.goto(live_server.url(path))
+    expect(page.locator("body")).to_have_attribute("data-ready", "true")
+    map_box = page.locator("#map").bounding_box()
+    side_box = page.locator(".side").bounding_box()
+    assert map_box and side_box
+    assert side_box["y"] >= map_box["y"] + map_box["height"] - 1
+    assert map_box["width"] > 780
+    assert page.evaluate("document.documentElement.scrollWidth") <= 810
+    # keyboard: the skip link is the first stop and leads to the panel
+    page.keyboard.press("Tab")
+    expect(page.locator(".skip-link")).to_be_focused()
