@@ -126,9 +126,16 @@ def refresh_pending(
             refresh_run(session, run_id, threshold)
             session.commit()
         except Exception:
+            # a failing run must not stop the map: log it, put it at the back of the queue
+            # (the rollback restored its row) and serve what is there
             session.rollback()
             log.exception("map refresh of run %s failed; it stays queued", run_id)
-            raise
+            session.execute(
+                text("UPDATE map_refresh_queue SET queued_at = now() WHERE run_id = :r"),
+                {"r": run_id},
+            )
+            session.commit()
+            return done, pending_runs(session)
         done += 1
     return done, pending_runs(session)
 

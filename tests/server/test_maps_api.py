@@ -192,3 +192,36 @@ def test_map_reads_need_a_reader_role(client: TestClient, accounts: Accounts, pa
     assert client.get(path, headers=accounts.headers(Role.TRUCK)).status_code == 403
     for role in (Role.ADMIN, Role.OPERATOR, Role.SUPERVISOR):
         assert client.get(path, headers=accounts.headers(role)).status_code == 200
+
+
+def test_a_run_that_fails_to_refresh_does_not_stop_the_map(
+    client: TestClient, accounts: Accounts, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Fault injection: refreshing one run raises; reads still answer, the other run is
+    on the map, and the failing run stays queued for the next refresh."""
+    from sqlalchemy import text
+
+    from server.services import map_refresh
+
+    create_route(client, accounts)
+    bad = upload_run(client, accounts.headers(Role.TRUCK, "plow-1"), RunPlan(RUN1, []), "bad")
+    good = upload_run(client, accounts.headers(Role.TRUCK, "plow-2"), RunPlan(RUN2, []), "good")
+    real = map_refresh.refresh_run
+
+    def flaky(session, run_id: int, threshold: float) -> None:  # noqa: ANN001
+        if run_id == bad:
+            raise RuntimeError("injected")
+        real(session, run_id, threshold)
+
+    monkeypatch.setattr(map_refresh, "refresh_run", flaky)
+    for _ in range(2):  # the first read may stop at the failing run; the next one goes on
+        fig = _get(client, accounts, "/api/v1/maps/figures")
+    by_truck = {t["truck"] for t in fig["trucks"]}
+    assert by_truck == {"plow-2"}
+    session = client.app.state.session_factory()
+    queued = session.execute(text("SELECT run_id FROM map_refresh_queue")).scalars().all()
+    session.close()
+    assert queued == [bad] and good not in queued
+    monkeypatch.setattr(map_refresh, "refresh_run", real)
+    fig = _get(client, accounts, "/api/v1/maps/figures")
+    assert {t["truck"] for t in fig["trucks"]} == {"plow-1", "plow-2"}
