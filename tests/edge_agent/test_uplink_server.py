@@ -32,8 +32,8 @@ from server.schemas.trucks import TruckCreate
 from server.services import trucks as truck_service
 
 REPO = Path(__file__).resolve().parents[2]
-OUTAGE_S = float(os.environ.get("FRICTIONMAP_OUTAGE_S", "2.5"))
-"""How long the server is down mid-run (the issue's 30 s: FRICTIONMAP_OUTAGE_S=30)."""
+OUTAGE_S = float(os.environ.get("FRICTIONMAP_OUTAGE_S", "30"))
+"""How long the server is down mid-run: the issue's 30 s (shorter with FRICTIONMAP_OUTAGE_S)."""
 
 
 def free_port() -> int:
