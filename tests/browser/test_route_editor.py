@@ -126,3 +126,45 @@ def test_supervisor_cannot_save_an_edit(
     fresh.goto(live_server.url(f"/editor?route={route_id}"))
     expect(fresh.locator("body")).to_have_attribute("data-ready", "true")
     expect(fresh.locator("#segments input.seg-enabled").first).to_be_checked()
+
+
+def test_operator_draws_a_route_then_adjusts_and_removes_a_segment(
+    page: Page, live_server: LiveServer, seeded: Seeded
+) -> None:
+    log_in(page, live_server, seeded.users["operator"])
+    page.goto(live_server.url("/editor"))
+    expect(page.locator("body")).to_have_attribute("data-ready", "true")
+    page.get_by_text("New route…").click()
+    page.get_by_label("Name").fill("Drawn by hand")
+    page.get_by_role("button", name="Draw the route on the map").click()
+    box = page.locator("#map").bounding_box()
+    assert box is not None
+    for fx, fy in ((0.2, 0.5), (0.5, 0.5), (0.8, 0.45)):
+        page.mouse.click(box["x"] + fx * box["width"], box["y"] + fy * box["height"])
+    page.get_by_role("button", name="Finish drawing and create").click()
+    expect(page.get_by_role("status")).to_have_text("Route “Drawn by hand” created.")
+    expect(page.locator("#segments tbody tr[data-kind]")).to_have_count(0)  # no auto segments
+
+    page.get_by_role("button", name="Custom").click()
+    length = page.evaluate("fmEditor.state.route.line.length_m")
+    page.mouse.click(*_route_point_px(page, length / 2))
+    custom = _rows(page, "custom")
+    expect(custom).to_have_count(1)
+    page.get_by_label("from", exact=True).fill("10")
+    page.get_by_label("from", exact=True).press("Tab")
+    page.get_by_label("to", exact=True).fill("60")
+    page.get_by_label("to", exact=True).press("Tab")
+    expect(custom.locator("td").nth(1)).to_have_text("10–60")
+    page.get_by_role("button", name="Save").click()
+    expect(page.get_by_role("status")).to_have_text("Saved 1 change.")
+    page.reload()
+    expect(page.locator("body")).to_have_attribute("data-ready", "true")
+    expect(_rows(page, "custom").locator("td").nth(1)).to_have_text("10–60")
+
+    _rows(page, "custom").get_by_role("button", name=re.compile("^Remove")).click()
+    expect(page.locator("#dirty")).to_have_text("Unsaved changes.")
+    page.get_by_role("button", name="Save").click()
+    expect(page.get_by_role("status")).to_have_text("Saved 1 change.")
+    page.reload()
+    expect(page.locator("body")).to_have_attribute("data-ready", "true")
+    expect(_rows(page, "custom")).to_have_count(0)

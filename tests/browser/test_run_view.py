@@ -25,6 +25,10 @@ def test_run_view_plots_mu_and_applicator(
     for fmt in ("geojson", "csv", "gpx"):
         link = page.locator(f'#exports a[data-format="{fmt}"]')
         expect(link).to_have_attribute("href", f"/api/v1/maps/runs/{run_id}/export.{fmt}")
+    with page.expect_download() as download:
+        page.locator('#exports a[data-format="gpx"]').click()
+    gpx = download.value.path().read_text()
+    assert gpx.count("<trkpt") == len(road_track())
     expect(page.get_by_role("link", name="Map report (shareable HTML)")).to_have_attribute(
         "href", f"/pages/runs/{run_id}/report.html"
     )
