@@ -13,6 +13,7 @@ from server.db import make_engine, make_session_factory
 from server.errors import install_error_handlers
 from server.openapi import install_openapi
 from server.routers import api_router
+from server.services.map_worker import MapRefreshWorker
 from server.settings import Settings, get_settings
 from server.web_assets import STATIC_PREFIX, WEB_DIR
 
@@ -26,7 +27,15 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        worker = None
+        if settings.map_refresh_interval_s > 0:
+            worker = MapRefreshWorker(
+                app.state.session_factory, settings.mu_threshold, settings.map_refresh_interval_s
+            )
+            worker.start()
         yield
+        if worker is not None:
+            worker.stop()
         engine.dispose()
 
     app = FastAPI(

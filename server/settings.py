@@ -44,6 +44,9 @@ class Settings(BaseSettings):
         default="https://tile.openstreetmap.org/{z}/{x}/{y}.png",
         description="Base-map tile URL template; empty for no base map.",
     )
+    map_refresh_interval_s: float = Field(
+        default=2.0, ge=0, description="background friction-map refresh period; 0 = on read only"
+    )
     mu_threshold: float = Field(
         default=MU_THRESHOLD_DEFAULT, description="μ below which road counts slippery."
     )

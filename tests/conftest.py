@@ -48,4 +48,5 @@ def settings(database_url: str, tmp_path_factory: pytest.TempPathFactory) -> Set
         data_dir=tmp_path_factory.mktemp("data"),
         secret_key="test-secret",
         tile_url="",
+        map_refresh_interval_s=0,  # deterministic: the map refreshes on read (worker: own test)
     )
