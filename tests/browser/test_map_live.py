@@ -115,3 +115,26 @@ def test_tablet_portrait_puts_the_panel_under_the_map(
     # keyboard: the skip link is the first stop and leads to the panel
     page.keyboard.press("Tab")
     expect(page.locator(".skip-link")).to_be_focused()
+
+
+def test_time_window_and_a_trucks_trail(
+    page: Page, live_server: LiveServer, seeded_with_route: Seeded
+) -> None:
+    _open_map(page, live_server, seeded_with_route)
+    expect(page.locator("#spots li")).to_have_count(1)
+    # a storm that ended before the seeded runs: no spot, no figures
+    page.get_by_label("Show data from").select_option("storm")
+    day_ago = (datetime.now() - timedelta(days=1)).strftime("%Y-%m-%dT%H:%M")
+    two_h_ago = (datetime.now() - timedelta(hours=2)).strftime("%Y-%m-%dT%H:%M")
+    page.get_by_label("Storm from").fill(day_ago)
+    page.get_by_label("to", exact=True).fill(two_h_ago)
+    page.get_by_role("button", name="Show this storm").click()
+    expect(page.locator("#spots li")).to_have_count(0)
+    expect(page.locator('[data-fig="untreated_spots"]')).to_have_text("0")
+    # back to the last hour: the spot is there again
+    page.get_by_label("Show data from").select_option("hour")
+    expect(page.locator("#spots li")).to_have_count(1)
+    expect(page.locator("#window-text")).to_contain_text("to now")
+    # a truck's trail: its latest run in the window
+    page.locator("#trucks li", has_text="Plow 12").get_by_role("button").click()
+    page.wait_for_function("fm.summary().trail === 1")

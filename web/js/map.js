@@ -438,6 +438,7 @@ function summary() {
     segments: leaves(layers.segments).length,
     spots: leaves(layers.spots).length,
     trucks: leaves(layers.trucks).length,
+    trail: leaves(layers.trail).length,
     tiles: Boolean(layers.tiles),
     zoom: map.getZoom(),
   };
