@@ -8,6 +8,7 @@ from server.routers import (  # issue 6
     health,
     maps,
     pages,
+    route_drafts,
     route_packages,
     routes,
     runs,
@@ -27,6 +28,7 @@ api_router.include_router(runs.router)
 api_router.include_router(pages.router)  # web pages (issue 7)
 api_router.include_router(maps.router)  # issue 6: friction maps
 api_router.include_router(tiles.router)  # issue 6
+api_router.include_router(route_drafts.router)  # truck map-creation drafts
 api_router.include_router(routes.router)  # issue 6: routes and treatment segments
 api_router.include_router(route_packages.router)  # issue 6
 api_router.include_router(exports.router)  # issue 6
