@@ -107,6 +107,18 @@ def truck_toml(
     )
 
 
+def stop_process_group(proc: subprocess.Popen[bytes] | None, timeout_s: float = 15.0) -> None:
+    """SIGTERM a child started in its own session, then SIGKILL if it hangs."""
+    if proc is None or proc.poll() is not None:
+        return
+    os.killpg(proc.pid, signal.SIGTERM)
+    try:
+        proc.wait(timeout_s)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(5)
+
+
 def edge_agent_command() -> list[str]:
     """How to start the edge agent: its console script beside this Python, or the module."""
     script = Path(sys.executable).with_name("edge-agent")
@@ -172,14 +184,6 @@ class DemoTruck:
     def poll(self) -> int | None:
         return None if self.process is None else self.process.poll()
 
-    def stop(self, timeout_s: float = 15.0) -> None:
-        """SIGTERM (the agent flushes its run log and outbox), then SIGKILL if it hangs."""
-        proc = self.process
-        if proc is None or proc.poll() is not None:
-            return
-        os.killpg(proc.pid, signal.SIGTERM)
-        try:
-            proc.wait(timeout_s)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait(5)
+    def stop(self) -> None:
+        """Stop the agent (it flushes its run log and outbox on SIGTERM)."""
+        stop_process_group(self.process)

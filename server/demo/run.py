@@ -20,7 +20,7 @@ import httpx
 from rich.console import Console
 
 from server.db import make_engine, make_session_factory
-from server.demo.fleet import SCREEN_PORT_BASE, DemoTruck
+from server.demo.fleet import SCREEN_PORT_BASE, DemoTruck, stop_process_group
 from server.demo.seed import DEMO_LOGINS, seed_demo
 from server.demo.world import ROUTES
 from server.migrate import upgrade
@@ -67,17 +67,6 @@ def _wait_healthy(url: str, proc: subprocess.Popen[bytes] | None, timeout_s: flo
             pass
         time.sleep(0.3)
     raise RuntimeError(f"the server did not answer {url}/health within {timeout_s:.0f} s")
-
-
-def _stop_process(proc: subprocess.Popen[bytes] | None, timeout_s: float = 15.0) -> None:
-    if proc is None or proc.poll() is not None:
-        return
-    os.killpg(proc.pid, signal.SIGTERM)
-    try:
-        proc.wait(timeout_s)
-    except subprocess.TimeoutExpired:
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.wait(5)
 
 
 def _print_banner(console: Console, base_url: str, fleet: list[DemoTruck]) -> None:
@@ -131,7 +120,7 @@ def run_demo(opts: DemoOptions, console: Console) -> None:
     finally:
         for truck in fleet:
             truck.stop()
-        _stop_process(server)
+        stop_process_group(server)
         for s, handler in previous.items():
             signal.signal(s, handler)
         console.print("demo stopped: trucks and server are down")
