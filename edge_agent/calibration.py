@@ -10,7 +10,7 @@ mounting), and each method's own scale, so nothing is tuned to one truck.
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
 
@@ -44,7 +44,7 @@ class MethodCalibration:
     offset: float = 0.0
     sigma: float = 0.03
     rel_noise: tuple[float, ...] = ()
-    """Per detector window: std of the window mean relative to mu, on the labelled run."""
+    """Per detector window: the window mean's noise at the detector's mu_r, relative to it."""
 
 
 @dataclass(frozen=True)
@@ -250,6 +250,30 @@ def _affine(raw: np.ndarray, target: np.ndarray) -> tuple[float, float, float]:
     return gain, offset, float(np.std(resid))
 
 
+def _window_noise(
+    corrected: np.ndarray, target: np.ndarray, use: np.ndarray, windows: list[int], mu_r: float
+) -> list[float]:
+    """Per detector window: the noise of the window mean at mu_r, relative to mu_r.
+
+    The window mean's RMS error on each labelled level (the level's bias included) is
+    taken as affine in mu, an additive part plus the share that scales with mu (eq. 2.2),
+    and read at the detector's restricted level mu_r; with one level, relative to it.
+    """
+    from edge_agent.estimator.window import MovingWeightedSum
+
+    levels = np.unique(target[use])
+    rel = []
+    for n in windows:
+        err = MovingWeightedSum(np.full(n, 1.0 / n)).run(corrected) - target
+        if levels.size >= 2:
+            rms = [float(np.sqrt(np.mean(err[use & (target == lv)] ** 2))) for lv in levels]
+            slope, icpt = np.polyfit(levels, rms, 1)
+            rel.append(float(icpt + slope * mu_r) / mu_r)
+        else:
+            rel.append(float(np.std(err[use] / np.maximum(target[use], 0.1))))
+    return rel
+
+
 def fit_calibration(
     sig: CalibrationSignals,
     labels: list[Label],
@@ -265,12 +289,15 @@ def fit_calibration(
        eq. 2.15's ``a = -1/alpha``, ``b = -beta`` and the lateral gain ``k/alpha``.
     3. The cross-correlation scale on the highest-friction label (§2.8: on asphalt).
     4. The BQMF bias K from a grid, the one whose output follows the labels best.
-    5. Each method's chain over the run; its affine correction and noise sigma.
+    5. Each method's chain over the run (and the ``lms``/``xcorr`` chains' BQMF fallback,
+       entry ``fallback``); its affine correction, noise sigma and, per detector window,
+       the window mean's RMS error at the detector's level mu_r, interpolated between the
+       labelled levels (affine in mu) and relative to mu_r.
     """
     from edge_agent.estimator import METHODS, EstimatorConfig, make_estimator
+    from edge_agent.estimator.factory import FALLBACK
     from edge_agent.estimator.lowpass import ButterworthLowpass
     from edge_agent.estimator.vibration import VibrationLevel
-    from edge_agent.estimator.window import MovingWeightedSum
 
     cfg = config or EstimatorConfig()
     rate = float(meta.sample_rate_hz)
@@ -345,14 +372,18 @@ def fit_calibration(
     windows = [max(2, int(round(w * rate))) for w in cfg.detector_windows_s]
     methods: dict[str, MethodCalibration] = {}
     fits: dict[str, Any] = {}
-    for m in METHODS:
-        fast = chain_mu(m, base)
+    fb_cfg = replace(cfg, bqmf_window_s=cfg.fallback_window_s)
+    for m in (*METHODS, FALLBACK):
+        if m == FALLBACK:
+            est = make_estimator("bqmf", meta, base, fb_cfg)
+            fast = est.run(
+                sig.t, sig.force_lat_n, sig.acc_vert_ms2, sig.acc_lat_ms2, sig.acc_long_ms2
+            ).mu_fast
+        else:
+            fast = chain_mu(m, base)
         gain, offset, sigma = _affine(fast[use], target[use])
         corrected = gain * np.where(np.isfinite(fast), fast, 0.0) + offset
-        rel = []
-        for n in windows:
-            mean_n = MovingWeightedSum(np.full(n, 1.0 / n)).run(corrected)
-            rel.append(float(np.std((mean_n[use] - target[use]) / np.maximum(target[use], 0.1))))
+        rel = _window_noise(corrected, target, use, windows, cfg.threshold_mu)
         methods[m] = MethodCalibration(
             gain=gain,
             offset=offset,

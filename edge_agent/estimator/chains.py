@@ -111,12 +111,14 @@ class BqmfCore:
         bias_k: float,
         lat: float,
         adapt_lateral: bool = True,
+        window_s: float | None = None,
     ) -> None:
         self.lp = ButterworthLowpass(cfg.bqmf_prefilter_hz, rate_hz)
         self.lp_x = ButterworthLowpass(cfg.bqmf_prefilter_hz, rate_hz)
         step = cfg.lateral_step if adapt_lateral else 0.0
         self.lateral = LateralCanceller(lat, rate_hz, step=step)
-        n = max(2, int(round(cfg.bqmf_window_s * rate_hz)))
+        win = cfg.bqmf_window_s if window_s is None else window_s
+        n = max(2, int(round(win * rate_hz)))
         self.bqmf = BiasedQuadraticMeanFilter(n, bias_k)
 
     def reset(self) -> None:
@@ -251,6 +253,8 @@ class FrictionEstimator:
         self._warm_n = max(0, int(round(cfg.warmup_s * sample_rate_hz)))
         self._since_reset = 0  # samples since the start or the last gap
         self.gaps = 0
+        self._unloaded_n = max(1, int(round(cfg.unloaded_hold_s * sample_rate_hz)))
+        self._since_unloaded = self._unloaded_n  # samples since the wheel was last unloaded
 
     def _reset_filters(self) -> None:
         self.gaps += 1
@@ -295,10 +299,16 @@ class FrictionEstimator:
         level, rolling = self.vibration.step(u)
         if not ok_v:
             level, rolling = 1.0, True
-        state = self.detector.step(mu, level)
+        state = self.detector.step(mu, level, self.fallback is not None and not ok)
         self._since_reset += 1
         if not rolling or self._since_reset <= self._warm_n:
             state = UNDECIDED
+        if abs(mu_inst) < self.cfg.unloaded_mu:
+            self._since_unloaded = 0
+        else:
+            self._since_unloaded = min(self._since_unloaded + 1, self._unloaded_n)
+        if state == LOW and self._since_unloaded < self._unloaded_n:
+            state = UNDECIDED  # the force says nothing about mu while the wheel is unloaded
         restart = (state == LOW) != (self._state == LOW)  # entering or leaving LOW
         self._state = state
         self.decision.step(t, state)
@@ -351,13 +361,16 @@ class FrictionEstimator:
             if lo > start and lo in gap_at:
                 self._reset_filters()
             sl = slice(lo, hi)
-            mu[sl] = self._run_segment(f[sl], u[sl], x[sl], ok[sl])
+            mu[sl], mu_inst = self._run_segment(f[sl], u[sl], x[sl], ok[sl])
             level, roll = self.vibration.run(u[sl])
             level = np.where(ok_v[sl], level, 1.0)
             rolling[sl] = roll | ~ok_v[sl]
             warm = self._since_reset + np.arange(1, hi - lo + 1) > self._warm_n
             self._since_reset += hi - lo
-            state[sl] = np.where(rolling[sl] & warm, self.detector.run(mu[sl], level), UNDECIDED)
+            fb = ~ok[sl] if self.fallback is not None else None
+            seg = np.where(rolling[sl] & warm, self.detector.run(mu[sl], level, fb), UNDECIDED)
+            seg[(seg == LOW) & self._recently_unloaded(mu_inst)] = UNDECIDED
+            state[sl] = seg
         low, switches = self.decision.run(t, state)
         prev_state = np.concatenate([[self._state], state[:-1]])
         restart = (state == LOW) != (prev_state == LOW)
@@ -367,9 +380,22 @@ class FrictionEstimator:
         reported[start:] = self.report.run(mu[start:], restart[start:], ~rolling[start:])
         return EstimateBatch(t, reported, low, ok, switches, mu, state)
 
+    def _recently_unloaded(self, mu_inst: np.ndarray) -> np.ndarray:
+        """Per sample: was the wheel unloaded within the last ``unloaded_hold_s``? (as step)"""
+        n = mu_inst.size
+        hit = np.abs(mu_inst) < self.cfg.unloaded_mu
+        k = np.arange(n)
+        last = np.maximum.accumulate(np.where(hit, k, -1))
+        # samples since the last unloaded one; before the first, carry on from the state
+        since = np.where(last >= 0, k - last, self._since_unloaded + k + 1)
+        since = np.minimum(since, self._unloaded_n)
+        if n:
+            self._since_unloaded = int(since[-1])
+        return np.asarray(since < self._unloaded_n)
+
     def _run_segment(
         self, f: np.ndarray, u: np.ndarray, x: np.ndarray, ok: np.ndarray
-    ) -> np.ndarray:
+    ) -> tuple[np.ndarray, np.ndarray]:
         mu_inst = self.scaling.run(f)
         gain, offset = self.correction
         mu = gain * self.core.run(mu_inst, u, x, ok) + offset
@@ -377,4 +403,4 @@ class FrictionEstimator:
             fb_gain, fb_offset = self.fallback_correction
             mu_fb = fb_gain * self.fallback.run(mu_inst, np.zeros_like(u), x, ok) + fb_offset
             mu = np.where(ok, mu, mu_fb)
-        return np.asarray(mu)
+        return np.asarray(mu), np.asarray(mu_inst)

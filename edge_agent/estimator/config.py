@@ -33,12 +33,15 @@ class EstimatorConfig:
     lateral_step: float = 0.002  # NLMS step of the lateral canceller's gain (slow band)
     xcorr_window_s: float = 0.5
     bqmf_window_s: float = 0.1
+    fallback_window_s: float = 0.05  # the BQMF that stands in while the accelerometer fails
     detector_windows_s: tuple[float, ...] = (0.02, 0.05, 0.1, 0.2, 0.4)
-    detector_z: float = 1.5  # deviation in noise sigmas that eq. 2.17's threshold stands for
+    detector_z: float = 1.4  # deviation in noise sigmas that eq. 2.17's threshold stands for
     rel_noise_default: tuple[float, ...] = (0.10, 0.09, 0.08, 0.07, 0.06)
     vibration_window_s: float = 0.5
     vibration_ref_ms2: float = 3.0  # accelerometer RMS the noise model refers to, uncalibrated
     rolling_floor_ms2: float = 0.3
+    unloaded_mu: float = 0.03  # |force| in mu units below this: the wheel is (nearly) in the air
+    unloaded_hold_s: float = 0.1  # no LOW decision this long after an unloaded sample
     report_memory_s: float = 1.0  # averaging of the reported mu between detected changes
     threshold_mu: float = MU_THRESHOLD_DEFAULT
     hysteresis_mu: float = 0.1

@@ -122,7 +122,8 @@ class DetectorBank:
     longest says HIGH and none says LOW. The noise sigma of each window mean is
     ``rel_noise[k] * mu_low * vibration`` (multiplicative: the force's vibration scales
     with mu, eq. 2.2), ``vibration`` being the road's vibration level relative to the
-    calibration run.
+    calibration run. While the chain feeds its accelerometer-free fallback estimate
+    (``fallback`` true) the fallback's own ``fallback_rel_noise`` is used instead.
     """
 
     def __init__(
@@ -133,13 +134,23 @@ class DetectorBank:
         mu_high: float,
         z: float,
         sigma_floor: float = 0.005,
+        fallback_rel_noise: tuple[float, ...] | None = None,
     ) -> None:
         if len(windows_n) != len(rel_noise) or not windows_n:
             raise ValueError(
                 f"windows_n and rel_noise need the same non-zero length; got "
                 f"{len(windows_n)} and {len(rel_noise)}"
             )
+        if fallback_rel_noise is not None and len(fallback_rel_noise) != len(windows_n):
+            raise ValueError(
+                f"fallback_rel_noise needs {len(windows_n)} values; got {len(fallback_rel_noise)}"
+            )
         self.rel_noise = tuple(float(r) for r in rel_noise)
+        self.fallback_rel_noise = (
+            self.rel_noise
+            if fallback_rel_noise is None
+            else tuple(float(r) for r in fallback_rel_noise)
+        )
         self.mu_low = float(mu_low)
         self.detectors = [
             LikelihoodRatioDetector(n, mu_low, mu_high, threshold_for(n, z), sigma_floor)
@@ -151,24 +162,35 @@ class DetectorBank:
         for d in self.detectors:
             d.reset()
 
-    def step(self, y: float, vibration: float = 1.0) -> int:
+    def step(self, y: float, vibration: float = 1.0, fallback: bool = False) -> int:
         """One estimate and the vibration level in; LOW, UNDECIDED or HIGH out."""
+        rel = self.fallback_rel_noise if fallback else self.rel_noise
         states = [
             d.step(y, (r * self.mu_low * vibration) ** 2)
-            for d, r in zip(self.detectors, self.rel_noise, strict=True)
+            for d, r in zip(self.detectors, rel, strict=True)
         ]
         if LOW in states:
             return LOW
         return HIGH if states[-1] == HIGH else UNDECIDED
 
-    def run(self, y: np.ndarray, vibration: np.ndarray | None = None) -> np.ndarray:
+    def run(
+        self,
+        y: np.ndarray,
+        vibration: np.ndarray | None = None,
+        fallback: np.ndarray | None = None,
+    ) -> np.ndarray:
         """Arrays in; one state per sample, as :meth:`step`."""
         y = np.asarray(y, dtype=float)
         v = np.ones(y.size) if vibration is None else np.asarray(vibration, dtype=float)
+        fb = None if fallback is None else np.asarray(fallback, dtype=bool)
+        if fb is not None and not fb.any():
+            fb = None
         states = np.stack(
             [
-                d.run(y, (r * self.mu_low * v) ** 2)
-                for d, r in zip(self.detectors, self.rel_noise, strict=True)
+                d.run(y, ((r if fb is None else np.where(fb, rf, r)) * self.mu_low * v) ** 2)
+                for d, r, rf in zip(
+                    self.detectors, self.rel_noise, self.fallback_rel_noise, strict=True
+                )
             ]
         )
         out = np.where(states[-1] == HIGH, HIGH, UNDECIDED).astype(np.int8)

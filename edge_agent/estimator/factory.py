@@ -23,6 +23,10 @@ if TYPE_CHECKING:
 BQMF_K_DEFAULT = -1.0
 """BQMF bias (mu units) without a calibration: a mild variance correction."""
 
+FALLBACK = "fallback"
+"""Calibration entry of the accelerometer-free BQMF that the ``lms`` and ``xcorr`` chains
+switch to while the accelerometer is not trusted (its window is ``fallback_window_s``)."""
+
 SIGMA_DEFAULT = 0.03
 """Noise floor of the estimate (mu) for the detector without a calibration."""
 
@@ -52,7 +56,7 @@ def make_estimator(
     if calibration is None:
         scaling = MetaScaling(meta.vertical_load_n, rate)
         lat, xscale, k = 0.0, 0.0, BQMF_K_DEFAULT
-        corr = {m: (1.0, 0.0, SIGMA_DEFAULT) for m in METHODS}
+        corr = {m: (1.0, 0.0, SIGMA_DEFAULT) for m in (*METHODS, FALLBACK)}
     else:
         scaling = CalibratedScaling(calibration.a, calibration.b)
         lat, xscale, k = calibration.lateral_gain, calibration.xcorr_scale, calibration.bqmf_k
@@ -64,6 +68,9 @@ def make_estimator(
             )
             for m in METHODS
         }
+        # a calibration from before the fallback had its own entry: the BQMF's
+        fb = calibration.method(FALLBACK if FALLBACK in calibration.methods else "bqmf")
+        corr[FALLBACK] = (fb.gain, fb.offset, fb.sigma)
     core: Core
     if method == "lms":
         core = LmsCore(cfg, rate, lat)
@@ -75,14 +82,21 @@ def make_estimator(
         core = LowpassCore(cfg, rate)
     uses_accel = method in ("lms", "xcorr")
     # the fallback's lateral gain stays at the calibrated value (the main core adapts)
-    fallback = BqmfCore(cfg, rate, k, lat, adapt_lateral=False) if uses_accel else None
+    fallback = (
+        BqmfCore(cfg, rate, k, lat, adapt_lateral=False, window_s=cfg.fallback_window_s)
+        if uses_accel
+        else None
+    )
     windows = tuple(max(2, int(round(w * rate))) for w in cfg.detector_windows_s)
     rel = cfg.rel_noise_default
+    rel_fb = cfg.rel_noise_default
     vib_ref = cfg.vibration_ref_ms2
     if calibration is not None:
         fitted = calibration.method(method).rel_noise
         if len(fitted) == len(windows):
             rel = fitted
+        fitted_fb = calibration.method(FALLBACK).rel_noise
+        rel_fb = fitted_fb if len(fitted_fb) == len(windows) else rel
         if calibration.vibration_rms_ms2 > 0:
             vib_ref = calibration.vibration_rms_ms2
     detector = DetectorBank(
@@ -92,6 +106,7 @@ def make_estimator(
         mu_high=cfg.threshold_mu + cfg.hysteresis_mu,
         z=cfg.detector_z,
         sigma_floor=max(corr[method][2] * 0.1, 1e-3),
+        fallback_rel_noise=rel_fb,
     )
     vibration = VibrationLevel(
         rate, vib_ref, window_s=cfg.vibration_window_s, rolling_floor_ms2=cfg.rolling_floor_ms2
@@ -103,7 +118,7 @@ def make_estimator(
         core=core,
         correction=corr[method][:2],
         fallback=fallback,
-        fallback_correction=corr["bqmf"][:2],
+        fallback_correction=corr[FALLBACK][:2],
         detector=detector,
         vibration=vibration,
         cfg=cfg,

@@ -247,3 +247,24 @@ def test_lateral_canceller_learns_the_gain_from_steering() -> None:
     np.testing.assert_allclose(
         [lc2.step(a, b) for a, b in zip(d[:3000], x[:3000], strict=True)], out[:3000], rtol=1e-12
     )
+
+
+def test_bank_uses_the_fallback_noise_while_the_chain_falls_back() -> None:
+    from edge_agent.estimator.detector import DetectorBank
+
+    rng = np.random.default_rng(21)
+    small = np.where(np.arange(3000) < 1000, 0.85, 0.36) + 0.02 * rng.normal(size=3000)
+    fb = np.arange(3000) >= 1500
+    bank = DetectorBank(
+        (5, 25, 100), (0.1, 0.06, 0.04), 0.4, 0.5, z=2.0, fallback_rel_noise=(0.3, 0.3, 0.3)
+    )
+    states = bank.run(small, None, fb)
+    assert (states[1100:1500] == LOW).any()  # the main estimate's noise: significant
+    assert not (states[1600:] == LOW).any()  # the noisier fallback's: not
+    b2 = DetectorBank(
+        (5, 25, 100), (0.1, 0.06, 0.04), 0.4, 0.5, z=2.0, fallback_rel_noise=(0.3, 0.3, 0.3)
+    )
+    vib = rng.uniform(0.5, 2.0, size=3000)
+    stepped = [b2.step(y, v, f) for y, v, f in zip(small, vib, fb, strict=True)]
+    bank.reset()
+    np.testing.assert_array_equal(stepped, bank.run(small, vib, fb))

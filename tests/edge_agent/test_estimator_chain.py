@@ -149,3 +149,44 @@ def test_accelerometer_failure_falls_back_to_bqmf() -> None:
     ons = [sw.t - r["t"][0] for sw in out.switches if sw.on]
     assert len(ons) == 1 and 6.0 <= ons[0] < 6.4
     assert not np.isnan(out.mu[250:]).any()
+
+
+def _lift_offs(r: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The wheel leaves the road for 60 ms, five times: the force falls to its offset."""
+    r = {k: v.copy() for k, v in r.items()}
+    for t0 in (2.5, 3.5, 4.5, 5.5, 7.0):
+        k = int(t0 * RATE_HZ)
+        r["force"][k : k + 15] = 35.0 + 5.0 * np.random.default_rng(k).normal(size=15)
+    return r
+
+
+def test_wheel_lift_off_is_not_ice_and_the_gate_streams_like_the_batch() -> None:
+    from dataclasses import replace
+
+    from edge_agent.estimator import EstimatorConfig
+
+    r = _lift_offs(synthetic_run(8, seconds=10.0, ice=(20.0, 21.0)))
+    out = _run("lms", r, _calibration())
+    assert not [sw for sw in out.switches if sw.on]
+    # without the unloaded-wheel gate the same lift-offs look like ice
+    ungated = replace(EstimatorConfig(), unloaded_mu=0.0)
+    est = make_estimator("lms", Facts(), _calibration(), ungated)
+    raw = est.run(r["t"], r["force"], r["acc_vert"], r["acc_lat"], r["acc_long"])
+    assert [sw for sw in raw.switches if sw.on]
+    # step, run and chunks agree on the gated decision
+    est = make_estimator("lms", Facts(), _calibration(), replace(EstimatorConfig(), detector_z=0.8))
+    stepped = [
+        est.step(*vals)
+        for vals in zip(r["t"], r["force"], r["acc_vert"], r["acc_lat"], r["acc_long"], strict=True)
+    ]
+    est2 = make_estimator(
+        "lms", Facts(), _calibration(), replace(EstimatorConfig(), detector_z=0.8)
+    )
+    parts = [0, 625, 630, 1127, 1500]
+    low = []
+    for lo, hi in zip(parts, [*parts[1:], len(r["t"])], strict=True):
+        sl = slice(lo, hi)
+        low.append(
+            est2.run(r["t"][sl], r["force"][sl], r["acc_vert"][sl], r["acc_lat"][sl]).low_friction
+        )
+    np.testing.assert_array_equal([e.low_friction for e in stepped], np.concatenate(low))
