@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import os
+import time
 import tty
 from collections.abc import Iterator
 from pathlib import Path
@@ -75,10 +76,9 @@ def test_gps_over_a_pty_is_parsed_by_the_nmea_parser(pty_pair: tuple[int, str]) 
     sentences = nmea_pair(T0, 45.0, -93.2, 10.0, 0.0) + nmea_pair(T0 + 1, 45.0001, -93.2, 10.0, 0.0)
     os.write(master, ("\r\n".join(sentences) + "\r\n").encode())
     lines: list[str] = []
-    for _ in range(50):
+    deadline = time.monotonic() + 10.0  # a loaded machine may deliver the bytes late
+    while len(lines) < 4 and time.monotonic() < deadline:
         lines += gps.read()
-        if len(lines) >= 4:
-            break
     assert lines == sentences
     parser = NmeaParser()
     fixes = [f for line in lines for f in parser.feed(line)] + parser.flush()
