@@ -57,6 +57,17 @@ class ReplaySummary:
         return self.duration_s / self.cpu_s if self.cpu_s > 0 else float("inf")
 
 
+def _mu_lines(t: np.ndarray, mu: np.ndarray, lat: np.ndarray, lon: np.ndarray) -> list[str]:
+    """mu.csv rows ``t,mu,lat,lon`` in one pass (empty lat/lon where there is no fix)."""
+    no_fix = np.isnan(lat) | np.isnan(lon)
+    return [
+        f"{a:.3f},{m:.4f},,\n" if nf else f"{a:.3f},{m:.4f},{la:.7f},{lo:.7f}\n"
+        for a, m, la, lo, nf in zip(
+            t.tolist(), mu.tolist(), lat.tolist(), lon.tolist(), no_fix.tolist(), strict=True
+        )
+    ]
+
+
 def _fmt_pos(lat: np.ndarray, lon: np.ndarray) -> list[str]:
     return [
         "," if np.isnan(a) or np.isnan(o) else f"{a:.7f},{o:.7f}"
@@ -110,15 +121,7 @@ def replay_run(
             pick = np.arange(k0, n, decimate)
             pick = pick[~np.isnan(out.mu[pick])]
             pos = track.at_many(block.t[pick])
-            lines = [
-                f"{t:.3f},{m:.4f},{p}\n"
-                for t, m, p in zip(
-                    block.t[pick].tolist(),
-                    out.mu[pick].tolist(),
-                    _fmt_pos(pos.lat, pos.lon),
-                    strict=True,
-                )
-            ]
+            lines = _mu_lines(block.t[pick], out.mu[pick], pos.lat, pos.lon)
             mu_f.writelines(lines)
             summary.mu_rows += len(lines)
             if out.switches:
