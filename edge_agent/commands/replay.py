@@ -9,17 +9,12 @@ from rich.console import Console
 from tqdm import tqdm
 
 from edge_agent.calibration import CalibrationError, load_calibration
+from edge_agent.commands import fail
 from edge_agent.estimator import METHODS
 from edge_agent.replay import replay_run
 from edge_agent.runlog import SENSORS_FILE, RunLogError
 
 BYTES_PER_ROW = 42  # a sensors.csv row as the recorder writes it, for the progress estimate
-
-
-def fail(message: str) -> typer.Exit:
-    """Print ``error: message`` on stderr; the caller raises the returned Exit(2)."""
-    typer.echo(f"error: {message}", err=True)
-    return typer.Exit(code=2)
 
 
 def replay(

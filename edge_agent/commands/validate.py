@@ -8,7 +8,7 @@ import typer
 from rich.console import Console
 
 from edge_agent.calibration import CalibrationError
-from edge_agent.commands.replay import fail
+from edge_agent.commands import fail
 from edge_agent.estimator import METHODS
 from edge_agent.runlog import RunLogError
 
