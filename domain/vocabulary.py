@@ -8,6 +8,16 @@ MU_THRESHOLD_DEFAULT = 0.4
 """Friction coefficient below which the applicator is switched on (report §3.1)."""
 
 
+APPLICATOR_DELAY_S_DEFAULT = 0.387
+"""Applicator hardware delay, command to material on the road (s): fitted so that a
+zero-velocity applicator driven by the friction wheel covers patches up to 25 mph with
+the report's ~150 ms detection delay and L = 6 m (report §3.3-3.5, Fig 3.20)."""
+
+CONVENTIONAL_DROP_HEIGHT_M_DEFAULT = 1.35
+"""Fall height of a conventional spinner's material (m): fitted to the report's +20 ft
+lag at about 26 mph (§3.3); the material keeps the truck's speed while it falls."""
+
+
 class SegmentKind(StrEnum):
     """Kinds of treatment segment that get default applicator use (report §3.6)."""
 

@@ -31,7 +31,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from domain.vocabulary import ApplicatorKind
+from domain.vocabulary import APPLICATOR_DELAY_S_DEFAULT, ApplicatorKind
 from edge_agent.control.landing import DROP_HEIGHT_DEFAULT_M, LandingModel
 
 MPS_PER_MPH = 0.44704
@@ -47,7 +47,7 @@ class CoverageParams:
 
     wheel_to_applicator_m: float = 6.0
     detection_delay_s: float = 0.15
-    applicator_delay_s: float = 0.387
+    applicator_delay_s: float = APPLICATOR_DELAY_S_DEFAULT
     drop_height_m: float = DROP_HEIGHT_DEFAULT_M
     gps_error_m: float = 3.0
     lookahead_margin_m: float = 3.0

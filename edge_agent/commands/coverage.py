@@ -8,6 +8,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from domain.vocabulary import APPLICATOR_DELAY_S_DEFAULT, CONVENTIONAL_DROP_HEIGHT_M_DEFAULT
 from edge_agent.coverage import (
     CoverageParams,
     coverage_rows,
@@ -22,8 +23,12 @@ def coverage(
     out: Path = typer.Option(Path("coverage"), "--out", help="directory for coverage.md/.png"),
     wheel_to_applicator_m: float = typer.Option(6.0, min=0.0, help="L, wheel to applicator"),
     detection_delay_s: float = typer.Option(0.15, min=0.0, help="estimator latency"),
-    applicator_delay_s: float = typer.Option(0.387, min=0.0, help="applicator hardware delay"),
-    drop_height_m: float = typer.Option(1.35, min=0.0, help="conventional spinner height"),
+    applicator_delay_s: float = typer.Option(
+        APPLICATOR_DELAY_S_DEFAULT, min=0.0, help="applicator hardware delay"
+    ),
+    drop_height_m: float = typer.Option(
+        CONVENTIONAL_DROP_HEIGHT_M_DEFAULT, min=0.0, help="conventional spinner height"
+    ),
     gps_error_m: float = typer.Option(3.0, min=0.0, help="position error for look-ahead"),
     lookahead_margin_m: float = typer.Option(3.0, min=0.0, help="look-ahead switching margin"),
 ) -> None:

@@ -33,12 +33,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from domain.vocabulary import ApplicatorKind
+from domain.vocabulary import CONVENTIONAL_DROP_HEIGHT_M_DEFAULT, ApplicatorKind
 
 G_MS2 = 9.80665
 """Standard gravity, m/s²."""
 
-DROP_HEIGHT_DEFAULT_M = 1.35
+DROP_HEIGHT_DEFAULT_M = CONVENTIONAL_DROP_HEIGHT_M_DEFAULT
 """Fall height of a conventional spinner fitted to report §3.3 (20 ft at 26 mph)."""
 
 

@@ -32,7 +32,11 @@ from numpy.typing import NDArray
 from sqlalchemy import text
 from sqlalchemy.orm import Session
 
-from domain.vocabulary import ApplicatorKind
+from domain.vocabulary import (
+    APPLICATOR_DELAY_S_DEFAULT,
+    CONVENTIONAL_DROP_HEIGHT_M_DEFAULT,
+    ApplicatorKind,
+)
 from server.services import slippery_spots as spots_logic
 from server.services.route_geometry import LocalProjection
 
@@ -40,10 +44,6 @@ log = logging.getLogger(__name__)
 
 SNAP_TOLERANCE_M = 15.0
 """an observation farther than this from every piece of a route is not on that route"""
-APPLICATOR_DELAY_S = 0.387
-"""applicator hardware delay (command to material on the road), report §3.3 (as the agent)"""
-CONVENTIONAL_DROP_HEIGHT_M = 1.35
-"""spinner fall height fitted to report §3.3's +20 ft at 26 mph (as the agent's landing model)"""
 MAX_STEP_M = 100.0
 """consecutive observations farther apart than this are a gap, not distance driven"""
 _G_MS2 = 9.80665
@@ -63,8 +63,8 @@ class RunGeometry:
         truck's speed (so it lands that much further forward; report §3.3, Fig 3.14)."""
         fall = 0.0
         if self.applicator_kind is ApplicatorKind.CONVENTIONAL:
-            fall = math.sqrt(2 * CONVENTIONAL_DROP_HEIGHT_M / _G_MS2)
-        return APPLICATOR_DELAY_S + fall
+            fall = math.sqrt(2 * CONVENTIONAL_DROP_HEIGHT_M_DEFAULT / _G_MS2)
+        return APPLICATOR_DELAY_S_DEFAULT + fall
 
 
 @dataclass
