@@ -53,17 +53,8 @@ from server.services import trucks as truck_service  # noqa: E402
 from server.services import users as user_service  # noqa: E402
 from server.services.copy_format import ewkb_point_hex  # noqa: E402
 from server.settings import Settings  # noqa: E402
+from tests.chromium import CHROMIUM, CHROMIUM_ARGS  # noqa: E402
 
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-]
 LAT0, LON0 = 44.90, -93.30  # south-west corner of the grid (Twin Cities)
 M_PER_DEG_LAT = 111_195.0
 PASSWORD = "bench-password-1"

@@ -25,18 +25,8 @@ from playwright.sync_api import Browser, ConsoleMessage, Page, Request, Response
 from server.app import create_app
 from server.settings import Settings
 from tests.browser.seed import PASSWORD, Seeded, seed, seed_route
+from tests.chromium import CHROMIUM, CHROMIUM_ARGS
 from tests.postgis import PostgisServer, fresh_database
-
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-]
 
 
 @pytest.fixture(scope="session")

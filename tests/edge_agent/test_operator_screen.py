@@ -13,25 +13,16 @@ from playwright.sync_api import Page, expect
 from edge_agent.control import ManualMode
 from edge_agent.operator_screen import OperatorScreen
 from edge_agent.runtime.route import package_geojson, parse_package
+from tests.chromium import CHROMIUM, CHROMIUM_ARGS
 from tests.edge_agent.test_runtime import Rig, drive, rig
 from tests.edge_agent.test_runtime_data import Drive, package
-
-CHROMIUM_ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-]
 
 
 @pytest.fixture(scope="session")
 def browser_type_launch_args(browser_type_launch_args: dict[str, Any]) -> dict[str, Any]:
     return {
         **browser_type_launch_args,
-        "executable_path": "/usr/bin/chromium",
+        "executable_path": CHROMIUM,
         "args": CHROMIUM_ARGS,
     }
 
