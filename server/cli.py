@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import typer
 from rich.console import Console
@@ -10,7 +11,11 @@ from rich.console import Console
 from server.settings import Settings, get_settings
 
 if TYPE_CHECKING:
+    from pydantic import BaseModel
     from sqlalchemy.orm import Session
+
+M = TypeVar("M", bound="BaseModel")
+R = TypeVar("R")
 
 app = typer.Typer(help="Fleet server for snowplow friction mapping.", no_args_is_help=True)
 db_app = typer.Typer(help="Database: embedded cluster and migrations.", no_args_is_help=True)
@@ -102,6 +107,32 @@ def _migrated_session(settings: Settings) -> Session:
     return make_session_factory(make_engine(url, pool_size=1))()
 
 
+def _validated(model: type[M], data: dict[str, Any]) -> M:
+    """``model`` built from command-line values; exit 2 naming each bad field."""
+    from pydantic import ValidationError
+
+    try:
+        return model.model_validate(data)
+    except ValidationError as exc:
+        for err in exc.errors(include_url=False):
+            console.print(f"[red]error:[/red] {'.'.join(map(str, err['loc']))}: {err['msg']}")
+        raise typer.Exit(2) from None
+
+
+def _call_service(service: Callable[[Session, M], R], data: M) -> R:
+    """Run a service on the migrated database; exit 1 with its message on a domain error."""
+    from server.errors import DomainError
+
+    session = _migrated_session(get_settings())
+    try:
+        return service(session, data)
+    except DomainError as exc:
+        console.print(f"[red]error:[/red] {exc.detail}")
+        raise typer.Exit(1) from None
+    finally:
+        session.close()
+
+
 @user_app.command("create-admin")
 def user_create_admin(
     username: str = typer.Option("admin", help="log-in name"),
@@ -110,27 +141,12 @@ def user_create_admin(
     ),
 ) -> None:
     """Create an admin account (the first one, or another)."""
-    from pydantic import ValidationError
-
-    from server.errors import DomainError
     from server.models import Role
     from server.schemas.users import UserCreate
     from server.services.users import create_user
 
-    try:
-        data = UserCreate(username=username, password=password, role=Role.ADMIN)
-    except ValidationError as exc:
-        for err in exc.errors(include_url=False):
-            console.print(f"[red]error:[/red] {'.'.join(map(str, err['loc']))}: {err['msg']}")
-        raise typer.Exit(2) from None
-    session = _migrated_session(get_settings())
-    try:
-        user = create_user(session, data)
-    except DomainError as exc:
-        console.print(f"[red]error:[/red] {exc.detail}")
-        raise typer.Exit(1) from None
-    finally:
-        session.close()
+    data = _validated(UserCreate, {"username": username, "password": password, "role": Role.ADMIN})
+    user = _call_service(create_user, data)
     console.print(f"admin {user.username!r} created (id {user.id})")
 
 
@@ -143,32 +159,18 @@ def truck_create(
     applicator_kind: str = typer.Option("zero_velocity", help="zero_velocity or conventional"),
 ) -> None:
     """Create a truck and print its upload token (shown this once; only its hash is kept)."""
-    from pydantic import ValidationError
-
-    from server.errors import DomainError
     from server.schemas.trucks import TruckCreate
     from server.services.trucks import create_truck
 
-    try:
-        data = TruckCreate.model_validate(
-            {
-                "name": name,
-                "wheel_to_applicator_m": wheel_to_applicator_m,
-                "applicator_kind": applicator_kind,
-            }
-        )
-    except ValidationError as exc:
-        for err in exc.errors(include_url=False):
-            console.print(f"[red]error:[/red] {'.'.join(map(str, err['loc']))}: {err['msg']}")
-        raise typer.Exit(2) from None
-    session = _migrated_session(get_settings())
-    try:
-        created = create_truck(session, data)
-    except DomainError as exc:
-        console.print(f"[red]error:[/red] {exc.detail}")
-        raise typer.Exit(1) from None
-    finally:
-        session.close()
+    data = _validated(
+        TruckCreate,
+        {
+            "name": name,
+            "wheel_to_applicator_m": wheel_to_applicator_m,
+            "applicator_kind": applicator_kind,
+        },
+    )
+    created = _call_service(create_truck, data)
     console.print(f"truck {created.name!r} created (id {created.id}); its token (shown once):")
     typer.echo(created.token)
 
