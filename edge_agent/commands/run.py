@@ -78,12 +78,17 @@ def run(
                 save_recording=_saver(agent, cfg),
             )
         except OSError as exc:
-            typer.echo(
-                f"error: operator screen on {cfg.screen.host}:{cfg.screen.port}: {exc}", err=True
+            # The screen is an aid to the driver; estimation, applicator control,
+            # recording and upload must not stop because its port is taken.
+            message = (
+                f"warning: operator screen on {cfg.screen.host}:{cfg.screen.port} "
+                f"not started ({exc}); driving without it"
             )
-            raise typer.Exit(2) from None
-        screen.start()
-        typer.echo(f"operator screen: {screen.url}")
+            typer.echo(message, err=True)
+            logging.getLogger("edge_agent.screen").warning(message)
+        else:
+            screen.start()
+            typer.echo(f"operator screen: {screen.url}")
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     agent.start()

@@ -135,6 +135,8 @@ class DemoTruck:
     calibration: Path | None = None
     process: subprocess.Popen[bytes] | None = None
     drives: int = 0
+    restart_at: float | None = None
+    """Monotonic time of the next start after a failed drive; None when none is pending."""
     log_path: Path = field(init=False)
 
     def __post_init__(self) -> None:
@@ -180,6 +182,15 @@ class DemoTruck:
         )
         log.close()
         self.drives += 1
+        self.restart_at = None
+
+    def log_tail(self, lines: int = 8) -> str:
+        """The last lines of this truck's agent log (why a drive failed)."""
+        try:
+            text = self.log_path.read_text(errors="replace")
+        except OSError:
+            return "(no log)"
+        return "\n".join(text.splitlines()[-lines:])
 
     def poll(self) -> int | None:
         return None if self.process is None else self.process.poll()

@@ -25,6 +25,9 @@ from server.demo.seed import DEMO_LOGINS, seed_demo
 from server.demo.world import ROUTES
 from server.migrate import upgrade
 
+RESTART_BACKOFF_S = 5.0
+"""A truck whose agent failed is restarted after this long (not in a tight loop)."""
+
 
 @dataclass(frozen=True)
 class DemoOptions:
@@ -149,14 +152,18 @@ def _supervise(
     while opts.duration_s is None or time.monotonic() - started < opts.duration_s:
         if server is not None and server.poll() is not None:
             raise RuntimeError(f"the server exited (code {server.returncode}); see server.log")
+        now = time.monotonic()
         for truck in fleet:
             code = truck.poll()
             if code is None:
                 continue
-            if code != 0:
+            if code != 0 and truck.restart_at is None:
                 console.print(
                     f"[yellow]truck {truck.route.truck_id} agent exited with {code}; "
-                    f"see {truck.log_path}; restarting[/yellow]"
+                    f"restarting in {RESTART_BACKOFF_S:.0f} s. {truck.log_path} ends:[/yellow]"
                 )
-            truck.start()
+                console.print(truck.log_tail(), markup=False, highlight=False)
+                truck.restart_at = now + RESTART_BACKOFF_S
+            if truck.restart_at is None or now >= truck.restart_at:
+                truck.start()
         time.sleep(1.0)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import os
 import shutil
 import signal
+import socket
 import subprocess
 import sys
 import tempfile
@@ -18,12 +19,55 @@ import httpx
 import pytest
 from playwright.sync_api import Browser, expect
 
-from tests.browser.conftest import LiveServer, _free_port, open_guarded_page
+from tests.browser.conftest import LiveServer, open_guarded_page
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
 TRUCKS = ("plow-102", "plow-104")  # the demo's first two trucks: both reach ice within ~70 s
 WAIT_S = 180.0
+
+
+def _distinct_free_ports(n: int, *, consecutive_last: int) -> list[int]:
+    """``n`` different free loopback ports; the last one starts a free run of
+    ``consecutive_last`` ports (the trucks' cab screens take base, base+1, ...).
+
+    Every socket stays bound until all are chosen, so the kernel cannot hand the same
+    port out twice (a truck whose screen port collided with the database's would never
+    report)."""
+    held: list[socket.socket] = []
+    try:
+        while len(held) < n - 1:
+            s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+            s.bind(("127.0.0.1", 0))
+            held.append(s)
+        for base in range(20_000, 30_000, consecutive_last):
+            block = []
+            try:
+                for port in range(base, base + consecutive_last):
+                    s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+                    block.append(s)
+                    s.bind(("127.0.0.1", port))
+            except OSError:
+                for s in block:
+                    s.close()
+                continue
+            held.extend(block)
+            break
+        ports = [int(s.getsockname()[1]) for s in held]
+        return ports[:n]
+    finally:
+        for s in held:
+            s.close()
+
+
+def _diagnostics(data_dir: Path) -> str:
+    """The demo's output and the end of each truck's agent log, for a failure message."""
+    parts = []
+    for path in [data_dir / "demo.out", *sorted(data_dir.rglob("agent.log"))]:
+        if path.exists():
+            tail = "\n".join(path.read_text(errors="replace").splitlines()[-15:])
+            parts.append(f"--- {path.relative_to(data_dir)}\n{tail}")
+    return "\n".join(parts)
 
 
 def _processes_mentioning(text: str) -> list[str]:
@@ -35,9 +79,9 @@ def _processes_mentioning(text: str) -> list[str]:
 def demo() -> Iterator[tuple[str, subprocess.Popen[bytes], Path]]:
     data_dir = Path(tempfile.mkdtemp(prefix="fm-demo-"))
     os.chmod(data_dir, 0o755)  # the embedded cluster runs as the postgres user
-    port = _free_port()
+    port, db_port, screen_port = _distinct_free_ports(3, consecutive_last=len(TRUCKS))
     env = {k: v for k, v in os.environ.items() if k not in ("DATABASE_URL", "TEST_DATABASE_URL")}
-    env |= {"FRICTIONMAP_DATA_DIR": str(data_dir), "FRICTIONMAP_LOCAL_DB_PORT": str(_free_port())}
+    env |= {"FRICTIONMAP_DATA_DIR": str(data_dir), "FRICTIONMAP_LOCAL_DB_PORT": str(db_port)}
     script = Path(sys.executable).with_name("frictionmap")
     log = (data_dir / "demo.out").open("wb")
     proc = subprocess.Popen(
@@ -49,7 +93,7 @@ def demo() -> Iterator[tuple[str, subprocess.Popen[bytes], Path]]:
             "--port",
             str(port),
             "--screen-port",
-            str(_free_port()),
+            str(screen_port),
             "--duration-s",
             str(WAIT_S + 120),
         ],
@@ -100,7 +144,10 @@ def _wait_for(base: str, proc: subprocess.Popen[bytes], data_dir: Path) -> dict[
         if set(TRUCKS) <= state["reported"] and state["spots"]:
             return state
         time.sleep(3)
-    raise AssertionError(f"demo data did not arrive in {WAIT_S:.0f} s: {state}")
+    summary = {"reported": state.get("reported"), "spots": len(state.get("spots", []))}
+    raise AssertionError(
+        f"demo data did not arrive in {WAIT_S:.0f} s: {summary}\n{_diagnostics(data_dir)}"
+    )
 
 
 def test_demo_stack_end_to_end(
