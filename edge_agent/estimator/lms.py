@@ -28,6 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from edge_agent.estimator.kernels import lms4_loop
+
 
 @dataclass
 class LmsOutput:
@@ -159,105 +161,81 @@ class LmsCanceller:
         extra: tuple[np.ndarray, ...] = (),
     ) -> LmsOutput:
         """Run over arrays; the same numbers as calling :meth:`step` per sample."""
-        d_list = np.asarray(d, dtype=float).tolist()
-        u_list = np.asarray(u, dtype=float).tolist()
-        n = len(d_list)
-        x_list = [0.0] * n if x is None else np.asarray(x, dtype=float).tolist()
-        adapt_list = [True] * n if adapt is None else np.asarray(adapt, dtype=bool).tolist()
+        d_arr = np.ascontiguousarray(d, dtype=float)
+        u_arr = np.ascontiguousarray(u, dtype=float)
+        n = len(d_arr)
+        x_arr = np.zeros(n) if x is None else np.ascontiguousarray(x, dtype=float)
+        adapt_arr = np.ones(n, bool) if adapt is None else np.ascontiguousarray(adapt, dtype=bool)
         if len(extra) != self.n_extra:
             raise ValueError(f"expected {self.n_extra} extra references; got {len(extra)}")
-        ex = [np.asarray(e, dtype=float).tolist() for e in extra]
-        ex += [[0.0] * n for _ in range(2 - len(ex))]
-        bias_out = [0.0] * n
-        err_out = [0.0] * n
+        ex = [np.ascontiguousarray(e, dtype=float) for e in extra]
+        ex += [np.zeros(n) for _ in range(2 - len(ex))]
+        bias_out = np.zeros(n)
+        err_out = np.zeros(n)
         k0 = 0
         if not self._started and n:
-            first = tuple(e[0] for e in ex[: self.n_extra])
+            first = tuple(float(e[0]) for e in ex[: self.n_extra])
             bias_out[0], err_out[0] = self.step(
-                d_list[0], u_list[0], x_list[0], adapt_list[0], first
+                float(d_arr[0]), float(u_arr[0]), float(x_arr[0]), bool(adapt_arr[0]), first
             )
             k0 = 1
         if self.n_taps == 4:
-            self._run4(d_list, u_list, x_list, adapt_list, bias_out, err_out, k0, ex[0], ex[1])
+            self._run4(d_arr, u_arr, x_arr, adapt_arr, bias_out, err_out, k0, ex[0], ex[1])
         else:
             step = self.step
             for k in range(k0, n):
                 bias_out[k], err_out[k] = step(
-                    d_list[k],
-                    u_list[k],
-                    x_list[k],
-                    adapt_list[k],
-                    tuple(e[k] for e in ex[: self.n_extra]),
+                    float(d_arr[k]),
+                    float(u_arr[k]),
+                    float(x_arr[k]),
+                    bool(adapt_arr[k]),
+                    tuple(float(e[k]) for e in ex[: self.n_extra]),
                 )
-        return LmsOutput(np.array(bias_out), np.array(err_out))
+        return LmsOutput(bias_out, err_out)
 
     def _run4(
         self,
-        d: list[float],
-        u: list[float],
-        x: list[float],
-        adapt: list[bool],
-        bias_out: list[float],
-        err_out: list[float],
+        d: np.ndarray,
+        u: np.ndarray,
+        x: np.ndarray,
+        adapt: np.ndarray,
+        bias_out: np.ndarray,
+        err_out: np.ndarray,
         k0: int,
-        ex0: list[float],
-        ex1: list[float],
+        ex0: np.ndarray,
+        ex1: np.ndarray,
     ) -> None:
-        """:meth:`step` unrolled for 4 taps, the same operations in the same order."""
+        """:meth:`step` for 4 taps in the compiled loop (the same operations, same order)."""
         if k0 >= len(d):
             return
-        w0, w1, w2, w3 = self.weights
-        we0, we1 = (self.extra_weights + [0.0, 0.0])[:2]
-        n_extra = self.n_extra
-        sp = self.tap_spacing
         span = self._span
         # the last span-1 references (oldest first), then the new ones
-        ext = self._u[::-1][1:] + u[k0:]
-        bias, lat = self.bias, self.lateral_gain
-        rho, rho_b, rho_x, eps = self.step_size, self.bias_step, self.lateral_step, self.eps
-        normalized = self.normalized
-        for k in range(k0, len(d)):
-            j = k - k0 + span - 1
-            u0 = ext[j]
-            u1 = ext[j - sp]
-            u2 = ext[j - 2 * sp]
-            u3 = ext[j - 3 * sp]
-            xk = x[k]
-            y = bias + lat * xk
-            y += w0 * u0
-            y += w1 * u1
-            y += w2 * u2
-            y += w3 * u3
-            e0 = ex0[k]
-            e1 = ex1[k]
-            y += we0 * e0
-            y += we1 * e1
-            e = d[k] - y
-            if adapt[k]:
-                g = rho * e
-                if normalized:
-                    p = eps
-                    p += u0 * u0
-                    p += u1 * u1
-                    p += u2 * u2
-                    p += u3 * u3
-                    p += e0 * e0
-                    p += e1 * e1
-                    g = g / p
-                w0 += g * u0
-                w1 += g * u1
-                w2 += g * u2
-                w3 += g * u3
-                if n_extra:
-                    we0 += g * e0
-                    if n_extra == 2:
-                        we1 += g * e1
-            if rho_x:
-                lat += rho_x * xk * e / (eps + xk * xk)
-            bias += rho_b * e
-            bias_out[k] = bias
-            err_out[k] = e
-        self.weights = [w0, w1, w2, w3]
-        self.extra_weights = [we0, we1][:n_extra]
-        self._u = ext[::-1][:span]
-        self.bias, self.lateral_gain = bias, lat
+        ext = np.concatenate([np.array(self._u[::-1][1:], dtype=float), u[k0:]])
+        state = np.array(
+            [*self.weights, *(self.extra_weights + [0.0, 0.0])[:2], self.bias, self.lateral_gain]
+        )
+        lms4_loop(
+            d,
+            ext,
+            x,
+            adapt,
+            ex0,
+            ex1,
+            bias_out,
+            err_out,
+            k0,
+            span,
+            self.tap_spacing,
+            self.n_extra,
+            self.normalized,
+            state,
+            self.step_size,
+            self.bias_step,
+            self.lateral_step,
+            self.eps,
+        )
+        values = state.tolist()
+        self.weights = values[0:4]
+        self.extra_weights = values[4:6][: self.n_extra]
+        self.bias, self.lateral_gain = values[6], values[7]
+        self._u = ext[::-1][:span].tolist()

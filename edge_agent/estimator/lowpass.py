@@ -7,8 +7,21 @@ and 0.5 Hz as the slow baseline it compares against (§2.11, Fig. 2.17-2.18).
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from scipy import signal
+
+
+@functools.lru_cache(maxsize=64)
+def _butter_design(
+    order: int, cutoff_hz: float, sample_rate_hz: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Butterworth sections and their unit-step initial state, designed once per set of
+    parameters (every truck chain uses the same few filters); callers copy them."""
+    sos = signal.butter(order, cutoff_hz, btype="low", fs=sample_rate_hz, output="sos")
+    zi_unit = signal.sosfilt_zi(sos)
+    return sos, zi_unit
 
 
 class ButterworthLowpass:
@@ -36,10 +49,9 @@ class ButterworthLowpass:
             )
         self.cutoff_hz = float(cutoff_hz)
         self.sample_rate_hz = float(sample_rate_hz)
-        self.sos: np.ndarray = signal.butter(
-            order, cutoff_hz, btype="low", fs=sample_rate_hz, output="sos"
-        )
-        self._zi_unit: np.ndarray = signal.sosfilt_zi(self.sos)
+        sos, zi_unit = _butter_design(order, self.cutoff_hz, self.sample_rate_hz)
+        self.sos: np.ndarray = sos.copy()
+        self._zi_unit: np.ndarray = zi_unit.copy()
         self._zi: np.ndarray | None = None
         self._coef = [tuple(float(c) for c in row) for row in self.sos]
         self._state: list[list[float]] = []

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from edge_agent.estimator.kernels import lateral_gain_loop
 from edge_agent.estimator.lowpass import ButterworthLowpass
 
 
@@ -81,25 +82,14 @@ class LateralCanceller:
         x = np.asarray(x, dtype=float)
         if not self.step_size:
             return np.asarray(d - self.gain * x)
-        ds = self._lp_d.run(d).tolist()
-        xs = self._lp_x.run(x).tolist()
-        n = len(ds)
-        gains = [0.0] * n
-        # :meth:`_adapt` inlined (same operations, same order) for the batch path
-        k_gain, base = self.gain, self._base
-        rho, clip, eps2, beta = self.step_size, self.r_clip, self.x_eps2, self.beta
-        for i in range(n):
-            gains[i] = k_gain
-            xi = xs[i]
-            c = ds[i] - k_gain * xi
-            if base is None:
-                base = c
-            r = c - base
-            if r > clip:
-                r = clip
-            elif r < -clip:
-                r = -clip
-            base += beta * (c - base)
-            k_gain = k_gain + rho * xi * r / (eps2 + xi * xi)
-        self.gain, self._base = k_gain, base
-        return np.asarray(d - np.array(gains) * x)
+        ds = self._lp_d.run(d)
+        xs = self._lp_x.run(x)
+        gains = np.zeros(len(ds))
+        has_base = self._base is not None
+        state = np.array([self.gain, self._base if self._base is not None else 0.0])
+        lateral_gain_loop(
+            ds, xs, gains, state, has_base, self.step_size, self.r_clip, self.x_eps2, self.beta
+        )
+        if len(ds):
+            self.gain, self._base = float(state[0]), float(state[1])
+        return np.asarray(d - gains * x)

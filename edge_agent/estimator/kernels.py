@@ -1,0 +1,124 @@
+"""Compiled inner loops of the batch paths (numba), one per recursive stage.
+
+A recursive filter such as LMS cannot be vectorised: sample n's weights depend on
+sample n-1's error. The batch paths therefore run these loops, compiled by numba,
+which perform exactly the operations of the stage's pure-Python :meth:`step` in the
+same order (no ``fastmath``: no reassociation, no fused multiply-add), so the batch
+output equals the streaming output bit for bit (tests/edge_agent/test_estimator_*).
+
+Compiled on first use and cached beside this file (``cache=True``), so a truck pays
+the compile once per installation, not per run.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True, nogil=True)
+def lms4_loop(
+    d: np.ndarray,
+    ext: np.ndarray,
+    x: np.ndarray,
+    adapt: np.ndarray,
+    ex0: np.ndarray,
+    ex1: np.ndarray,
+    bias_out: np.ndarray,
+    err_out: np.ndarray,
+    k0: int,
+    span: int,
+    sp: int,
+    n_extra: int,
+    normalized: bool,
+    state: np.ndarray,
+    rho: float,
+    rho_b: float,
+    rho_x: float,
+    eps: float,
+) -> None:
+    """:meth:`LmsCanceller.step` for 4 taps over ``d[k0:]`` (eq. 2.6, 2.7, 2.14).
+
+    ``ext`` holds the last ``span - 1`` references (oldest first) then ``u[k0:]``;
+    ``state`` is ``[w0, w1, w2, w3, we0, we1, bias, lateral_gain]``, updated in place.
+    """
+    w0, w1, w2, w3 = state[0], state[1], state[2], state[3]
+    we0, we1, bias, lat = state[4], state[5], state[6], state[7]
+    for k in range(k0, d.shape[0]):
+        j = k - k0 + span - 1
+        u0 = ext[j]
+        u1 = ext[j - sp]
+        u2 = ext[j - 2 * sp]
+        u3 = ext[j - 3 * sp]
+        xk = x[k]
+        y = bias + lat * xk
+        y += w0 * u0
+        y += w1 * u1
+        y += w2 * u2
+        y += w3 * u3
+        e0 = ex0[k]
+        e1 = ex1[k]
+        y += we0 * e0
+        y += we1 * e1
+        e = d[k] - y
+        if adapt[k]:
+            g = rho * e
+            if normalized:
+                p = eps
+                p += u0 * u0
+                p += u1 * u1
+                p += u2 * u2
+                p += u3 * u3
+                p += e0 * e0
+                p += e1 * e1
+                g = g / p
+            w0 += g * u0
+            w1 += g * u1
+            w2 += g * u2
+            w3 += g * u3
+            if n_extra:
+                we0 += g * e0
+                if n_extra == 2:
+                    we1 += g * e1
+        if rho_x:
+            lat += rho_x * xk * e / (eps + xk * xk)
+        bias += rho_b * e
+        bias_out[k] = bias
+        err_out[k] = e
+    state[0], state[1], state[2], state[3] = w0, w1, w2, w3
+    state[4], state[5], state[6], state[7] = we0, we1, bias, lat
+
+
+@njit(cache=True, nogil=True)
+def lateral_gain_loop(
+    ds: np.ndarray,
+    xs: np.ndarray,
+    gains: np.ndarray,
+    state: np.ndarray,
+    has_base: bool,
+    rho: float,
+    clip: float,
+    eps2: float,
+    beta: float,
+) -> None:
+    """:meth:`LateralCanceller._adapt` over the slow-band arrays ``ds``, ``xs`` (§2.12).
+
+    Writes the gain in force before each sample to ``gains``; ``state`` is
+    ``[gain, baseline]`` (the baseline unset when ``has_base`` is false), updated in place.
+    """
+    k_gain, base = state[0], state[1]
+    for i in range(ds.shape[0]):
+        gains[i] = k_gain
+        xi = xs[i]
+        c = ds[i] - k_gain * xi
+        if not has_base:
+            base = c
+            has_base = True
+        r = c - base
+        if r > clip:
+            r = clip
+        elif r < -clip:
+            r = -clip
+        base += beta * (c - base)
+        k_gain = k_gain + rho * xi * r / (eps2 + xi * xi)
+    state[0], state[1] = k_gain, base
