@@ -108,6 +108,10 @@ def step_times_us(method: str, block: SensorBlock, n: int, cpu: bool) -> np.ndar
     return out / 1000.0
 
 
+def _columns(block: SensorBlock) -> tuple[np.ndarray, ...]:
+    return (block.t, block.force_lat_n, block.acc_vert_ms2, block.acc_lat_ms2)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--minutes", type=float, default=10.0)
@@ -122,6 +126,12 @@ def main() -> None:
         with RunWriter(run_dir, meta()) as w:
             w.sensors.write_block(block)
             w.gps.write_all(nmea(T0, int(duration_s)))
+        # the first use of the compiled loops in a process loads them from numba's cache
+        # (or compiles them once per installation): measured apart, as a truck pays it
+        # once at start and then runs for hours
+        t0 = time.process_time()
+        make_estimator("lms", meta(), None).run(*(c[:250] for c in _columns(block)))
+        first_use_s = time.process_time() - t0
         for method in METHODS:
             summary = replay_run(run_dir, Path(tmp) / f"out-{method}", method=method)
             est = make_estimator(method, meta(), None)
@@ -149,6 +159,9 @@ def main() -> None:
         f"{platform.machine()}, Python {platform.python_version()}, one core.",
         "",
         f"Load average while measuring: {os.getloadavg()[0]:.1f} (2 cores, shared).",
+        "",
+        f"First use of the compiled estimator loops in a process (numba cache load, or the "
+        f"one-time compile): {first_use_s:.2f} s CPU, not in the figures below.",
         "",
         "| method | replay, x real time (CPU) | replay, x real time (wall) "
         "| estimator only, x real time (CPU) | step() p50 CPU [us] | step() p99 CPU [us] "
