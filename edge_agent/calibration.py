@@ -238,11 +238,17 @@ def _lstsq(cols: list[np.ndarray], y: np.ndarray) -> np.ndarray:
 
 
 def _affine(raw: np.ndarray, target: np.ndarray) -> tuple[float, float, float]:
-    """target ~ gain * raw + offset on finite samples; (gain, offset, residual std)."""
+    """The correction ``target ~ gain * raw + offset``; (gain, offset, residual std).
+
+    Fitted the classical-calibration way round: ``raw ~ g target + o`` by least squares
+    (the noise is in the estimate, the labels are exact), then inverted, gain = 1/g.
+    Regressing the labels on the noisy estimate instead would shrink the gain by the
+    estimate's noise share (regression dilution) and bias high mu low on rough roads.
+    """
     ok = np.isfinite(raw) & np.isfinite(target)
     if np.ptp(target[ok]) > 0.05:
-        gain, offset = _lstsq([raw[ok], np.ones(int(ok.sum()))], target[ok])
-        gain = float(np.clip(gain, 0.5, 2.0))
+        slope, _ = _lstsq([target[ok], np.ones(int(ok.sum()))], raw[ok])
+        gain = float(np.clip(1.0 / slope if slope > 0 else 2.0, 0.5, 2.0))
     else:  # one friction level only: a pure offset
         gain = 1.0
     offset = float(np.mean(target[ok] - gain * raw[ok]))

@@ -250,7 +250,9 @@ class FrictionEstimator:
         self._t_prev: float | None = None
         self._force_hold: float | None = None
         self._state = UNDECIDED
-        self._warm_n = max(0, int(round(cfg.warmup_s * sample_rate_hz)))
+        # samples without a decision: longer at start (the adaptive taps begin at zero)
+        # than after a gap (the taps are kept; only the windows refill)
+        self._warm_n = max(0, int(round(cfg.startup_s * sample_rate_hz)))
         self._since_reset = 0  # samples since the start or the last gap
         self.gaps = 0
         self._unloaded_n = max(1, int(round(cfg.unloaded_hold_s * sample_rate_hz)))
@@ -259,6 +261,7 @@ class FrictionEstimator:
     def _reset_filters(self) -> None:
         self.gaps += 1
         self._since_reset = 0
+        self._warm_n = max(0, int(round(self.cfg.warmup_s * self.sample_rate_hz)))
         self.scaling.reset()
         self.core.reset()
         if self.fallback is not None:

@@ -35,7 +35,7 @@ class EstimatorConfig:
     bqmf_window_s: float = 0.1
     fallback_window_s: float = 0.05  # the BQMF that stands in while the accelerometer fails
     detector_windows_s: tuple[float, ...] = (0.02, 0.05, 0.1, 0.2, 0.4)
-    detector_z: float = 1.4  # deviation in noise sigmas that eq. 2.17's threshold stands for
+    detector_z: float = 1.7  # deviation in noise sigmas that eq. 2.17's threshold stands for
     rel_noise_default: tuple[float, ...] = (0.10, 0.09, 0.08, 0.07, 0.06)
     vibration_window_s: float = 0.5
     vibration_ref_ms2: float = 3.0  # accelerometer RMS the noise model refers to, uncalibrated
@@ -47,6 +47,7 @@ class EstimatorConfig:
     hysteresis_mu: float = 0.1
     min_on_s: float = 0.5
     gap_s: float = 0.1  # a larger jump in sample time restarts the filters
-    warmup_s: float = 0.4  # no decision until the windows are full, at start and after a gap
+    warmup_s: float = 0.4  # no decision after a gap until the windows are full again
+    startup_s: float = 1.0  # no decision at start: the LMS taps converge from zero (~1/rho)
     health_stuck_s: float = 0.5
     health_recover_s: float = 1.0

@@ -218,6 +218,15 @@ def plot_onset(res: ScenarioResult, png: Path) -> bool:
     return True
 
 
+FALSE_ALARM_SCENARIOS = (
+    "black_ice_vs_wet",
+    "weaving_dry",
+    "accel_brake_0_30_0",
+    "rough_road_bumps_45mph",
+)
+"""The scenarios the issue's zero-false-alarm target names: wet, weaving, accel/decel, rough."""
+
+
 @dataclass(frozen=True)
 class Summary:
     """The issue's targets, measured over the whole library."""
@@ -366,6 +375,15 @@ def render_markdown(
     med, p90 = _pct(s.lms_latencies_s, 50), _pct(s.lms_latencies_s, 90)
     low_med = _pct(s.lowpass_latencies_s, 50)
     fa_total = sum(s.false_alarms_by_scenario.values())
+    fa_target = sum(s.false_alarms_by_scenario.get(name, 0) for name in FALSE_ALARM_SCENARIOS)
+    others = {
+        k: v for k, v in s.false_alarms_by_scenario.items() if v and k not in FALSE_ALARM_SCENARIOS
+    }
+    fa_elsewhere = f" ({', '.join(f'{k}: {v}' for k, v in others.items())})" if others else ""
+    worst_mae = max(
+        (r.methods["lms"].score.steady_mae for r in results if "lms" in r.methods),
+        default=float("nan"),
+    )
 
     def met(ok: bool) -> str:
         return "met" if ok else "**not met**"
@@ -388,9 +406,11 @@ def render_markdown(
         f"(n = {len(s.lms_latencies_s)}) | {met(med <= 0.100)} |",
         f"| p90 latency <= 150 ms | {_fmt(p90)} ms | {met(p90 <= 0.150)} |",
         f"| no missed patch | {s.lms_misses} missed | {met(s.lms_misses == 0)} |",
-        f"| zero false alarms | {fa_total} in total | {met(fa_total == 0)} |",
-        f"| mu MAE <= 0.05 on steady stretches | {s.lms_steady_mae:.3f} | "
-        f"{met(s.lms_steady_mae <= 0.05)} |",
+        f"| zero false alarms on the wet, weaving, accel/decel and rough-road scenarios "
+        f"| {fa_target} on those ({', '.join(FALSE_ALARM_SCENARIOS)}); elsewhere in the "
+        f"library {fa_total - fa_target}{fa_elsewhere} | {met(fa_target == 0)} |",
+        f"| mu MAE <= 0.05 on steady stretches | {s.lms_steady_mae:.3f} (worst scenario "
+        f"{worst_mae:.3f}) | {met(s.lms_steady_mae <= 0.05)} |",
         f"| replay >= 1000x real time, one core | {s.lms_total_rtf:.0f}x over the library "
         f"(slowest short run {s.lms_min_rtf:.0f}x; 10-min run: bench.md) | "
         f"{met(s.lms_total_rtf >= 1000)} |",

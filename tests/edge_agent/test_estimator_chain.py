@@ -9,7 +9,7 @@ import pytest
 from scipy import signal
 
 from edge_agent.calibration import Calibration
-from edge_agent.estimator import METHODS, make_estimator
+from edge_agent.estimator import METHODS, EstimatorConfig, make_estimator
 
 RATE_HZ = 250.0
 LOAD_N = 900.0
@@ -190,3 +190,33 @@ def test_wheel_lift_off_is_not_ice_and_the_gate_streams_like_the_batch() -> None
             est2.run(r["t"][sl], r["force"][sl], r["acc_vert"][sl], r["acc_lat"][sl]).low_friction
         )
     np.testing.assert_array_equal([e.low_friction for e in stepped], np.concatenate(low))
+
+
+def test_method_correction_is_not_shrunk_by_the_estimates_noise() -> None:
+    """The per-method affine correction must not pull mu toward the mean when the raw
+    estimate is noisy (regression dilution): fitted raw-on-labels and inverted."""
+    from edge_agent.calibration import _affine
+
+    rng = np.random.default_rng(5)
+    target = np.repeat([0.85, 0.15, 0.85, 0.45], 2000)
+    raw = 1.1 * target - 0.02 + rng.normal(0.0, 0.15, target.size)  # noisy, gain error
+    gain, offset, sigma = _affine(raw, target)
+    assert gain == pytest.approx(1 / 1.1, rel=0.02)
+    assert offset == pytest.approx(0.02 / 1.1, abs=0.01)
+    corrected_high = gain * np.mean(raw[target == 0.85]) + offset
+    assert corrected_high == pytest.approx(0.85, abs=0.01)
+    assert sigma == pytest.approx(0.15 / 1.1, rel=0.1)
+
+
+def test_no_decision_in_the_start_up_second_but_a_gap_only_refills_the_windows() -> None:
+    """At start the adaptive taps begin at zero: no decision for ``startup_s``. After a
+    gap the taps are kept and only ``warmup_s`` passes before ice is reported again."""
+    cfg = EstimatorConfig()
+    r = synthetic_run(3, seconds=8.0, ice=(0.0, 3.0))  # on ice from the first sample
+    first_on = next(s.t for s in _run("lms", r, _calibration()).switches if s.on) - r["t"][0]
+    assert cfg.startup_s <= first_on < cfg.startup_s + 0.2
+    r2 = synthetic_run(3, seconds=8.0, ice=(5.0, 8.0))
+    r2["t"][1250:] += 0.5  # a gap at 5 s, right where the ice starts
+    on = [s.t for s in _run("lms", r2, _calibration()).switches if s.on]
+    gap_end = r2["t"][1250]
+    assert on and cfg.warmup_s <= on[0] - gap_end < cfg.startup_s

@@ -118,7 +118,8 @@ def test_real_time_drive_against_the_fleet_server(
 
 
 def test_run_command_replays_and_reports(tmp_path: Path) -> None:
-    run_dir = Drive(duration_s=2.0, ice_m=[(5.0, 10.0)]).write_run(tmp_path / "recorded")
+    # ice 1.3-2.0 s into the run: after the estimator's start-up second
+    run_dir = Drive(duration_s=3.0, ice_m=[(15.0, 22.0)]).write_run(tmp_path / "recorded")
     cfg = write_config(tmp_path, run_dir, None, None)
     done = subprocess.run(
         [sys.executable, "-m", "edge_agent.cli", "run", "--config", str(cfg)],
@@ -130,9 +131,9 @@ def test_run_command_replays_and_reports(tmp_path: Path) -> None:
     assert done.returncode == 0, done.stderr
     assert "operator screen: http://127.0.0.1:" in done.stdout
     summary = json.loads(done.stdout.strip().splitlines()[-1])
-    assert summary["samples"] == 500 and summary["backlog_records"] > 10
+    assert summary["samples"] == 750 and summary["backlog_records"] > 15  # + events
     runs = list((tmp_path / "truck-data" / "runs").iterdir())
-    assert len(runs) == 1 and (runs[0] / "sensors.csv").read_text().count("\n") == 501
+    assert len(runs) == 1 and (runs[0] / "sensors.csv").read_text().count("\n") == 751
 
 
 def test_run_command_drives_on_when_the_screen_port_is_taken(tmp_path: Path) -> None:
