@@ -16,6 +16,8 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
+from edge_agent.runlog.labels import Label, read_labels
+
 if TYPE_CHECKING:
     from edge_agent.estimator.config import EstimatorConfig
 
@@ -145,55 +147,6 @@ def load_calibration(path: Path) -> Calibration:
         truck_id=str(doc.get("truck_id", "")),
         source=dict(doc.get("source", {})) if isinstance(doc.get("source"), dict) else {},
     )
-
-
-# ---------------------------------------------------------------- labels (LABELS.csv)
-
-
-@dataclass(frozen=True)
-class Label:
-    """A surveyed stretch: friction ``mu`` between sample times ``t_start`` and ``t_end`` (s)."""
-
-    t_start: float
-    t_end: float
-    mu: float
-
-
-def read_labels(path: Path) -> list[Label]:
-    """Read ``LABELS.csv`` (``t_start,t_end,mu``); errors name the file, line and column."""
-    try:
-        lines = path.read_text(encoding="utf-8").splitlines()
-    except OSError as exc:
-        raise CalibrationError(f"{path}: cannot read labels: {exc.strerror}") from exc
-    if not lines or [c.strip() for c in lines[0].split(",")] != ["t_start", "t_end", "mu"]:
-        raise CalibrationError(f"{path}:1: header must be 't_start,t_end,mu'")
-    labels: list[Label] = []
-    for lineno, raw in enumerate(lines[1:], start=2):
-        if not raw.strip():
-            continue
-        cells = raw.split(",")
-        if len(cells) != 3:
-            raise CalibrationError(f"{path}:{lineno}: expected 3 columns, got {len(cells)}")
-        values: list[float] = []
-        for name, cell in zip(("t_start", "t_end", "mu"), cells, strict=True):
-            try:
-                v = float(cell)
-            except ValueError:
-                raise CalibrationError(
-                    f"{path}:{lineno}: column {name!r}: not a number: {cell.strip()!r}"
-                ) from None
-            if not np.isfinite(v):
-                raise CalibrationError(f"{path}:{lineno}: column {name!r}: must be finite")
-            values.append(v)
-        t0, t1, mu = values
-        if t1 <= t0:
-            raise CalibrationError(f"{path}:{lineno}: t_end ({t1}) must be after t_start ({t0})")
-        if not 0.0 <= mu <= 1.5:
-            raise CalibrationError(f"{path}:{lineno}: column 'mu': {mu} is not a friction level")
-        labels.append(Label(t0, t1, mu))
-    if not labels:
-        raise CalibrationError(f"{path}: no labelled stretches")
-    return labels
 
 
 # ---------------------------------------------------------------- the fit
@@ -420,7 +373,7 @@ def fit_calibration(
 def calibrate_run(run_dir: Path, labels_path: Path) -> Calibration:
     """Read a labelled run and fit it (I/O edge of :func:`fit_calibration`).
 
-    Raises :class:`CalibrationError` (labels, fit) or ``RunLogError`` (the run), each
+    Raises :class:`CalibrationError` (the fit) or ``RunLogError`` (the run, its labels), each
     naming the file and line.
     """
     from edge_agent.runlog import open_run

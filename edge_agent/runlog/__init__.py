@@ -7,6 +7,7 @@
 
 from edge_agent.runlog.errors import RunLogError
 from edge_agent.runlog.gpslog import NmeaWriter, iter_fixes
+from edge_agent.runlog.labels import LABELS_FILE, Label, read_labels, write_labels
 from edge_agent.runlog.meta import FORMAT, ApplicatorMeta, RunMeta, read_meta, write_meta
 from edge_agent.runlog.run import GPS_FILE, META_FILE, SENSORS_FILE, RunLog, RunWriter, open_run
 from edge_agent.runlog.sensors import (
@@ -22,10 +23,12 @@ from edge_agent.runlog.sensors import (
 __all__ = [
     "FORMAT",
     "GPS_FILE",
+    "LABELS_FILE",
     "META_FILE",
     "SENSORS_FILE",
     "SENSOR_COLUMNS",
     "ApplicatorMeta",
+    "Label",
     "NmeaWriter",
     "RunLog",
     "RunLogError",
@@ -37,8 +40,10 @@ __all__ = [
     "SensorWriter",
     "iter_fixes",
     "open_run",
+    "read_labels",
     "read_meta",
     "read_sensors",
+    "write_labels",
     "write_meta",
     "write_sensors",
 ]

@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from edge_agent.runlog import RunWriter
+from edge_agent.runlog.labels import LABELS_FILE, write_labels
 
 if TYPE_CHECKING:
     from edge_agent.sim.engine import SimResult, Truth
@@ -41,7 +42,6 @@ TRUTH_COLUMNS = (
 )
 TRUTH_FILE = "truth.csv"
 SUMMARY_FILE = "truth.json"
-LABELS_FILE = "LABELS.csv"
 CALIBRATION_DIR = "calibration"
 
 
@@ -53,10 +53,7 @@ def write_result(result: SimResult, out: Path) -> None:
     write_truth(result.truth, out / TRUTH_FILE)
     (out / SUMMARY_FILE).write_text(json.dumps(_jsonable(result.summary), indent=2) + "\n")
     if result.labels:
-        with (out / LABELS_FILE).open("w", encoding="utf-8", newline="\n") as f:
-            f.write("t_start,t_end,mu\n")
-            for ta, tb, mu in result.labels:
-                f.write(f"{ta:.3f},{tb:.3f},{mu:.3f}\n")
+        write_labels(out / LABELS_FILE, result.labels)
     result.written_to = out
 
 
