@@ -56,3 +56,11 @@ class QualityFlag(StrEnum):
     ACCEL_FALLBACK = "accel_fallback"
     SENSOR_GAP = "sensor_gap"
     CALIBRATED = "calibrated"
+
+
+class TreatmentStatus(StrEnum):
+    """How much of a slippery spot the applicator's material covered."""
+
+    FULLY = "fully"
+    PARTLY = "partly"
+    NOT = "not"

@@ -18,9 +18,9 @@ from sqlalchemy import (
 )
 from sqlalchemy.orm import Mapped, mapped_column
 
+from domain.vocabulary import TreatmentStatus
 from server.models._columns import one_of
 from server.models.base import Base
-from server.services.slippery_spots import TreatmentStatus
 
 
 class SlipperySpot(Base):

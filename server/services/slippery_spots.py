@@ -16,27 +16,18 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from enum import StrEnum
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from pyproj import Geod
 
-from domain.vocabulary import MU_THRESHOLD_DEFAULT
+from domain.vocabulary import MU_THRESHOLD_DEFAULT, TreatmentStatus
 
 FloatArray = NDArray[np.float64]
 _GEOD = Geod(ellps="WGS84")
 
 FULL_TOLERANCE_M = 0.5
 """untreated (or treated) length at or below this counts as none"""
-
-
-class TreatmentStatus(StrEnum):
-    """How much of a slippery spot the applicator's material covered."""
-
-    FULLY = "fully"
-    PARTLY = "partly"
-    NOT = "not"
 
 
 @dataclass(frozen=True)
