@@ -23,6 +23,8 @@ import argparse
 import datetime as dt
 import os
 import platform
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -108,8 +110,14 @@ def step_times_us(method: str, block: SensorBlock, n: int, cpu: bool) -> np.ndar
     return out / 1000.0
 
 
-def _columns(block: SensorBlock) -> tuple[np.ndarray, ...]:
-    return (block.t, block.force_lat_n, block.acc_vert_ms2, block.acc_lat_ms2)
+def _import_cpu_s() -> float:
+    """CPU seconds a fresh interpreter spends importing the estimator (numba included)."""
+    code = (
+        "import time; t = time.process_time(); import edge_agent.estimator; "
+        "print(time.process_time() - t)"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    return float(done.stdout.strip().splitlines()[-1])
 
 
 def main() -> None:
@@ -126,12 +134,7 @@ def main() -> None:
         with RunWriter(run_dir, meta()) as w:
             w.sensors.write_block(block)
             w.gps.write_all(nmea(T0, int(duration_s)))
-        # the first use of the compiled loops in a process loads them from numba's cache
-        # (or compiles them once per installation): measured apart, as a truck pays it
-        # once at start and then runs for hours
-        t0 = time.process_time()
-        make_estimator("lms", meta(), None).run(*(c[:250] for c in _columns(block)))
-        first_use_s = time.process_time() - t0
+        first_use_s = _import_cpu_s()
         for method in METHODS:
             summary = replay_run(run_dir, Path(tmp) / f"out-{method}", method=method)
             est = make_estimator(method, meta(), None)
@@ -160,8 +163,9 @@ def main() -> None:
         "",
         f"Load average while measuring: {os.getloadavg()[0]:.1f} (2 cores, shared).",
         "",
-        f"First use of the compiled estimator loops in a process (numba cache load, or the "
-        f"one-time compile): {first_use_s:.2f} s CPU, not in the figures below.",
+        f"Importing the estimator in a fresh process (numba loads the compiled loops from "
+        f"its cache; the first import after installing compiles them): {first_use_s:.2f} s "
+        "CPU, paid once when the agent starts and not in the figures below.",
         "",
         "| method | replay, x real time (CPU) | replay, x real time (wall) "
         "| estimator only, x real time (CPU) | step() p50 CPU [us] | step() p99 CPU [us] "

@@ -6,8 +6,9 @@ which perform exactly the operations of the stage's pure-Python :meth:`step` in 
 same order (no ``fastmath``: no reassociation, no fused multiply-add), so the batch
 output equals the streaming output bit for bit (tests/edge_agent/test_estimator_*).
 
-Compiled on first use and cached beside this file (``cache=True``), so a truck pays
-the compile once per installation, not per run.
+Compiled eagerly for the types the stages pass (explicit signatures), when this module
+is imported, and cached beside this file (``cache=True``): a truck pays the compile once
+per installation and a fraction of a second per process start, never inside a run.
 """
 
 from __future__ import annotations
@@ -15,8 +16,15 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+_F = "float64[:]"
+LMS4_SIGNATURE = (
+    f"void({_F}, {_F}, {_F}, boolean[:], {_F}, {_F}, {_F}, {_F}, "
+    f"int64, int64, int64, int64, boolean, {_F}, float64, float64, float64, float64)"
+)
+LATERAL_SIGNATURE = f"void({_F}, {_F}, {_F}, {_F}, boolean, float64, float64, float64, float64)"
 
-@njit(cache=True, nogil=True)
+
+@njit(LMS4_SIGNATURE, cache=True, nogil=True)
 def lms4_loop(
     d: np.ndarray,
     ext: np.ndarray,
@@ -89,7 +97,7 @@ def lms4_loop(
     state[4], state[5], state[6], state[7] = we0, we1, bias, lat
 
 
-@njit(cache=True, nogil=True)
+@njit(LATERAL_SIGNATURE, cache=True, nogil=True)
 def lateral_gain_loop(
     ds: np.ndarray,
     xs: np.ndarray,

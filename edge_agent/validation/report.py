@@ -102,18 +102,27 @@ def run_scenario(
     for m in methods:
         out = work / f"out-{m}"
         summary = replay_run(work / "run", out, method=m, calibration=cal)
+        # speed: the best of a few identical replays (as timeit), so one hiccup of a
+        # shared machine does not stand for the code's cost; outputs are identical
+        cpu_s = min(
+            [summary.cpu_s]
+            + [
+                replay_run(work / "run", out, method=m, calibration=cal).cpu_s
+                for _ in range(SPEED_REPEATS - 1)
+            ]
+        )
         t, mu = read_mu(out / "mu.csv")
         sc_m = score(truth, t, mu, summary.switches, MU_THRESHOLD_DEFAULT)
         res.methods[m] = MethodResult(
             method=m,
             score=sc_m,
-            real_time_factor=summary.cpu_real_time_factor,
+            real_time_factor=summary.duration_s / cpu_s if cpu_s > 0 else float("inf"),
             t=t,
             mu=mu,
             accel_fallback_s=summary.accel_fallback_samples / rate_hz,
             switches=summary.switches,
             duration_s=summary.duration_s,
-            cpu_s=summary.cpu_s,
+            cpu_s=cpu_s,
         )
     return res
 
@@ -217,6 +226,9 @@ def plot_onset(res: ScenarioResult, png: Path) -> bool:
     plt.close(fig)
     return True
 
+
+SPEED_REPEATS = 3
+"""Replays per scenario and method; the real-time factor is taken from the fastest."""
 
 FALSE_ALARM_SCENARIOS = (
     "black_ice_vs_wet",
@@ -418,10 +430,10 @@ def render_markdown(
         f"{_fmt(low_med - med)} ms slower | |",
         "",
         "Real-time factor: seconds of run per CPU second of the replay process (one core), "
-        "reading sensors.csv and gps.nmea and writing mu.csv/events.csv included. These "
-        "runs are short (30-360 s), so start-up (opening the run, designing the filters) "
-        "weighs in; the 10-minute run and the per-sample `step()` times are in "
-        "[bench.md](bench.md).",
+        "reading sensors.csv and gps.nmea and writing mu.csv/events.csv included, the "
+        f"fastest of {SPEED_REPEATS} identical replays (as `timeit`: the machine is shared). "
+        "These runs are short (30-360 s), so opening the run and building the chain weigh "
+        "in; the 10-minute run and the per-sample `step()` times are in [bench.md](bench.md).",
         "",
         "## Per scenario and estimator",
         "",
