@@ -1,6 +1,7 @@
 # The fleet server image: the same package and CLI as the native demo.
 FROM python:3.11-slim-bookworm
-ENV PYTHONDONTWRITEBYTECODE=1 PYTHONUNBUFFERED=1
+# numba caches the estimator's compiled loops; /app is root-owned, so cache where the user may write
+ENV PYTHONDONTWRITEBYTECODE=1 PYTHONUNBUFFERED=1 NUMBA_CACHE_DIR=/tmp/numba-cache
 WORKDIR /app
 COPY pyproject.toml README.md alembic.ini ./
 COPY domain ./domain

@@ -13,6 +13,9 @@ per installation and a fraction of a second per process start, never inside a ru
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any
+
 import numpy as np
 from numba import njit
 
@@ -24,7 +27,20 @@ LMS4_SIGNATURE = (
 LATERAL_SIGNATURE = f"void({_F}, {_F}, {_F}, {_F}, boolean, float64, float64, float64, float64)"
 
 
-@njit(LMS4_SIGNATURE, cache=True, nogil=True)
+def _compiled(signature: str) -> Callable[[Callable[..., Any]], Any]:
+    """``njit`` with the machine code cached on disk, or for this process only when no
+    cache location is writable (a read-only install run by a user without a home)."""
+
+    def wrap(fn: Callable[..., Any]) -> Any:
+        try:
+            return njit(signature, cache=True, nogil=True)(fn)
+        except RuntimeError:  # numba: "cannot cache function ...: no locator available"
+            return njit(signature, cache=False, nogil=True)(fn)
+
+    return wrap
+
+
+@_compiled(LMS4_SIGNATURE)
 def lms4_loop(
     d: np.ndarray,
     ext: np.ndarray,
@@ -97,7 +113,7 @@ def lms4_loop(
     state[4], state[5], state[6], state[7] = we0, we1, bias, lat
 
 
-@njit(LATERAL_SIGNATURE, cache=True, nogil=True)
+@_compiled(LATERAL_SIGNATURE)
 def lateral_gain_loop(
     ds: np.ndarray,
     xs: np.ndarray,

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 from scipy import signal
@@ -10,6 +14,8 @@ from edge_agent.estimator.decision import ApplicatorDecision
 from edge_agent.estimator.detector import HIGH, LOW, UNDECIDED, LikelihoodRatioDetector
 from edge_agent.estimator.health import AccelHealth
 from edge_agent.estimator.lms import LmsCanceller
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
 
 
 def _coloured(rng: np.random.Generator, n: int) -> np.ndarray:
@@ -268,3 +274,28 @@ def test_bank_uses_the_fallback_noise_while_the_chain_falls_back() -> None:
     stepped = [b2.step(y, v, f) for y, v, f in zip(small, vib, fb, strict=True)]
     bank.reset()
     np.testing.assert_array_equal(stepped, bank.run(small, vib, fb))
+
+
+def test_compiled_loops_work_where_no_cache_can_be_written() -> None:
+    """A read-only install run by a user without a home: numba finds no cache location;
+    the loops are then compiled for the process and give the streaming numbers."""
+    code = """
+import numba.core.caching as caching
+for locator in caching.CacheImpl._locator_classes:
+    locator.from_function = classmethod(lambda cls, f, s: None)
+import numpy as np
+from edge_agent.estimator import kernels
+from edge_agent.estimator.lms import LmsCanceller
+rng = np.random.default_rng(2)
+u = rng.normal(size=300)
+d = 0.8 + 0.2 * u
+a, b = LmsCanceller(normalized=True), LmsCanceller(normalized=True)
+stepped = [a.step(di, ui)[0] for di, ui in zip(d, u)]
+assert np.array_equal(stepped, b.run(d, u).bias)
+print(type(kernels.lms4_loop._cache).__name__)
+"""
+    done = subprocess.run(
+        [sys.executable, "-c", code], cwd=REPO_ROOT, capture_output=True, text=True, timeout=120
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "NullCache"
