@@ -100,6 +100,13 @@ class ObservationIn(_Strict):
     heading_deg: float | None = Field(
         default=None, ge=0, lt=360, description="course over ground, degrees from true north"
     )
+    alt_m: float | None = Field(
+        default=None,
+        ge=-500,
+        le=9000,
+        description="GPS antenna altitude above mean sea level (NMEA GGA), metres; "
+        "gives routes made from the run their grades",
+    )
     applicator_on: bool = Field(default=False, description="applicator commanded on at t")
     applicator_reason: ApplicatorReason = Field(
         default=ApplicatorReason.NONE, description="why the applicator is on"

@@ -178,6 +178,13 @@ class LivePositioner:
         return None
 
 
+def _altitude(alt_m: float | None) -> float | None:
+    """The fix's GGA altitude for the upload, or None when absent or implausible."""
+    if alt_m is None or not math.isfinite(alt_m) or not -500.0 <= alt_m <= 9000.0:
+        return None
+    return float(alt_m)
+
+
 def _utc(t: float) -> datetime:
     return datetime.fromtimestamp(t, UTC)
 
@@ -398,6 +405,7 @@ class Agent:
                 heading_deg=(position.course_deg % 360.0)
                 if position.course_deg is not None
                 else None,
+                alt_m=_altitude(position.altitude_m),
                 applicator_on=self.controller.on,
                 applicator_reason=self.controller.reason
                 if self.controller.on

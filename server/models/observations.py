@@ -56,6 +56,7 @@ class Observation(Base):
     mu: Mapped[float] = mapped_column(REAL, doc="friction coefficient μ")
     speed_mps: Mapped[float | None] = mapped_column(REAL)
     heading_deg: Mapped[float | None] = mapped_column(REAL)
+    alt_m: Mapped[float | None] = mapped_column(REAL, doc="GPS altitude (GGA), m")
     applicator_on: Mapped[bool] = mapped_column(Boolean, server_default=false())
     applicator_reason: Mapped[str] = mapped_column(String(16), server_default="none")
     quality: Mapped[list[str]] = mapped_column(

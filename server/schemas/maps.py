@@ -71,6 +71,7 @@ class ObservationProperties(BaseModel):
     mu: float
     speed_mps: float | None
     heading_deg: float | None
+    alt_m: float | None = Field(default=None, description="GPS altitude (GGA), m")
     applicator_on: bool
     applicator_reason: str
     quality: list[str]

@@ -20,7 +20,7 @@ from domain.upload import UploadBatch
 
 OBSERVATION_COLUMNS = (
     "t, fix_time, geom, mu, speed_mps, heading_deg, applicator_on, applicator_reason, "
-    "quality, calibration_id, run_id, received_at"
+    "quality, calibration_id, alt_m, run_id, received_at"
 )
 EVENT_COLUMNS = "run_id, t, received_at, event, reason, geom"
 
@@ -28,7 +28,7 @@ PG_EPOCH = datetime(2000, 1, 1, tzinfo=UTC)
 _US = timedelta(microseconds=1)
 _HEADER = b"PGCOPY\n\xff\r\n\x00" + struct.pack(">ii", 0, 0)
 _TRAILER = struct.pack(">h", -1)
-_NCOLS = struct.pack(">h", 12)
+_NCOLS = struct.pack(">h", 13)
 _NULL = struct.pack(">i", -1)
 _TS = struct.Struct(">iq")
 _F4 = struct.Struct(">if")
@@ -78,16 +78,22 @@ def _varchar_array(values: tuple[str, ...]) -> bytes:
 
 @dataclass(frozen=True)
 class ObservationRows:
-    """The batch's observations as binary-COPY row bodies (without run id and receipt)."""
+    """The batch's observations as binary-COPY row bodies (without run id and receipt).
+
+    ``altitudes`` holds each row's ``alt_m`` field apart from its body, so the content
+    digest of a batch without altitudes is what it was before the column existed (a
+    truck retrying across a server upgrade is not refused as a conflict)."""
 
     bodies: list[bytes]
+    altitudes: list[bytes]
 
     def copy_data(self, run_id: int, received_at: datetime) -> bytes:
         """The complete binary COPY stream, columns ``OBSERVATION_COLUMNS``."""
         tail = struct.pack(">iqiq", 8, run_id, 8, pg_microseconds(received_at))
         if not self.bodies:
             return b""
-        return _HEADER + _NCOLS + (tail + _NCOLS).join(self.bodies) + tail + _TRAILER
+        rows = [body + alt for body, alt in zip(self.bodies, self.altitudes, strict=True)]
+        return _HEADER + _NCOLS + (tail + _NCOLS).join(rows) + tail + _TRAILER
 
 
 def observation_rows(batch: UploadBatch) -> ObservationRows:
@@ -95,8 +101,9 @@ def observation_rows(batch: UploadBatch) -> ObservationRows:
     cal = _varchar(batch.calibration_id)
     pack_ts, pack_f4, pack_point = _TS.pack, _F4.pack, _POINT.pack
     epoch, us = PG_EPOCH, _US
-    bodies = []
+    bodies, altitudes = [], []
     for o in batch.observations:
+        altitudes.append(_NULL if o.alt_m is None else pack_f4(4, o.alt_m))
         fix, speed, heading = o.fix_time, o.speed_mps, o.heading_deg
         bodies.append(
             b"".join(
@@ -114,7 +121,7 @@ def observation_rows(batch: UploadBatch) -> ObservationRows:
                 )
             )
         )
-    return ObservationRows(bodies)
+    return ObservationRows(bodies, altitudes)
 
 
 def _text(value: str | None) -> str:
@@ -137,8 +144,10 @@ def content_digest(batch: UploadBatch, rows: ObservationRows) -> str:
     h = hashlib.sha256()
     header = (str(batch.batch_id), batch.run_id, _text(batch.calibration_id))
     h.update("\t".join(header).encode() + b"\n")
-    for body in rows.bodies:
+    for body, alt in zip(rows.bodies, rows.altitudes, strict=True):
         h.update(body)
+        if alt != _NULL:
+            h.update(b"alt" + alt)
     for e in batch.events:
         lat_lon = TEXT_NULL if e.lat is None else f"{e.lat!r} {e.lon!r}"
         h.update(f"{e.t.isoformat()}\t{e.event}\t{e.reason.value}\t{lat_lon}\n".encode())

@@ -114,7 +114,7 @@ def pieces_geojson(
 
 _OBS_SQL = """
 WITH page AS (
-    SELECT o.run_id, o.t, o.geom, o.mu, o.speed_mps, o.heading_deg, o.applicator_on,
+    SELECT o.run_id, o.t, o.geom, o.mu, o.speed_mps, o.heading_deg, o.alt_m, o.applicator_on,
            o.applicator_reason, o.quality, o.fix_time, r.truck_id
     FROM observations o JOIN runs r ON r.id = o.run_id
     WHERE o.t >= :since AND o.t < :until
@@ -132,6 +132,7 @@ SELECT coalesce(string_agg(concat(
     ',"fix_time":', coalesce(to_json(fix_time)::text, 'null'), ',"mu":', mu,
     ',"speed_mps":', coalesce(speed_mps::text, 'null'),
     ',"heading_deg":', coalesce(heading_deg::text, 'null'),
+    ',"alt_m":', coalesce(alt_m::text, 'null'),
     ',"applicator_on":', CASE WHEN applicator_on THEN 'true' ELSE 'false' END,
     ',"applicator_reason":', to_json(applicator_reason), ',"quality":', to_json(quality), '}}'
     ), ',' ORDER BY k) FILTER (WHERE k <= :page_size), '') AS features,

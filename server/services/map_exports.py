@@ -35,6 +35,7 @@ RUN_COLUMNS = (
     "mu",
     "speed_mps",
     "heading_deg",
+    "alt_m",
     "applicator_on",
     "applicator_reason",
     "quality",
@@ -72,7 +73,7 @@ def _run_rows(session: Session, run_id: int) -> tuple[Any, list[dict[str, Any]]]
         session.execute(
             text(
                 "SELECT t, fix_time, received_at, ST_Y(geom) AS lat, ST_X(geom) AS lon, mu, "
-                "speed_mps, heading_deg, applicator_on, applicator_reason, quality, "
+                "speed_mps, heading_deg, alt_m, applicator_on, applicator_reason, quality, "
                 "calibration_id FROM observations WHERE run_id = :r ORDER BY t"
             ),
             {"r": run_id},
@@ -89,7 +90,7 @@ def export_run(session: Session, run_id: int, fmt: ExportFormat) -> str:
     if fmt is ExportFormat.CSV:
         return exports.csv_text(rows, RUN_COLUMNS)
     if fmt is ExportFormat.GPX:
-        points = [exports.GpxPoint(r["lat"], r["lon"], r["t"], None, r["mu"]) for r in rows]
+        points = [exports.GpxPoint(r["lat"], r["lon"], r["t"], r["alt_m"], r["mu"]) for r in rows]
         name = f"run {run.id} ({run.client_run_id}) of {run.truck}"
         return exports.gpx_text([exports.GpxTrack(name, [points] if points else [])])
     fc = exports.feature_collection(

@@ -403,11 +403,25 @@ def route_line_from_profile(prof: TrackProfile) -> Coords:
     return [[float(a), float(b), round(float(c), 2)] for a, b, c in zip(lon, lat, z, strict=True)]
 
 
-def create_route_from_run(session: Session, data: RouteFromRun) -> RouteOut:
-    """A route from a run's GPS track: smoothed, with automatic curve segments.
+ALTITUDE_MIN_SHARE = 0.9
+"""A run's track gets grades when at least this share of its points has an altitude."""
 
-    Observations carry no altitude (the upload format has none), so a route from a run has
-    no grades; give a recorded track with altitude to ``create_route`` for those."""
+
+def _altitudes(rows: Sequence[Any]) -> list[float] | None:
+    """The track's altitudes (gaps filled by interpolation along the points), or None."""
+    alt = np.array([np.nan if r[2] is None else float(r[2]) for r in rows])
+    have = np.isfinite(alt)
+    if not rows or have.mean() < ALTITUDE_MIN_SHARE:
+        return None
+    k = np.arange(alt.size)
+    return np.interp(k, k[have], alt[have]).tolist()
+
+
+def create_route_from_run(session: Session, data: RouteFromRun) -> RouteOut:
+    """A route from a run's GPS track: smoothed, with automatic curve and grade segments.
+
+    Grades come from the observations' GGA altitude when the run has one at (nearly)
+    every point; a run uploaded without altitudes gives a route with curves only."""
     exists = session.execute(text("SELECT 1 FROM runs WHERE id = :r"), {"r": data.run_id}).first()
     if exists is None:
         raise InvalidInputError(
@@ -416,7 +430,7 @@ def create_route_from_run(session: Session, data: RouteFromRun) -> RouteOut:
         )
     rows = session.execute(
         text(
-            "SELECT ST_X(geom), ST_Y(geom) FROM observations WHERE run_id = :r "
+            "SELECT ST_X(geom), ST_Y(geom), alt_m FROM observations WHERE run_id = :r "
             "AND (CAST(:a AS timestamptz) IS NULL OR t >= :a) "
             "AND (CAST(:b AS timestamptz) IS NULL OR t <= :b) ORDER BY t"
         ),
@@ -424,7 +438,7 @@ def create_route_from_run(session: Session, data: RouteFromRun) -> RouteOut:
     ).all()
     try:
         prof, segs = auto_segments(
-            [r[0] for r in rows], [r[1] for r in rows], None, _auto_params(data.auto)
+            [r[0] for r in rows], [r[1] for r in rows], _altitudes(rows), _auto_params(data.auto)
         )
     except ValueError as exc:
         raise InvalidInputError(

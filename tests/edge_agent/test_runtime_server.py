@@ -113,8 +113,10 @@ def test_real_time_drive_against_the_fleet_server(
             r for (r,) in conn.execute(text("SELECT DISTINCT reason FROM applicator_events"))
         }
         low = conn.execute(text("SELECT count(*) FROM observations WHERE mu < 0.4")).scalar_one()
+        altitudes = conn.execute(text("SELECT DISTINCT alt_m FROM observations")).scalars().all()
     assert reasons_db == {"friction", "gis"}
     assert low > 3
+    assert altitudes == [250.0]  # the GGA altitude travels with every observation
 
 
 def test_run_command_replays_and_reports(tmp_path: Path) -> None:

@@ -27,13 +27,23 @@ def curve_xy(radius_m: float = 200.0, step_m: float = 2.0) -> np.ndarray:
     return np.asarray(pts)
 
 
-def upload_track(client: TestClient, accounts: Accounts, xy: np.ndarray, run: str) -> int:
+def upload_track(
+    client: TestClient,
+    accounts: Accounts,
+    xy: np.ndarray,
+    run: str,
+    alt_m: np.ndarray | None = None,
+) -> int:
     lon, lat = PROJ.inverse(xy[:, 0], xy[:, 1])
     t0 = datetime.now(UTC) - timedelta(hours=2)
     obs = [
         {"t": iso(t0 + timedelta(seconds=0.2 * i)), "lat": float(la), "lon": float(lo), "mu": 0.7}
         for i, (lo, la) in enumerate(zip(lon, lat, strict=True))
     ]
+    if alt_m is not None:  # NaN: this point's fix had no altitude
+        for o, z in zip(obs, alt_m, strict=True):
+            if np.isfinite(z):
+                o["alt_m"] = round(float(z), 1)
     r = client.post(
         "/api/v1/uploads",
         json={"batch_id": str(uuid.uuid4()), "run_id": run, "observations": obs},
@@ -89,6 +99,41 @@ def test_a_recorded_track_with_altitude_gets_a_grade_segment(
     assert r.status_code == 201, r.text
     (grade,) = r.json()["segments"]
     assert grade["kind"] == "grade" and r.json()["has_elevation"] is True
+    np.testing.assert_allclose(grade["params"]["grade_pct"], 6.0, atol=0.5)
+    np.testing.assert_allclose([grade["start_m"], grade["end_m"]], [1000, 2200], atol=120)
+
+
+def test_route_from_a_run_with_gga_altitude_gets_its_grade(
+    client: TestClient, accounts: Accounts
+) -> None:
+    """A straight 3.2 km run climbing 6 % from 1000 m to 2200 m, GPS noise 3 m, altitude
+    noise 5 m, every 20th altitude missing: one grade segment of 6 %, no curve."""
+    rng = np.random.default_rng(8)
+    y = np.arange(0.0, 3200.0, 5.0)
+    xy = np.column_stack([0 * y, y]) + rng.normal(0.0, 3.0, (y.size, 2))
+    z = 250 + np.clip(y - 1000, 0, 1200) * 0.06 + rng.normal(0.0, 5.0, y.size)
+    z[5::20] = np.nan
+    run_id = upload_track(client, accounts, xy, "hill-run", alt_m=z)
+    page = client.get(
+        "/api/v1/maps/observations",
+        params={"run_id": run_id, "limit": 5},
+        headers=accounts.headers(Role.SUPERVISOR),
+    )
+    assert page.status_code == 200, page.text
+    stored = [f["properties"]["alt_m"] for f in page.json()["features"]]
+    assert stored[0] == pytest.approx(z[0], abs=0.06) and stored[1:] == pytest.approx(
+        z[1:5], abs=0.06
+    )
+    r = client.post(
+        "/api/v1/routes/from-run",
+        json={"run_id": run_id, "name": "hill from gps"},
+        headers=accounts.headers(OP),
+    )
+    assert r.status_code == 201, r.text
+    route = r.json()
+    assert route["has_elevation"] is True
+    (grade,) = route["segments"]
+    assert grade["kind"] == "grade" and grade["source"] == "auto"
     np.testing.assert_allclose(grade["params"]["grade_pct"], 6.0, atol=0.5)
     np.testing.assert_allclose([grade["start_m"], grade["end_m"]], [1000, 2200], atol=120)
 

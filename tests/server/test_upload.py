@@ -261,3 +261,29 @@ def test_free_text_is_escaped_in_copy(
     assert _post(client, accounts, batch).status_code == 201
     stored = session.execute(text("SELECT DISTINCT calibration_id FROM observations")).scalars()
     assert list(stored) == ["cal\t2026\\12\nB"]
+
+
+def test_altitude_is_stored_and_part_of_the_batch_content(
+    client: TestClient, accounts: Accounts, session: Session
+) -> None:
+    batch = make_batch(6)
+    for k, o in enumerate(batch["observations"]):
+        if k != 2:  # one fix without altitude
+            o["alt_m"] = 270.5 + k
+    assert _post(client, accounts, batch).status_code == 201
+    stored = session.execute(text("SELECT alt_m FROM observations ORDER BY t")).scalars().all()
+    assert stored == [270.5, 271.5, None, 273.5, 274.5, 275.5]
+    assert _post(client, accounts, batch).json()["duplicate"] is True
+    changed = copy.deepcopy(batch)
+    changed["observations"][3]["alt_m"] = 300.0
+    assert _post(client, accounts, changed).status_code == 409
+    bad = make_batch(2)
+    bad["observations"][1]["alt_m"] = 12_000.0
+    r = _post(client, accounts, bad)
+    assert r.status_code == 422 and r.json()["errors"][0]["field"] == "observations[1].alt_m"
+    gpx = client.get(
+        f"/api/v1/maps/runs/{_post(client, accounts, batch).json()['run_id']}/export.gpx",
+        headers=accounts.headers(Role.SUPERVISOR),
+    )
+    assert gpx.status_code == 200, gpx.text
+    assert gpx.text.count("<ele>") == 5 and "<ele>270.50</ele>" in gpx.text
