@@ -119,17 +119,22 @@ def test_real_time_drive_against_the_fleet_server(
     assert altitudes == [250.0]  # the GGA altitude travels with every observation
 
 
-def test_run_command_replays_and_reports(tmp_path: Path) -> None:
-    # ice 1.3-2.0 s into the run: after the estimator's start-up second
-    run_dir = Drive(duration_s=3.0, ice_m=[(15.0, 22.0)]).write_run(tmp_path / "recorded")
-    cfg = write_config(tmp_path, run_dir, None, None)
-    done = subprocess.run(
+def run_command(cfg: Path) -> subprocess.CompletedProcess[str]:
+    """``edge-agent run --config cfg`` in a subprocess, as a user starts it."""
+    return subprocess.run(
         [sys.executable, "-m", "edge_agent.cli", "run", "--config", str(cfg)],
         cwd=REPO,
         capture_output=True,
         text=True,
         timeout=60,
     )
+
+
+def test_run_command_replays_and_reports(tmp_path: Path) -> None:
+    # ice 1.3-2.0 s into the run: after the estimator's start-up second
+    run_dir = Drive(duration_s=3.0, ice_m=[(15.0, 22.0)]).write_run(tmp_path / "recorded")
+    cfg = write_config(tmp_path, run_dir, None, None)
+    done = run_command(cfg)
     assert done.returncode == 0, done.stderr
     assert "operator screen: http://127.0.0.1:" in done.stdout
     summary = json.loads(done.stdout.strip().splitlines()[-1])
@@ -147,13 +152,7 @@ def test_run_command_drives_on_when_the_screen_port_is_taken(tmp_path: Path) -> 
         busy.listen()
         port = busy.getsockname()[1]
         cfg.write_text(cfg.read_text().replace("[screen]\nport = 0", f"[screen]\nport = {port}"))
-        done = subprocess.run(
-            [sys.executable, "-m", "edge_agent.cli", "run", "--config", str(cfg)],
-            cwd=REPO,
-            capture_output=True,
-            text=True,
-            timeout=60,
-        )
+        done = run_command(cfg)
     assert done.returncode == 0, done.stderr
     assert f"operator screen on 127.0.0.1:{port} not started" in done.stderr
     assert "Traceback" not in done.stderr
@@ -162,12 +161,6 @@ def test_run_command_drives_on_when_the_screen_port_is_taken(tmp_path: Path) -> 
 
 def test_run_command_bad_config_is_one_clear_line(tmp_path: Path) -> None:
     cfg = write_config(tmp_path, tmp_path / "no-such-run", None, None)
-    done = subprocess.run(
-        [sys.executable, "-m", "edge_agent.cli", "run", "--config", str(cfg)],
-        cwd=REPO,
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
+    done = run_command(cfg)
     assert done.returncode == 2
     assert "no-such-run" in done.stderr and "Traceback" not in done.stderr
