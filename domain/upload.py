@@ -34,6 +34,8 @@ MAX_RECORDS_PER_BATCH = 5000
 MAX_FUTURE_S = 3600.0
 """A time more than this after the server's receipt time is refused (clock far off)."""
 EARLIEST_TIME = datetime(2000, 1, 1, tzinfo=UTC)
+ALT_M_RANGE = (-500.0, 9000.0)
+"""Plausible GPS altitudes (m above mean sea level) an observation may carry."""
 """A time before this is refused (an unset device clock)."""
 
 
@@ -102,8 +104,8 @@ class ObservationIn(_Strict):
     )
     alt_m: float | None = Field(
         default=None,
-        ge=-500,
-        le=9000,
+        ge=ALT_M_RANGE[0],
+        le=ALT_M_RANGE[1],
         description="GPS antenna altitude above mean sea level (NMEA GGA), metres; "
         "gives routes made from the run their grades",
     )

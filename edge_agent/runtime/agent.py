@@ -35,7 +35,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from domain.upload import ApplicatorEventIn, ObservationIn
+from domain.upload import ALT_M_RANGE, ApplicatorEventIn, ObservationIn
 from domain.vocabulary import ApplicatorReason, QualityFlag, SegmentKind
 from edge_agent.applicator import Applicator
 from edge_agent.calibration import Calibration
@@ -180,7 +180,8 @@ class LivePositioner:
 
 def _altitude(alt_m: float | None) -> float | None:
     """The fix's GGA altitude for the upload, or None when absent or implausible."""
-    if alt_m is None or not math.isfinite(alt_m) or not -500.0 <= alt_m <= 9000.0:
+    lo, hi = ALT_M_RANGE
+    if alt_m is None or not math.isfinite(alt_m) or not lo <= alt_m <= hi:
         return None
     return float(alt_m)
 
