@@ -252,6 +252,7 @@ class FrictionEstimator:
         self._state = UNDECIDED
         # samples without a decision: longer at start (the adaptive taps begin at zero)
         # than after a gap (the taps are kept; only the windows refill)
+        self._gap_warm_n = max(0, int(round(cfg.warmup_s * sample_rate_hz)))
         self._warm_n = max(0, int(round(cfg.startup_s * sample_rate_hz)))
         self._since_reset = 0  # samples since the start or the last gap
         self.gaps = 0
@@ -261,7 +262,7 @@ class FrictionEstimator:
     def _reset_filters(self) -> None:
         self.gaps += 1
         self._since_reset = 0
-        self._warm_n = max(0, int(round(self.cfg.warmup_s * self.sample_rate_hz)))
+        self._warm_n = self._gap_warm_n
         self.scaling.reset()
         self.core.reset()
         if self.fallback is not None:
