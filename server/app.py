@@ -11,8 +11,11 @@ from fastapi.staticfiles import StaticFiles
 
 from server.db import make_engine, make_session_factory
 from server.errors import install_error_handlers
+from server.middleware.security import BrowserSecurityMiddleware
 from server.openapi import install_openapi
 from server.routers import api_router
+from server.security import resolve_secret_key
+from server.services.login_guard import LoginGuard
 from server.services.map_worker import MapRefreshWorker
 from server.settings import Settings, get_settings
 from server.web_assets import STATIC_PREFIX, WEB_DIR
@@ -23,6 +26,7 @@ log = logging.getLogger(__name__)
 def create_app(settings: Settings | None = None) -> FastAPI:
     """The server app; nothing heavy is created before this is called."""
     settings = settings or get_settings()
+    settings = settings.model_copy(update={"secret_key": resolve_secret_key(settings)})
     engine = make_engine(settings.resolved_database_url())
 
     @asynccontextmanager
@@ -48,6 +52,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     app.state.engine = engine
     app.state.session_factory = make_session_factory(engine)
+    app.state.login_guard = LoginGuard(settings)
+    app.add_middleware(BrowserSecurityMiddleware, tile_url=settings.tile_url)
     app.include_router(api_router)
     install_error_handlers(app)
     install_openapi(app)

@@ -10,16 +10,24 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Annotated
+from typing import Annotated, Any
 
 from fastapi import Depends
 from fastapi.security import APIKeyCookie, HTTPAuthorizationCredentials, HTTPBearer
 from sqlalchemy import select
+from sqlalchemy.orm import Session
 
 from server.deps import SessionDep, SettingsDep
 from server.errors import ForbiddenError, NotAuthenticatedError
 from server.models import Role, Truck, User
-from server.security import SESSION_COOKIE, TRUCK_TOKEN_PREFIX, UserTokens, token_digest
+from server.security import (
+    SESSION_COOKIE,
+    TRUCK_TOKEN_PREFIX,
+    TokenClaims,
+    UserTokens,
+    token_digest,
+)
+from server.settings import Settings
 
 _bearer = HTTPBearer(
     auto_error=False,
@@ -43,7 +51,7 @@ class Principal:
     truck_id: int | None = None
 
 
-def _truck_principal(session: SessionDep, token: str) -> Principal | None:
+def _truck_principal(session: Session, token: str) -> Principal | None:
     row = session.execute(
         select(Truck.id, Truck.name).where(
             Truck.token_sha256 == token_digest(token), Truck.is_active
@@ -52,22 +60,40 @@ def _truck_principal(session: SessionDep, token: str) -> Principal | None:
     return Principal(Role.TRUCK, row.name, truck_id=row.id) if row else None
 
 
-def _user_principal(session: SessionDep, user_id: int | None) -> Principal | None:
-    if user_id is None:
+def token_user(session: Session, claims: TokenClaims | None) -> User | None:
+    """The active user a token names, if the token's version is the user's current one."""
+    if claims is None:
         return None
-    user = session.get(User, user_id)
-    if user is None or not user.is_active:
+    user = session.get(User, claims.user_id)
+    if user is None or not user.is_active or user.token_version != claims.version:
+        return None
+    return user
+
+
+def session_cookie_user(session: Session, settings: Settings, cookie: str | None) -> User | None:
+    """The user of a browser session cookie (None: absent, forged, expired or ended)."""
+    if not cookie:
+        return None
+    return token_user(session, UserTokens(settings.secret_key).read(cookie, "session"))
+
+
+def _user_principal(session: Session, claims: TokenClaims | None) -> Principal | None:
+    user = token_user(session, claims)
+    if user is None:
         return None
     return Principal(Role(user.role), user.username, user_id=user.id)
 
 
-def current_principal(
+def optional_principal(
     session: SessionDep,
     settings: SettingsDep,
     bearer: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)],
     cookie: Annotated[str | None, Depends(_cookie)],
-) -> Principal:
-    """The caller, from the bearer token if given, else the session cookie; else 401."""
+) -> Principal | None:
+    """The caller, from the bearer token if given, else the session cookie; None if neither.
+
+    Credentials that are given but not valid are a 401, not anonymous.
+    """
     tokens = UserTokens(settings.secret_key)
     if bearer is not None:
         token = bearer.credentials
@@ -83,9 +109,38 @@ def current_principal(
     if cookie is not None:
         principal = _user_principal(session, tokens.read(cookie, "session"))
         if principal is None:
-            raise NotAuthenticatedError("the session has expired; log in again")
+            raise NotAuthenticatedError("the session has expired or ended; log in again")
         return principal
-    raise NotAuthenticatedError("log in, or send an Authorization: Bearer token")
+    return None
+
+
+def lenient_principal(
+    session: SessionDep,
+    settings: SettingsDep,
+    bearer: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)],
+    cookie: Annotated[str | None, Depends(_cookie)],
+) -> Principal | None:
+    """The caller, or None when anonymous or the credentials are not valid (never a 401)."""
+    try:
+        return optional_principal(session, settings, bearer, cookie)
+    except NotAuthenticatedError:
+        return None
+
+
+MaybePrincipal = Annotated[Principal | None, Depends(lenient_principal)]
+"""The caller if signed in, else None (for answers that only say more to signed-in users)."""
+
+ANONYMOUS_ALLOWED: dict[str, Any] = {"security": [{}]}
+"""``openapi_extra`` of routes taking ``MaybePrincipal``: credentials optional."""
+
+
+def current_principal(
+    principal: Annotated[Principal | None, Depends(optional_principal)],
+) -> Principal:
+    """The caller; 401 for an anonymous request."""
+    if principal is None:
+        raise NotAuthenticatedError("log in, or send an Authorization: Bearer token")
+    return principal
 
 
 CurrentPrincipal = Annotated[Principal, Depends(current_principal)]

@@ -94,6 +94,19 @@ class InvalidInputError(DomainError):
     status, title, slug = 422, "Invalid input", "invalid-input"
 
 
+class TooManyRequestsError(DomainError):
+    """Throttled (log-in attempts, busy password hashing); says when to come back."""
+
+    status, title, slug = 429, "Too many requests", "too-many-requests"
+
+    def __init__(self, detail: str, retry_after_s: int) -> None:
+        super().__init__(detail)
+        self.retry_after_s = retry_after_s
+
+    def headers(self) -> dict[str, str]:
+        return {"Retry-After": str(self.retry_after_s)}
+
+
 def field_path(loc: Iterable[int | str]) -> str:
     """``("observations", 3, "lat")`` → ``observations[3].lat``."""
     out = ""
@@ -188,6 +201,7 @@ _DESCRIPTIONS = {
     413: "Body larger than the server accepts (compressed or decompressed)",
     415: "Unsupported content type or encoding",
     422: "Invalid input; `errors` names each field and record index",
+    429: "Too many attempts; `Retry-After` says how many seconds to wait",
 }
 
 

@@ -33,11 +33,22 @@ class Settings(BaseSettings):
     host: str = "127.0.0.1"
     port: int = 8000
     secret_key: str = Field(
-        default="change-me-in-production",
-        description="Key that signs browser session cookies.",
+        default="",
+        description="Key that signs session cookies and user API tokens; empty = a random "
+        "key generated on first start and kept in <data_dir>/secret_key (mode 0600).",
     )
     cookie_secure: bool = Field(
         default=False, description="Mark the session cookie Secure (set behind HTTPS)."
+    )
+    login_attempts_per_account: int = Field(
+        default=10, ge=1, description="log-in attempts per user name per login_window_s"
+    )
+    login_attempts_per_address: int = Field(
+        default=50, ge=1, description="log-in attempts per client address per login_window_s"
+    )
+    login_window_s: float = Field(default=300.0, gt=0, description="log-in throttling window")
+    password_hash_slots: int = Field(
+        default=4, ge=1, description="password hashes (argon2, 64 MiB each) run at once"
     )
     max_upload_bytes: int = Field(default=8 * 1024 * 1024, description="Largest accepted body.")
     tile_url: str = Field(

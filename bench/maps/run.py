@@ -105,7 +105,7 @@ def setup(url: str) -> tuple[list[list[list[float]]], list[int], str]:
     user = user_service.create_user(
         session, UserCreate(username="boss", password="x" * 12, role=Role.SUPERVISOR)
     )
-    token = UserTokens(SECRET).issue(user.id, "api")
+    token = UserTokens(SECRET).issue(user.id, "api", version=0)
     session.close()
     engine.dispose()
     return lines, trucks, token
@@ -405,7 +405,7 @@ def _existing(url: str) -> tuple[list[int], str]:
     with psycopg.connect(libpq_conninfo(url)) as conn:
         trucks = [r[0] for r in conn.execute("SELECT id FROM trucks ORDER BY name")]
         (uid,) = conn.execute("SELECT id FROM users WHERE username = 'boss'").fetchone()
-    return trucks, UserTokens(SECRET).issue(uid, "api")
+    return trucks, UserTokens(SECRET).issue(uid, "api", version=0)
 
 
 def main() -> None:

@@ -38,4 +38,6 @@ class User(Base):
     password_hash: Mapped[str] = mapped_column(String(255))
     role: Mapped[str] = mapped_column(String(16))
     is_active: Mapped[bool] = mapped_column(Boolean, server_default=true())
+    token_version: Mapped[int] = mapped_column(Integer, server_default="0")
+    """Signed into every session cookie and API token; bumping it ends them all."""
     created_at: Mapped[datetime] = utc_now_column()

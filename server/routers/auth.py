@@ -9,8 +9,9 @@ from urllib.parse import parse_qs
 from fastapi import APIRouter, Depends, Request, Response, status
 from fastapi.security import OAuth2PasswordRequestForm
 from pydantic import ValidationError
+from sqlalchemy.orm import Session
 
-from server.auth import CurrentPrincipal
+from server.auth import ANONYMOUS_ALLOWED, CurrentPrincipal, MaybePrincipal
 from server.deps import SessionDep, SettingsDep
 from server.errors import (
     NotAuthenticatedError,
@@ -18,9 +19,11 @@ from server.errors import (
     invalid_from_validation,
     problem_responses,
 )
+from server.models import User
 from server.schemas.users import LoginRequest, Me, TokenOut, UserOut
 from server.security import API_TOKEN_MAX_AGE_S, SESSION_COOKIE, SESSION_MAX_AGE_S, UserTokens
 from server.services import users as user_service
+from server.services.login_guard import LoginGuard
 
 router = APIRouter(prefix="/api/v1/auth", tags=["auth"])
 
@@ -55,27 +58,44 @@ async def login_request(request: Request) -> LoginRequest:
     )
 
 
+def _client_address(request: Request) -> str:
+    return request.client.host if request.client else "unknown"
+
+
+async def _authenticate(request: Request, session: Session, username: str, password: str) -> User:
+    """The user with these credentials, throttled per account and address (else 401/429)."""
+    guard: LoginGuard = request.app.state.login_guard
+    guard.admit(username, _client_address(request))
+    user = await guard.hash_bounded(lambda: user_service.authenticate(session, username, password))
+    if user is None:
+        raise NotAuthenticatedError(_WRONG)
+    guard.succeeded(username)
+    return user
+
+
 @router.post(
     "/login",
     response_model=UserOut,
     summary="Log in (browser): sets the session cookie",
     description=f"JSON or form body. Sets `{SESSION_COOKIE}` (HttpOnly, SameSite=Lax, Secure "
-    f"when `cookie_secure`), valid for {SESSION_MAX_AGE_S // 3600} h.",
-    responses=problem_responses(401, 415, 422),
+    f"when `cookie_secure`), valid for {SESSION_MAX_AGE_S // 3600} h or until log-out. "
+    "Throttled: a limited number of attempts per user name and per client address in a "
+    "sliding window; over it, or while the server already checks too many passwords at "
+    "once, 429 with `Retry-After`. A browser request from another origin is refused (403).",
+    responses=problem_responses(401, 403, 415, 422, 429),
     openapi_extra={"requestBody": _LOGIN_BODY},
 )
-def login(
+async def login(
     credentials: Annotated[LoginRequest, Depends(login_request)],
+    request: Request,
     response: Response,
     session: SessionDep,
     settings: SettingsDep,
 ) -> UserOut:
-    user = user_service.authenticate(session, credentials.username, credentials.password)
-    if user is None:
-        raise NotAuthenticatedError(_WRONG)
+    user = await _authenticate(request, session, credentials.username, credentials.password)
     response.set_cookie(
         SESSION_COOKIE,
-        UserTokens(settings.secret_key).issue(user.id, "session"),
+        UserTokens(settings.secret_key).issue(user.id, "session", version=user.token_version),
         max_age=SESSION_MAX_AGE_S,
         httponly=True,
         samesite="lax",
@@ -88,9 +108,17 @@ def login(
 @router.post(
     "/logout",
     status_code=status.HTTP_204_NO_CONTENT,
-    summary="Log out (browser): clears the session cookie",
+    summary="Log out: ends every session and API token of the user, clears the cookie",
+    description="Works with the session cookie or a user bearer token; without valid "
+    "credentials it only clears the cookie.",
+    responses=problem_responses(403),
+    openapi_extra=ANONYMOUS_ALLOWED,
 )
-def logout(response: Response, settings: SettingsDep) -> Response:
+def logout(
+    principal: MaybePrincipal, session: SessionDep, response: Response, settings: SettingsDep
+) -> Response:
+    if principal is not None and principal.user_id is not None:
+        user_service.end_sessions(session, principal.user_id)
     response.status_code = status.HTTP_204_NO_CONTENT
     response.delete_cookie(
         SESSION_COOKIE, path="/", httponly=True, samesite="lax", secure=settings.cookie_secure
@@ -102,19 +130,19 @@ def logout(response: Response, settings: SettingsDep) -> Response:
     "/token",
     response_model=TokenOut,
     summary="A bearer token for API clients (OAuth2 password form)",
-    description=f"The token (`fmu_…`) is valid for {API_TOKEN_MAX_AGE_S // 86400} days; "
-    "send it as `Authorization: Bearer <token>`.",
-    responses=problem_responses(401, 422),
+    description=f"The token (`fmu_…`) is valid for {API_TOKEN_MAX_AGE_S // 86400} days, until "
+    "the user logs out or their password, role or activity changes; send it as "
+    "`Authorization: Bearer <token>`. Throttled like log-in (429 with `Retry-After`).",
+    responses=problem_responses(401, 422, 429),
 )
-def issue_token(
+async def issue_token(
     form: Annotated[OAuth2PasswordRequestForm, Depends()],
+    request: Request,
     session: SessionDep,
     settings: SettingsDep,
 ) -> TokenOut:
-    user = user_service.authenticate(session, form.username, form.password)
-    if user is None:
-        raise NotAuthenticatedError(_WRONG)
-    token = UserTokens(settings.secret_key).issue(user.id, "api")
+    user = await _authenticate(request, session, form.username, form.password)
+    token = UserTokens(settings.secret_key).issue(user.id, "api", version=user.token_version)
     return TokenOut(access_token=token, expires_in=API_TOKEN_MAX_AGE_S)
 
 

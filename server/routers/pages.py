@@ -18,6 +18,7 @@ from fastapi.responses import HTMLResponse, RedirectResponse, Response
 from server.deps import SessionDep
 from server.errors import NotFoundError
 from server.routers.maps import REFRESH_BUDGET_S, BBoxDep, WindowDep
+from server.security import safe_next_path
 from server.services import folium_pages, friction_map, map_refresh
 from server.services import routes as route_service
 from server.services import runs as run_service
@@ -80,6 +81,9 @@ def home(request: Request) -> Response:
 
 @router.get("/login", response_class=HTMLResponse)
 def login_page(request: Request) -> Response:
+    target = request.query_params.get("next")
+    if target is not None and safe_next_path(target, default="") != target:
+        return RedirectResponse("/login", status_code=303)  # never offer a way off-origin
     return render_page("login.html", request.app.state.settings, page_user(request))
 
 

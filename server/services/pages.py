@@ -7,9 +7,8 @@ from dataclasses import dataclass
 from fastapi import Request
 from sqlalchemy.orm import Session, sessionmaker
 
-from server.auth import EDIT_ROLES
-from server.models import User
-from server.security import SESSION_COOKIE, UserTokens
+from server.auth import EDIT_ROLES, session_cookie_user
+from server.security import SESSION_COOKIE
 from server.settings import Settings
 
 
@@ -25,17 +24,12 @@ class PageUser:
 
 
 def page_user(request: Request) -> PageUser | None:
-    """The active user of the session cookie, or None (no cookie, expired, deactivated)."""
+    """The active user of the session cookie, or None (no cookie, expired, ended)."""
     cookie = request.cookies.get(SESSION_COOKIE)
     if not cookie:
         return None
     settings: Settings = request.app.state.settings
-    user_id = UserTokens(settings.secret_key).read(cookie, "session")
-    if user_id is None:
-        return None
     factory: sessionmaker[Session] = request.app.state.session_factory
     with factory() as session:
-        user = session.get(User, user_id)
-        if user is None or not user.is_active:
-            return None
-        return PageUser(user.username, user.role)
+        user = session_cookie_user(session, settings, cookie)
+        return None if user is None else PageUser(user.username, user.role)

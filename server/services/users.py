@@ -1,8 +1,12 @@
-"""User accounts: create, authenticate, change; the last active admin cannot be removed."""
+"""User accounts: create, authenticate, change; the last active admin cannot be removed.
+
+Changing a user's password, role or activity, and logging out, bump the user's token
+version, which ends every session cookie and API token issued before (server/security.py).
+"""
 
 from __future__ import annotations
 
-from sqlalchemy import func, select
+from sqlalchemy import select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
@@ -40,38 +44,54 @@ def get_user(session: Session, user_id: int) -> User:
     return user
 
 
-def _other_active_admins(session: Session, user_id: int) -> int:
-    return (
-        session.scalar(
-            select(func.count())
-            .select_from(User)
-            .where(User.role == Role.ADMIN.value, User.is_active, User.id != user_id)
+def _lock_active_admins(session: Session) -> list[int]:
+    """Ids of the active admins, their rows locked until commit (in id order: no deadlock).
+
+    Two admins demoted at once by two requests: the second waits here for the first to
+    commit, then sees one admin fewer, so the last-admin guard holds under concurrency.
+    """
+    return list(
+        session.scalars(
+            select(User.id)
+            .where(User.role == Role.ADMIN.value, User.is_active)
+            .order_by(User.id)
+            .with_for_update()
         )
-        or 0
     )
 
 
 def update_user(session: Session, user_id: int, data: UserUpdate) -> User:
-    user = get_user(session, user_id)
     if data.role is not None and data.role not in USER_ROLES:
         raise InvalidInputError(f"role {data.role.value!r} is for truck tokens, not users")
+    admins = _lock_active_admins(session) if (data.role, data.is_active) != (None, None) else []
+    user = session.get(User, user_id, with_for_update=True, populate_existing=True)
+    if user is None:
+        raise NotFoundError(f"no user {user_id}")
     stays_admin = (data.role or Role(user.role)) == Role.ADMIN and (
         user.is_active if data.is_active is None else data.is_active
     )
-    if (
-        user.role == Role.ADMIN.value
-        and not stays_admin
-        and not _other_active_admins(session, user.id)
-    ):
+    if user.id in admins and not stays_admin and not set(admins) - {user.id}:
+        session.rollback()
         raise ConflictError("this is the last active admin; make another admin first")
-    if data.role is not None:
-        user.role = data.role.value
-    if data.is_active is not None:
-        user.is_active = data.is_active
+    changed = data.password is not None
+    if data.role is not None and data.role.value != user.role:
+        user.role, changed = data.role.value, True
+    if data.is_active is not None and data.is_active != user.is_active:
+        user.is_active, changed = data.is_active, True
     if data.password is not None:
         user.password_hash = hash_password(data.password)
+    if changed:
+        user.token_version += 1  # what the old sessions and tokens were allowed is gone
     session.commit()
     return user
+
+
+def end_sessions(session: Session, user_id: int) -> None:
+    """Log ``user_id`` out everywhere: every session cookie and API token stops working."""
+    session.execute(
+        update(User).where(User.id == user_id).values(token_version=User.token_version + 1)
+    )
+    session.commit()
 
 
 def authenticate(session: Session, username: str, password: str) -> User | None:

@@ -9,11 +9,11 @@ from datetime import UTC, datetime, timedelta
 from typing import Any
 
 import numpy as np
-from sqlalchemy import text
+from sqlalchemy import select, text
 from sqlalchemy.orm import Session
 
 from domain.vocabulary import ApplicatorKind
-from server.models import Role
+from server.models import Role, User
 from server.schemas.trucks import TruckCreate
 from server.schemas.users import UserCreate
 from server.security import UserTokens
@@ -60,7 +60,10 @@ class Accounts:
             return {}
         if role == Role.TRUCK:
             return {"Authorization": f"Bearer {self.truck(name or 'plow-1')}"}
-        token = UserTokens(self.secret_key).issue(self.user(role, name), "api")
+        uid = self.user(role, name)
+        version = self.session.scalar(select(User.token_version).where(User.id == uid))
+        assert version is not None
+        token = UserTokens(self.secret_key).issue(uid, "api", version=version)
         return {"Authorization": f"Bearer {token}"}
 
 

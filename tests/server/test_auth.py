@@ -55,12 +55,14 @@ def test_api_token_for_clients_and_forged_or_wrong_purpose_tokens(
     assert token.startswith("fmu_") and r.json()["token_type"] == "bearer"
     me = client.get("/api/v1/auth/me", headers={"Authorization": f"Bearer {token}"})
     assert me.json()["role"] == "admin"
-    forged = UserTokens("another-key").issue(accounts.user_ids["ada"], "api")
+    forged = UserTokens("another-key").issue(accounts.user_ids["ada"], "api", version=0)
     assert (
         client.get("/api/v1/auth/me", headers={"Authorization": f"Bearer {forged}"}).status_code
         == 401
     )
-    session_value = UserTokens(accounts.secret_key).issue(accounts.user_ids["ada"], "session")
+    session_value = UserTokens(accounts.secret_key).issue(
+        accounts.user_ids["ada"], "session", version=0
+    )
     wrong_use = {"Authorization": f"Bearer {session_value}"}
     assert client.get("/api/v1/auth/me", headers=wrong_use).status_code == 401
     client.cookies.set(SESSION_COOKIE, "garbage")

@@ -33,8 +33,9 @@ def test_every_operation_documents_its_problems(app: FastAPI) -> None:
         for method, op in operations.items():
             where = f"{method.upper()} {path}"
             assert op.get("summary"), f"{where}: no summary"
-            secured = any(
-                "HTTPBearer" in req or "APIKeyCookie" in req for req in op.get("security", [])
+            security = op.get("security", [])
+            secured = {} not in security and any(
+                "HTTPBearer" in req or "APIKeyCookie" in req for req in security
             )
             if secured:
                 secured_count += 1

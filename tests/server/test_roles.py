@@ -20,7 +20,6 @@ PUBLIC = "public"
 MATRIX: list[tuple[str, str, set[Role] | str]] = [
     ("GET", "/health", PUBLIC),
     ("POST", "/api/v1/auth/login", PUBLIC),
-    ("POST", "/api/v1/auth/logout", PUBLIC),
     ("POST", "/api/v1/auth/token", PUBLIC),
     ("GET", "/api/v1/auth/me", {A, OP, S, T}),
     ("GET", "/api/v1/users", {A}),
@@ -35,6 +34,7 @@ MATRIX: list[tuple[str, str, set[Role] | str]] = [
     ("GET", "/api/v1/runs", READERS),
     ("GET", "/api/v1/runs/{run_id}", READERS),
     ("GET", "/api/v1/runs/{run_id}/track", READERS),
+    ("POST", "/api/v1/auth/logout", PUBLIC),  # last: it ends the caller's tokens
 ]
 """Routes owned by other issues are listed in their own tests' matrices."""
 

@@ -1,5 +1,6 @@
 // Shared page pieces: the header, messages, μ colours, time and distance formatting, the base map.
 import { api, config } from "./api.js";
+import { paths } from "./paths.js";
 
 export const MU_THRESHOLD = Number(config.mu_threshold ?? 0.4);
 
@@ -70,7 +71,7 @@ export function renderHeader(active) {
   const btn = header.querySelector("#logout");
   if (btn) {
     btn.addEventListener("click", async () => {
-      try { await api(config.endpoints.logout, { method: "POST" }); } finally { location.assign("/login"); }
+      try { await api(paths.logout, { method: "POST" }); } finally { location.assign("/login"); }
     });
   }
 }

@@ -1,0 +1,1 @@
+"""ASGI middleware of the server (registered in server/app.py)."""
