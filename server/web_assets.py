@@ -34,6 +34,7 @@ def offline_folium_map(base_url: str = STATIC_PREFIX, **kwargs: object) -> foliu
     use ``folium.Icon(prefix="fa")`` for icons.
     """
     m = folium.Map(**kwargs)  # type: ignore[arg-type]
+    m.glyphicons_css = ""  # folium inlines an @font-face that loads glyphicons from a CDN
     base = base_url.rstrip("/")
     m.default_js = [
         (name, f"{base}/{_FOLIUM_JS[name]}") for name, _ in m.default_js if name in _FOLIUM_JS

@@ -87,6 +87,7 @@ def live_settings(live_database_url: str, tmp_path_factory: pytest.TempPathFacto
         data_dir=tmp_path_factory.mktemp("live-data"),
         secret_key="browser-test-secret",
         tile_url="",
+        login_attempts_per_address=10_000,  # every test logs in from 127.0.0.1
     )
 
 

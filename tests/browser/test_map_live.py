@@ -51,7 +51,7 @@ def test_live_refresh_moves_a_truck_without_reloading(
     ]
     upload_run(live_server.base_url, seeded.tokens[1], "run-102", obs)
     page.wait_for_function(
-        f"fm.state.trucks.find(t => t.name === 'Plow 7').lon > {lon_before + 0.002}",
+        f"() => fm.state.trucks.find(t => t.name === 'Plow 7').lon > {lon_before + 0.002}",
         timeout=8000,
     )
     assert page.evaluate("window.__sameDocument") is True  # refreshed in place
@@ -68,9 +68,9 @@ def test_far_zoom_draws_vector_tiles_instead_of_pieces(
     with page.expect_response(re.compile(r"/api/v1/maps/tiles/\d+/\d+/\d+\.mvt")) as tile:
         page.evaluate("void fm.map.setZoom(10, {animate: false})")
     assert tile.value.status == 200
-    page.wait_for_function("fm.summary().tiles && fm.summary().pieces === 0")
+    page.wait_for_function("() => fm.summary().tiles && fm.summary().pieces === 0")
     page.evaluate("void fm.map.setZoom(16, {animate: false})")
-    page.wait_for_function("!fm.summary().tiles && fm.summary().pieces > 0")
+    page.wait_for_function("() => !fm.summary().tiles && fm.summary().pieces > 0")
 
 
 def test_snapshot_and_exports_download(
@@ -93,7 +93,7 @@ def test_snapshot_and_exports_download(
 
     # the snapshot opened as a file: Leaflet from our server draws the spot (red, dashed)
     page.goto(snapshot.as_uri())
-    page.wait_for_function("typeof L === 'object'")
+    page.wait_for_function("() => typeof L === 'object'")
     expect(page.locator('path[stroke="#d7191c"]')).to_have_count(1)
     expect(page.locator(".leaflet-marker-icon")).to_have_count(2)  # the two trucks
 
@@ -137,4 +137,4 @@ def test_time_window_and_a_trucks_trail(
     expect(page.locator("#window-text")).to_contain_text("to now")
     # a truck's trail: its latest run in the window
     page.locator("#trucks li", has_text="Plow 12").get_by_role("button").click()
-    page.wait_for_function("fm.summary().trail === 1")
+    page.wait_for_function("() => fm.summary().trail === 1")

@@ -47,7 +47,7 @@ def test_map_shows_pieces_trucks_and_the_untreated_spot(
     zoom_before = page.evaluate("fm.map.getZoom()")
     spots.first.get_by_role("button").click()
     expect(page.locator("body")).to_have_attribute("data-zoomed-spot", "0")
-    page.wait_for_function("!fm.map._animatingZoom")
+    page.wait_for_function("() => !fm.map._animatingZoom")
     lat, lon = spot_centre(seeded)
     centre = page.evaluate("(() => { const c = fm.map.getCenter(); return [c.lat, c.lng]; })()")
     assert page.evaluate("fm.map.getZoom()") > zoom_before
