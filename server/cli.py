@@ -29,6 +29,8 @@ console = Console(stderr=True)
 
 def _ensure_database(settings: Settings) -> str:
     """Start the embedded cluster when no DATABASE_URL is set; return the URL to use."""
+    from sqlalchemy.engine import make_url
+
     from server.localdb import LocalCluster, LocalDatabaseError
 
     if settings.database_url:
@@ -41,8 +43,10 @@ def _ensure_database(settings: Settings) -> str:
     except LocalDatabaseError as exc:
         console.print(f"[red]error:[/red] {exc}")
         raise typer.Exit(1) from exc
-    console.print(f"embedded PostGIS at {cluster.url('frictionmap')} (data in {cluster.data_dir})")
-    return cluster.url("frictionmap")
+    url = cluster.url("frictionmap")
+    shown = make_url(url).render_as_string(hide_password=True)
+    console.print(f"embedded PostGIS at {shown} (data in {cluster.data_dir})")
+    return url
 
 
 @db_app.command("start")

@@ -3,16 +3,37 @@
 PostgreSQL refuses to run as root, so when we are root the server runs as the
 ``postgres`` system user; otherwise as the current user. The cluster listens on
 loopback only, on its own port, with its Unix socket inside its data folder.
+
+Nothing is trusted: every connection, over TCP or the socket, needs the password of the
+``postgres`` role (scram-sha-256), generated at ``initdb`` and kept in
+``<data dir>/db-password`` (mode 0600, readable only by the user running the server).
+A cluster made by an older version with ``trust`` is given a password and the same
+``pg_hba.conf`` on its next start. Socket-only clusters (``port=None``, the tests'
+throwaway ones) stay on ``trust``: they have no TCP listener at all.
 """
 
 from __future__ import annotations
 
 import os
 import re
+import secrets
 import shutil
 import subprocess
 from dataclasses import dataclass
 from pathlib import Path
+
+PASSWORD_FILE = "db-password"
+"""The generated password of the ``postgres`` role, beside the cluster (mode 0600)."""
+
+PG_HBA = """\
+# written by frictionmap (server/localdb.py): a password for every connection, no trust
+local   all             all                                     scram-sha-256
+host    all             all             127.0.0.1/32            scram-sha-256
+host    all             all             ::1/128                 scram-sha-256
+local   replication     all                                     scram-sha-256
+host    replication     all             127.0.0.1/32            scram-sha-256
+host    replication     all             ::1/128                 scram-sha-256
+"""
 
 
 class LocalDatabaseError(RuntimeError):
@@ -72,11 +93,49 @@ class LocalCluster:
     def socket_dir(self) -> Path:
         return self.data_dir
 
+    @property
+    def password_file(self) -> Path:
+        return self.data_dir / PASSWORD_FILE
+
+    @property
+    def uses_password(self) -> bool:
+        """Clusters with a TCP port require a password; socket-only test clusters trust."""
+        return self.port is not None
+
+    def password(self) -> str:
+        try:
+            return self.password_file.read_text().strip()
+        except FileNotFoundError:
+            raise LocalDatabaseError(
+                f"{self.password_file} is missing: start the embedded cluster once "
+                "(frictionmap serve or frictionmap db upgrade) to create it"
+            ) from None
+
     def url(self, dbname: str) -> str:
-        """SQLAlchemy URL of database ``dbname`` on this cluster."""
+        """SQLAlchemy URL of database ``dbname`` on this cluster (with its password)."""
         if self.port is None:
             return f"postgresql+psycopg://postgres@/{dbname}?host={self.socket_dir.resolve()}"
-        return f"postgresql+psycopg://postgres@127.0.0.1:{self.port}/{dbname}"
+        return f"postgresql+psycopg://postgres:{self.password()}@127.0.0.1:{self.port}/{dbname}"
+
+    def _write_password_file(self) -> str:
+        password = secrets.token_urlsafe(32)  # URL-safe: goes into the database URL as is
+        tmp = self.data_dir / f".{PASSWORD_FILE}.tmp"
+        tmp.unlink(missing_ok=True)
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+        with os.fdopen(fd, "w") as f:
+            f.write(password + "\n")
+        tmp.replace(self.password_file)
+        return password
+
+    def _server_readable_copy(self, text: str) -> Path:
+        """A 0600 file with ``text`` that the server user may read (for initdb --pwfile)."""
+        path = self.data_dir / f".pwfile.{secrets.token_hex(4)}"
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+        with os.fdopen(fd, "w") as f:
+            f.write(text + "\n")
+        if os.geteuid() == 0:
+            shutil.chown(path, "postgres", "postgres")
+        return path
 
     def _bin(self, name: str) -> str:
         return str(find_postgres_bindir() / name)
@@ -109,27 +168,50 @@ class LocalCluster:
         if (self.pgdata / "PG_VERSION").exists():
             return
         self._prepare_dirs()
-        cmd = [
-            self._bin("initdb"),
-            "-D",
-            str(self.pgdata),
-            "-U",
-            "postgres",
-            "-A",
-            "trust",
-            "-E",
-            "UTF8",
-            "--locale=C.UTF-8",
-        ]
+        cmd = [self._bin("initdb"), "-D", str(self.pgdata), "-U", "postgres", "-E", "UTF8"]
+        cmd.append("--locale=C.UTF-8")
         if self.fast_unsafe:
             cmd.append("--no-sync")
-        result = subprocess.run(_as_server_user(cmd), capture_output=True, text=True)
+        pwfile = None
+        if self.uses_password:
+            pwfile = self._server_readable_copy(self._write_password_file())
+            cmd += ["-A", "scram-sha-256", f"--pwfile={pwfile}"]
+        else:
+            cmd += ["-A", "trust"]
+        try:
+            result = subprocess.run(_as_server_user(cmd), capture_output=True, text=True)
+        finally:
+            if pwfile is not None:
+                pwfile.unlink(missing_ok=True)
         if result.returncode != 0:
+            self.password_file.unlink(missing_ok=True)
             raise LocalDatabaseError(f"initdb failed: {result.stderr.strip()}")
+
+    def _secure_old_cluster(self) -> None:
+        """An older version's ``trust`` cluster: set a password and the password-only hba.
+
+        Done with the server stopped, in single-user mode (no connection needs trust).
+        """
+        if self.is_running():
+            self.stop()
+        password = self._write_password_file()
+        single = [self._bin("postgres"), "--single", "-D", str(self.pgdata), "postgres"]
+        result = subprocess.run(
+            _as_server_user(single),
+            input=f"ALTER ROLE postgres PASSWORD '{password}';\n",
+            capture_output=True,
+            text=True,
+        )
+        if result.returncode != 0:
+            self.password_file.unlink(missing_ok=True)
+            raise LocalDatabaseError(f"could not set the database password: {result.stderr}")
+        (self.pgdata / "pg_hba.conf").write_text(PG_HBA)  # keeps the server user's ownership
 
     def start(self) -> None:
         """Create (if needed) and start the cluster; a running cluster is reused."""
         self.init()
+        if self.uses_password and not self.password_file.exists():
+            self._secure_old_cluster()
         if self.is_running():
             return
         listen = "''" if self.port is None else "127.0.0.1"
