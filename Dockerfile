@@ -11,7 +11,10 @@ COPY migrations ./migrations
 COPY web ./web
 RUN pip install --no-cache-dir -e .
 COPY docker/entrypoint.sh /usr/local/bin/frictionmap-entrypoint
-RUN useradd --system --uid 10001 frictionmap
+RUN useradd --system --uid 10001 frictionmap \
+ && install -d -o frictionmap -g frictionmap -m 0700 /var/lib/frictionmap
+# the generated session-signing key lives here (mount a volume to keep it across restarts)
+ENV FRICTIONMAP_DATA_DIR=/var/lib/frictionmap
 USER frictionmap
 EXPOSE 8000
 HEALTHCHECK --interval=10s --timeout=3s --retries=5 \

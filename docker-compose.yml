@@ -7,7 +7,7 @@ services:
     image: postgis/postgis:15-3.4
     environment:
       POSTGRES_USER: frictionmap
-      POSTGRES_PASSWORD: ${POSTGRES_PASSWORD:-frictionmap}
+      POSTGRES_PASSWORD: ${POSTGRES_PASSWORD:?set POSTGRES_PASSWORD (a long random value) in the environment or .env}
       POSTGRES_DB: frictionmap
     volumes:
       - pgdata:/var/lib/postgresql/data
@@ -24,10 +24,15 @@ services:
       db:
         condition: service_healthy
     environment:
-      DATABASE_URL: postgresql+psycopg://frictionmap:${POSTGRES_PASSWORD:-frictionmap}@db:5432/frictionmap
-      FRICTIONMAP_SECRET_KEY: ${FRICTIONMAP_SECRET_KEY:-change-me}
+      DATABASE_URL: postgresql+psycopg://frictionmap:${POSTGRES_PASSWORD:?set POSTGRES_PASSWORD}@db:5432/frictionmap
+      # unset or empty: the server generates a random key on first start and keeps it
+      # (mode 0600) in its data volume; set it to share one key between several servers
+      FRICTIONMAP_SECRET_KEY: ${FRICTIONMAP_SECRET_KEY:-}
+      FRICTIONMAP_DATA_DIR: /var/lib/frictionmap
       FRICTIONMAP_COOKIE_SECURE: ${FRICTIONMAP_COOKIE_SECURE:-false}
       FRICTIONMAP_TILE_URL: ${FRICTIONMAP_TILE_URL:-https://tile.openstreetmap.org/{z}/{x}/{y}.png}
+    volumes:
+      - serverdata:/var/lib/frictionmap
     ports:
       - "${FRICTIONMAP_PORT:-8000}:8000"
     healthcheck:
@@ -46,10 +51,11 @@ services:
       server:
         condition: service_healthy
     environment:
-      DATABASE_URL: postgresql+psycopg://frictionmap:${POSTGRES_PASSWORD:-frictionmap}@db:5432/frictionmap
+      DATABASE_URL: postgresql+psycopg://frictionmap:${POSTGRES_PASSWORD:?set POSTGRES_PASSWORD}@db:5432/frictionmap
       FRICTIONMAP_DATA_DIR: /tmp/frictionmap
     command: ["frictionmap", "demo", "--server-url", "http://server:8000"]
     restart: unless-stopped
 
 volumes:
   pgdata:
+  serverdata:

@@ -4,6 +4,7 @@ settings docker-compose passes, and the compose file itself."""
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -76,3 +77,21 @@ def test_compose_file_is_valid_against_the_compose_spec() -> None:
         text=True,
     )
     assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_compose_ships_no_fixed_secret() -> None:
+    """No known signing key or database password: unset means generated, or refused by name."""
+    text = (ROOT / "docker-compose.yml").read_text()
+    assert "change-me" not in text
+    assert re.search(r"POSTGRES_PASSWORD:-", text) is None, "no fallback database password"
+    server_env = yaml.safe_load(text)["services"]["server"]["environment"]
+    assert (
+        server_env["FRICTIONMAP_SECRET_KEY"] == "${FRICTIONMAP_SECRET_KEY:-}"
+    )  # empty → generated
+    # the generated key is kept in a volume, so sessions survive a container restart
+    data_dir = server_env["FRICTIONMAP_DATA_DIR"]
+    server = yaml.safe_load(text)["services"]["server"]
+    assert any(v.endswith(":" + data_dir) for v in server["volumes"])
+    dockerfile = (ROOT / "Dockerfile").read_text()
+    assert f"FRICTIONMAP_DATA_DIR={data_dir}" in dockerfile
+    assert f"-o frictionmap -g frictionmap -m 0700 {data_dir}" in dockerfile
