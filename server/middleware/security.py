@@ -1,8 +1,8 @@
 """Browser security: cross-origin refusal of state changes (CSRF) and security headers.
 
 CSRF rule (after Go's ``http.CrossOriginProtection``): a POST, PUT, PATCH or DELETE
-without an ``Authorization`` header (so one a browser's cookie would authenticate, and
-every log-in) is refused with 403 when the browser says it comes from elsewhere:
+without an ``Authorization: Bearer`` header (so one a browser's cookie would
+authenticate, and every log-in) is refused with 403 when the browser says it comes from elsewhere:
 ``Sec-Fetch-Site`` other than ``same-origin``/``none``, or an ``Origin`` (else
 ``Referer``) whose host and port differ from the ``Host`` the request was sent to.
 A page on another port of the same host is another origin. A request with none of these
@@ -47,9 +47,15 @@ def _host_key(scheme: str, netloc: str) -> tuple[str, int | None] | None:
     return parts.hostname.lower(), None if port == DEFAULT_PORTS.get(scheme) else port
 
 
+def _is_bearer(authorization: str) -> bool:
+    """A bearer token authenticates the request (another scheme would leave the cookie)."""
+    scheme, _, token = authorization.partition(" ")
+    return scheme.lower() == "bearer" and bool(token.strip())
+
+
 def cross_origin_problem(method: str, headers: Headers, scheme: str) -> str | None:
     """Why this request must be refused as cross-origin, or None when it may pass."""
-    if method not in UNSAFE_METHODS or "authorization" in headers:
+    if method not in UNSAFE_METHODS or _is_bearer(headers.get("authorization", "")):
         return None
     fetch_site = headers.get("sec-fetch-site")
     if fetch_site is not None and fetch_site not in ("same-origin", "none"):

@@ -88,6 +88,17 @@ def test_bearer_token_requests_are_exempt(client: TestClient, accounts: Accounts
     assert r.status_code == 200
 
 
+def test_another_authorization_scheme_does_not_exempt_the_cookie(
+    client: TestClient, accounts: Accounts
+) -> None:
+    truck_id = _admin_cookie(client, accounts)
+    r = client.post(
+        f"/api/v1/trucks/{truck_id}/token",
+        headers={"Authorization": "Basic eDp5", "Origin": "http://evil.example"},
+    )
+    assert r.status_code == 403
+
+
 def test_reads_are_not_refused(client: TestClient, accounts: Accounts) -> None:
     _admin_cookie(client, accounts)
     r = client.get("/api/v1/trucks", headers={"Origin": "http://evil.example"})
