@@ -14,7 +14,6 @@ from sqlalchemy.orm import Session
 from server.auth import ANONYMOUS_ALLOWED, CurrentPrincipal, MaybePrincipal
 from server.deps import SessionDep, SettingsDep
 from server.errors import (
-    NotAuthenticatedError,
     UnsupportedMediaTypeError,
     invalid_from_validation,
     problem_responses,
@@ -27,7 +26,6 @@ from server.services.login_guard import LoginGuard
 
 router = APIRouter(prefix="/api/v1/auth", tags=["auth"])
 
-_WRONG = "wrong username or password"
 _LOGIN_BODY = {
     "required": True,
     "content": {
@@ -58,19 +56,10 @@ async def login_request(request: Request) -> LoginRequest:
     )
 
 
-def _client_address(request: Request) -> str:
-    return request.client.host if request.client else "unknown"
-
-
 async def _authenticate(request: Request, session: Session, username: str, password: str) -> User:
-    """The user with these credentials, throttled per account and address (else 401/429)."""
     guard: LoginGuard = request.app.state.login_guard
-    guard.admit(username, _client_address(request))
-    user = await guard.hash_bounded(lambda: user_service.authenticate(session, username, password))
-    if user is None:
-        raise NotAuthenticatedError(_WRONG)
-    guard.succeeded(username)
-    return user
+    address = request.client.host if request.client else "unknown"
+    return await guard.authenticate(session, username, password, address)
 
 
 @router.post(
@@ -133,7 +122,7 @@ def logout(
     description=f"The token (`fmu_…`) is valid for {API_TOKEN_MAX_AGE_S // 86400} days, until "
     "the user logs out or their password, role or activity changes; send it as "
     "`Authorization: Bearer <token>`. Throttled like log-in (429 with `Retry-After`).",
-    responses=problem_responses(401, 422, 429),
+    responses=problem_responses(401, 403, 422, 429),
 )
 async def issue_token(
     form: Annotated[OAuth2PasswordRequestForm, Depends()],

@@ -17,13 +17,18 @@ from collections.abc import Callable
 from typing import TypeVar
 
 import anyio.to_thread
+from sqlalchemy.orm import Session
 
-from server.errors import TooManyRequestsError
+from server.errors import NotAuthenticatedError, TooManyRequestsError
+from server.models import User
+from server.services import users as user_service
 from server.services.rate_limit import RateLimiter
 from server.settings import Settings
 
 T = TypeVar("T")
 
+WRONG_CREDENTIALS = "wrong username or password"
+"""The one answer to a wrong user name and to a wrong password (they must not differ)."""
 BUSY_RETRY_AFTER_S = 1
 """What ``Retry-After`` says when every hash slot is busy: hashes take tens of ms."""
 
@@ -54,6 +59,19 @@ class LoginGuard:
 
     def succeeded(self, username: str) -> None:
         self.per_account.reset(username.casefold())
+
+    async def authenticate(
+        self, session: Session, username: str, password: str, address: str
+    ) -> User:
+        """The user with these credentials (401 if wrong), throttled (429) and bounded."""
+        self.admit(username, address)
+        user = await self.hash_bounded(
+            lambda: user_service.authenticate(session, username, password)
+        )
+        if user is None:
+            raise NotAuthenticatedError(WRONG_CREDENTIALS)
+        self.succeeded(username)
+        return user
 
     async def hash_bounded(self, fn: Callable[[], T]) -> T:
         """Run ``fn`` (which verifies a password) in a worker thread, if a slot is free."""
