@@ -41,6 +41,12 @@ _cookie = APIKeyCookie(
 )
 
 
+BearerCredentials = Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)]
+"""The ``Authorization: Bearer`` credentials as sent (not checked yet)."""
+SessionCookie = Annotated[str | None, Depends(_cookie)]
+"""The session cookie as sent (not checked yet)."""
+
+
 @dataclass(frozen=True)
 class Principal:
     """An authenticated caller: a user (admin, operator, supervisor) or a truck."""
@@ -87,8 +93,8 @@ def _user_principal(session: Session, claims: TokenClaims | None) -> Principal |
 def optional_principal(
     session: SessionDep,
     settings: SettingsDep,
-    bearer: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)],
-    cookie: Annotated[str | None, Depends(_cookie)],
+    bearer: BearerCredentials,
+    cookie: SessionCookie,
 ) -> Principal | None:
     """The caller, from the bearer token if given, else the session cookie; None if neither.
 
@@ -117,8 +123,8 @@ def optional_principal(
 def lenient_principal(
     session: SessionDep,
     settings: SettingsDep,
-    bearer: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)],
-    cookie: Annotated[str | None, Depends(_cookie)],
+    bearer: BearerCredentials,
+    cookie: SessionCookie,
 ) -> Principal | None:
     """The caller, or None when anonymous or the credentials are not valid (never a 401)."""
     try:

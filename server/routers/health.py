@@ -6,8 +6,8 @@ from fastapi import APIRouter
 from fastapi.responses import JSONResponse
 from pydantic import BaseModel, Field
 
-from server.auth import ANONYMOUS_ALLOWED, MaybePrincipal
-from server.deps import SessionDep
+from server.auth import ANONYMOUS_ALLOWED, BearerCredentials, SessionCookie, lenient_principal
+from server.deps import SessionDep, SettingsDep
 from server.services import health as health_service
 
 router = APIRouter(tags=["health"])
@@ -30,9 +30,12 @@ class Health(BaseModel):
     responses={503: {"model": Health, "description": "The database does not answer"}},
     openapi_extra=ANONYMOUS_ALLOWED,
 )
-def get_health(session: SessionDep, principal: MaybePrincipal) -> Health | JSONResponse:
-    if not health_service.database_ok(session):
+def get_health(
+    session: SessionDep, settings: SettingsDep, bearer: BearerCredentials, cookie: SessionCookie
+) -> Health | JSONResponse:
+    if not health_service.database_ok(session):  # before reading who calls: that needs it
         return JSONResponse({"status": "not ok"}, status_code=503)
+    principal = lenient_principal(session, settings, bearer, cookie)
     if principal is None or principal.user_id is None:
         return Health(status="ok")
     return Health(status="ok", **health_service.database_versions(session))

@@ -6,6 +6,7 @@ from fastapi.testclient import TestClient
 
 from server.app import create_app
 from server.models import Role
+from server.security import UserTokens
 from server.settings import Settings
 from tests.server.fleet import Accounts
 
@@ -33,7 +34,9 @@ def test_health_says_not_ok_when_the_database_is_gone(settings: Settings) -> Non
     gone = settings.model_copy(
         update={"database_url": "postgresql+psycopg://nobody@127.0.0.1:9/none"}
     )
+    token = UserTokens(settings.secret_key).issue(1, "api", version=0)
     with TestClient(create_app(gone)) as client:
-        r = client.get("/health")
-    assert r.status_code == 503
-    assert r.json() == {"status": "not ok"}
+        for headers in ({}, {"Authorization": f"Bearer {token}"}):
+            r = client.get("/health", headers=headers)
+            assert r.status_code == 503, r.text
+            assert r.json() == {"status": "not ok"}
