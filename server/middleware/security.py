@@ -19,6 +19,7 @@ allows inline script but still only our own origin for everything else.
 
 from __future__ import annotations
 
+import re
 from urllib.parse import urlsplit
 
 from starlette.datastructures import Headers, MutableHeaders
@@ -88,8 +89,8 @@ def content_security_policy(path: str, tile_url: str) -> str:
     tile_origin = ""
     if tile_url:
         parts = urlsplit(tile_url)
-        if parts.scheme and parts.netloc:
-            tile_origin = f" {parts.scheme}://{parts.netloc}"
+        if parts.scheme and parts.netloc:  # {s}.tile.example.org → *.tile.example.org
+            tile_origin = f" {parts.scheme}://{re.sub(r'[{][^}]*[}]', '*', parts.netloc)}"
     script = "'self' 'unsafe-inline'" if path.startswith(FOLIUM_PAGES_PREFIX) else "'self'"
     return "; ".join(
         (

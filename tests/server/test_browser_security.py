@@ -128,6 +128,8 @@ def test_folium_pages_get_a_csp_that_allows_only_their_inline_script(client: Tes
 def test_csp_allows_the_configured_tile_server() -> None:
     csp = content_security_policy("/map", "https://tile.example.org/{z}/{x}/{y}.png")
     assert "img-src 'self' data: blob: https://tile.example.org;" in csp
+    csp = content_security_policy("/map", "https://{s}.tile.example.org/{z}/{x}/{y}.png")
+    assert "img-src 'self' data: blob: https://*.tile.example.org;" in csp
 
 
 NEXT_VARIANTS = [
