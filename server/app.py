@@ -11,6 +11,7 @@ from fastapi.staticfiles import StaticFiles
 
 from server.db import make_engine, make_session_factory
 from server.errors import install_error_handlers
+from server.middleware.body_limit import BodyLimitMiddleware
 from server.openapi import install_openapi
 from server.routers import api_router
 from server.services.map_worker import MapRefreshWorker
@@ -18,6 +19,9 @@ from server.settings import Settings, get_settings
 from server.web_assets import STATIC_PREFIX, WEB_DIR
 
 log = logging.getLogger(__name__)
+
+LARGE_BODY_PATHS = ("/api/v1/uploads", "/api/v1/routes/drafts")
+"""What trucks send (observation batches, recorded routes) may be up to max_upload_bytes."""
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -50,6 +54,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.session_factory = make_session_factory(engine)
     app.include_router(api_router)
     install_error_handlers(app)
+    app.add_middleware(
+        BodyLimitMiddleware,
+        default_limit=settings.max_body_bytes,
+        limits=[(p, settings.max_upload_bytes) for p in LARGE_BODY_PATHS],
+    )
     install_openapi(app)
     app.mount(STATIC_PREFIX, StaticFiles(directory=WEB_DIR), name="static")
     return app

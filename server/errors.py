@@ -11,11 +11,14 @@ import logging
 from collections.abc import Iterable, Sequence
 from typing import Any
 
+import psycopg
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from pydantic import BaseModel, Field, ValidationError
+from sqlalchemy import exc as sa_exc
 from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.routing import Match
 
 log = logging.getLogger(__name__)
 
@@ -158,11 +161,64 @@ async def _request_validation(request: Request, exc: Exception) -> JSONResponse:
     return problem_response(422, InvalidInputError.title, InvalidInputError.slug, detail, problems)
 
 
+_HTTP_SLUGS = {
+    400: "bad-request",
+    404: "not-found",
+    405: "method-not-allowed",
+    413: "payload-too-large",
+}
+
+
+def allowed_methods(request: Request) -> list[str]:
+    """Every method some route answers at this path (Starlette's own ``Allow`` names only
+    the first route that matches the path, e.g. GET but not POST of /routes)."""
+    methods: set[str] = set()
+    for route in request.app.router.routes:
+        match, _ = route.matches({**request.scope, "method": "GET"})
+        if match is not Match.NONE:
+            methods |= set(getattr(route, "methods", None) or ())
+    return sorted(methods)
+
+
 async def _http_error(request: Request, exc: Exception) -> JSONResponse:
     assert isinstance(exc, StarletteHTTPException)
-    slug = {404: "not-found", 405: "method-not-allowed"}.get(exc.status_code, "http-error")
-    resp = problem_response(exc.status_code, str(exc.detail), slug, str(exc.detail))
-    resp.headers.update(exc.headers or {})
+    code = exc.status_code
+    slug = _HTTP_SLUGS.get(code, "http-error")
+    title = "Method not allowed" if code == 405 else str(exc.detail)
+    detail = str(exc.detail)
+    headers = dict(exc.headers or {})
+    if code == 405:
+        allow = allowed_methods(request)
+        headers["Allow"] = ", ".join(allow)
+        detail = f"{request.method} is not allowed here; allowed: {', '.join(allow)}"
+    resp = problem_response(code, title, slug, detail)
+    resp.headers.update(headers)
+    return resp
+
+
+DATABASE_RETRY_AFTER_S = 5
+"""What a 503 for an unreachable database asks the client to wait, seconds."""
+
+DATABASE_UNAVAILABLE = (
+    sa_exc.OperationalError,
+    sa_exc.InterfaceError,
+    sa_exc.TimeoutError,
+    sa_exc.DisconnectionError,
+    psycopg.OperationalError,
+    psycopg.InterfaceError,
+)
+"""Errors of a database that cannot be reached or went away (not of the request)."""
+
+
+async def _database_unavailable(request: Request, exc: Exception) -> JSONResponse:
+    log.error("database unavailable on %s %s: %s", request.method, request.url.path, exc)
+    resp = problem_response(
+        503,
+        "Service unavailable",
+        "database-unavailable",
+        f"The database is unavailable; retry in {DATABASE_RETRY_AFTER_S} s.",
+    )
+    resp.headers["Retry-After"] = str(DATABASE_RETRY_AFTER_S)
     return resp
 
 
@@ -176,18 +232,23 @@ def install_error_handlers(app: FastAPI) -> None:
     app.add_exception_handler(DomainError, _domain_error)
     app.add_exception_handler(RequestValidationError, _request_validation)
     app.add_exception_handler(StarletteHTTPException, _http_error)
+    for error in DATABASE_UNAVAILABLE:
+        app.add_exception_handler(error, _database_unavailable)
     app.add_exception_handler(Exception, _unexpected)
 
 
 _DESCRIPTIONS = {
-    400: "Malformed request (e.g. a body that is not gzip although it says so)",
+    400: "Malformed request: a body that cannot be parsed (not JSON, not gzip although "
+    "it says so) or a Content-Length that is not a number",
     401: "No credentials, or credentials that are not valid",
     403: "Authenticated, but this role may not do this",
     404: "No such resource",
     409: "Conflicts with what is stored",
-    413: "Body larger than the server accepts (compressed or decompressed)",
+    413: "Body larger than this endpoint accepts (compressed or decompressed)",
     415: "Unsupported content type or encoding",
     422: "Invalid input; `errors` names each field and record index",
+    429: "Too many requests; wait as long as `Retry-After` says",
+    503: "The database is unavailable; retry after `Retry-After` seconds",
 }
 
 

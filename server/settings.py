@@ -39,7 +39,14 @@ class Settings(BaseSettings):
     cookie_secure: bool = Field(
         default=False, description="Mark the session cookie Secure (set behind HTTPS)."
     )
-    max_upload_bytes: int = Field(default=8 * 1024 * 1024, description="Largest accepted body.")
+    max_upload_bytes: int = Field(
+        default=8 * 1024 * 1024,
+        gt=0,
+        description="Largest truck upload or route draft, compressed and decompressed.",
+    )
+    max_body_bytes: int = Field(
+        default=1024 * 1024, gt=0, description="Largest body of every other request."
+    )
     tile_url: str = Field(
         default="https://tile.openstreetmap.org/{z}/{x}/{y}.png",
         description="Base-map tile URL template; empty for no base map.",

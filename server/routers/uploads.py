@@ -13,7 +13,6 @@ from domain.upload import UploadAck, UploadBatch
 from server.auth import CurrentTruckId
 from server.deps import SessionDep, SettingsDep
 from server.errors import (
-    PayloadTooLargeError,
     UnsupportedMediaTypeError,
     invalid_from_validation,
     problem_responses,
@@ -37,9 +36,7 @@ async def received_upload(request: Request, settings: SettingsDep) -> ReceivedUp
     content_type = request.headers.get("content-type", "").split(";")[0].strip().lower()
     if content_type != "application/json":
         raise UnsupportedMediaTypeError(f"Content-Type {content_type!r}: send application/json")
-    declared = request.headers.get("content-length", "")
-    if declared.isdigit() and int(declared) > limit:
-        raise PayloadTooLargeError(f"body of {declared} bytes exceeds {limit} bytes")
+    # a declared Content-Length over the limit never gets here (BodyLimitMiddleware)
     raw = await body.read_limited(request.stream(), limit)
     received_at = datetime.now(UTC)
     raw = body.decode(raw, request.headers.get("content-encoding"), limit)

@@ -1,0 +1,1 @@
+"""Pure ASGI middleware (runs before routing, authentication and body parsing)."""
