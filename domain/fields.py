@@ -16,7 +16,6 @@ Why each exists:
 
 from __future__ import annotations
 
-import math
 import re
 from dataclasses import dataclass
 from datetime import UTC, datetime
@@ -67,17 +66,23 @@ class NulFree:
         return out
 
 
+@dataclass(frozen=True)
+class NotNull:
+    """Annotation on ``X | None`` fields of a patch (default ``None`` = "unchanged"): the
+    field may be left out but not sent as ``null``; the JSON Schema is ``X``'s."""
+
+    def __get_pydantic_core_schema__(
+        self, source: Any, handler: GetCoreSchemaHandler
+    ) -> core_schema.CoreSchema:
+        schema = handler(source)
+        return schema["schema"] if schema["type"] == "nullable" else schema
+
+
 Text = Annotated[str, NulFree()]
 """Any text a client sends (names, ids, descriptions, parameter keys and values)."""
 
 
-def _finite(value: float) -> float:
-    if not math.isfinite(value):
-        raise PydanticCustomError("finite_number", "number must be finite (no NaN or Infinity)")
-    return value
-
-
-Number = Annotated[float, Strict(), AfterValidator(_finite), Field(allow_inf_nan=False)]
+Number = Annotated[float, Strict(), Field(allow_inf_nan=False)]
 """A finite JSON number (an integer is fine; a string or a bool is not)."""
 Flag = Annotated[bool, Strict()]
 """``true`` or ``false`` (not ``1``, not ``"yes"``)."""

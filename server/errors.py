@@ -108,12 +108,16 @@ def field_path(loc: Iterable[int | str]) -> str:
     return out
 
 
+REQUEST_PARTS = ("body", "query", "path", "header", "cookie")
+"""Where FastAPI found a bad value: the first part of its ``loc``, left out of ``field``."""
+
+
 def field_problems(errors: Iterable[Any], strip: tuple[str, ...] = ()) -> list[FieldProblem]:
     """Pydantic error dicts as field problems (``strip`` drops leading loc parts like body)."""
     out = []
     for err in errors:
         loc = tuple(err.get("loc", ()))
-        while loc and loc[0] in strip:
+        if loc and loc[0] in strip:  # only the first part: a body field may be named "path"
             loc = loc[1:]
         ctx = err.get("ctx") or {}
         index = next((p for p in loc if isinstance(p, int)), None)
@@ -156,7 +160,7 @@ async def _domain_error(request: Request, exc: Exception) -> JSONResponse:
 
 async def _request_validation(request: Request, exc: Exception) -> JSONResponse:
     assert isinstance(exc, RequestValidationError)
-    problems = field_problems(exc.errors(), strip=("body",))
+    problems = field_problems(exc.errors(), strip=REQUEST_PARTS)
     detail = f"{len(problems)} invalid field(s)" + (f": {problems[0].field}" if problems else "")
     return problem_response(422, InvalidInputError.title, InvalidInputError.slug, detail, problems)
 

@@ -10,6 +10,7 @@ from server.auth import Reader
 from server.deps import SessionDep
 from server.errors import problem_responses
 from server.routers.maps import BBoxDep, Fresh, WindowDep
+from server.schemas.fields import BigId
 from server.services.map_exports import MEDIA_TYPES, ExportFormat, export_map, export_run
 
 router = APIRouter(prefix="/api/v1/maps", tags=["exports"])
@@ -36,7 +37,7 @@ def _file(body: str, fmt: ExportFormat, name: str) -> Response:
     response_class=Response,
     responses={**_CONTENT, **problem_responses(401, 403, 404, 422)},
 )
-def get_run_export(run_id: int, fmt: ExportFormat, _: Reader, session: SessionDep) -> Response:
+def get_run_export(run_id: BigId, fmt: ExportFormat, _: Reader, session: SessionDep) -> Response:
     return _file(export_run(session, run_id, fmt), fmt, f"run-{run_id}")
 
 

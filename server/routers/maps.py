@@ -16,6 +16,7 @@ from fastapi.responses import JSONResponse
 from server.auth import Reader
 from server.deps import SessionDep, SettingsDep
 from server.errors import FieldProblem, InvalidInputError, problem_responses
+from server.schemas.fields import BigId, Id, Offset, QueryNumber, Time
 from server.schemas.maps import (
     FleetFigures,
     ObservationCollection,
@@ -38,18 +39,10 @@ GEOJSON = "application/geo+json"
 
 def time_window(
     since: Annotated[
-        datetime | None, Query(description="window start (ISO 8601); default: until − 24 h")
+        Time | None, Query(description="window start (ISO 8601); default: until − 24 h")
     ] = None,
-    until: Annotated[
-        datetime | None, Query(description="window end (exclusive); default: now")
-    ] = None,
+    until: Annotated[Time | None, Query(description="window end (exclusive); default: now")] = None,
 ) -> Window:
-    for name, value in (("since", since), ("until", until)):
-        if value is not None and value.tzinfo is None:
-            raise InvalidInputError(
-                f"{name} has no time zone; give one, e.g. 2026-01-05T06:00:00Z",
-                [FieldProblem(field=name, message="naive time", type="timezone_aware")],
-            )
     end = until or datetime.now(UTC)
     start = since or end - DEFAULT_WINDOW
     if start >= end:
@@ -117,7 +110,7 @@ def get_pieces(
     settings: SettingsDep,
     window: WindowDep,
     bbox: BBoxDep,
-    route_id: Annotated[int | None, Query(description="only this route's pieces")] = None,
+    route_id: Annotated[Id | None, Query(description="only this route's pieces")] = None,
     observed_only: Annotated[bool, Query(description="leave out unobserved pieces")] = False,
 ) -> Response:
     body = friction_map.pieces_geojson(
@@ -137,7 +130,7 @@ def get_observations(
     session: SessionDep,
     window: WindowDep,
     bbox: BBoxDep,
-    run_id: Annotated[int | None, Query(description="only this run")] = None,
+    run_id: Annotated[BigId | None, Query(description="only this run")] = None,
     limit: Annotated[int, Query(ge=1, le=10_000)] = 1000,
     cursor: Annotated[str | None, Query(description="next_cursor of the previous page")] = None,
 ) -> Response:
@@ -164,11 +157,11 @@ def get_spots(
     window: WindowDep,
     bbox: BBoxDep,
     untreated: Annotated[bool, Query(description="only spots not fully treated")] = False,
-    truck_id: Annotated[int | None, Query()] = None,
-    run_id: Annotated[int | None, Query()] = None,
-    min_length_m: Annotated[float, Query(ge=0)] = 0.0,
+    truck_id: Annotated[Id | None, Query()] = None,
+    run_id: Annotated[BigId | None, Query()] = None,
+    min_length_m: Annotated[QueryNumber, Query(ge=0)] = 0.0,
     limit: Annotated[int, Query(ge=1, le=5000)] = 500,
-    offset: Annotated[int, Query(ge=0)] = 0,
+    offset: Annotated[Offset, Query()] = 0,
 ) -> Response:
     body = friction_map.spots_geojson(
         session,

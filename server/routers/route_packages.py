@@ -11,6 +11,7 @@ from server.auth import CurrentTruckId, Reader
 from server.deps import SessionDep, SettingsDep
 from server.errors import problem_responses
 from server.routers.maps import Fresh
+from server.schemas.fields import Id
 from server.schemas.routes import RoutePackage
 from server.services import route_package
 
@@ -58,7 +59,7 @@ def get_own_package(
     responses={**_RESPONSES, **problem_responses(401, 403, 404, 422)},
 )
 def get_package(
-    truck_id: int,
+    truck_id: Id,
     _: Reader,
     __: Fresh,
     session: SessionDep,

@@ -10,6 +10,7 @@ from fastapi import APIRouter, Response, status
 from server.auth import Editor, Reader
 from server.deps import SessionDep, SettingsDep
 from server.errors import problem_responses
+from server.schemas.fields import Id
 from server.schemas.routes import (
     PackageVersion,
     PublishOut,
@@ -69,7 +70,7 @@ def create_route_from_run(data: RouteFromRun, _: Editor, session: SessionDep) ->
     summary="A route with its segments",
     responses=problem_responses(401, 403, 404, 422),
 )
-def get_route(route_id: int, _: Reader, session: SessionDep) -> RouteOut:
+def get_route(route_id: Id, _: Reader, session: SessionDep) -> RouteOut:
     return service.get_route(session, route_id)
 
 
@@ -79,7 +80,7 @@ def get_route(route_id: int, _: Reader, session: SessionDep) -> RouteOut:
     summary="Rename, describe or re-draw a route; optionally regenerate its auto segments",
     responses=problem_responses(401, 403, 404, 409, 422),
 )
-def update_route(route_id: int, data: RoutePatch, _: Editor, session: SessionDep) -> RouteOut:
+def update_route(route_id: Id, data: RoutePatch, _: Editor, session: SessionDep) -> RouteOut:
     return service.update_route(session, route_id, data)
 
 
@@ -90,7 +91,7 @@ def update_route(route_id: int, data: RoutePatch, _: Editor, session: SessionDep
     summary="Delete a route, its segments and its road pieces",
     responses=problem_responses(401, 403, 404, 422),
 )
-def delete_route(route_id: int, _: Editor, session: SessionDep) -> Response:
+def delete_route(route_id: Id, _: Editor, session: SessionDep) -> Response:
     service.delete_route(session, route_id)
     return Response(status_code=status.HTTP_204_NO_CONTENT)
 
@@ -101,7 +102,7 @@ def delete_route(route_id: int, _: Editor, session: SessionDep) -> Response:
     summary="Set the trucks that drive this route (besides each truck's main route)",
     responses=problem_responses(401, 403, 404, 422),
 )
-def assign_trucks(route_id: int, data: TruckAssignment, _: Editor, session: SessionDep) -> RouteOut:
+def assign_trucks(route_id: Id, data: TruckAssignment, _: Editor, session: SessionDep) -> RouteOut:
     return service.assign_trucks(session, route_id, data.truck_ids)
 
 
@@ -113,7 +114,7 @@ def assign_trucks(route_id: int, data: TruckAssignment, _: Editor, session: Sess
     "the next download); publishing builds them at once so the editor can show the version.",
     responses=problem_responses(401, 403, 404, 422),
 )
-def publish(route_id: int, _: Editor, session: SessionDep, settings: SettingsDep) -> PublishOut:
+def publish(route_id: Id, _: Editor, session: SessionDep, settings: SettingsDep) -> PublishOut:
     route = service.get_route(session, route_id)
     trucks = []
     for truck_id in route.truck_ids:
@@ -129,7 +130,7 @@ def publish(route_id: int, _: Editor, session: SessionDep, settings: SettingsDep
     summary="A route's treatment segments in order along it",
     responses=problem_responses(401, 403, 404, 422),
 )
-def list_segments(route_id: int, _: Reader, session: SessionDep) -> list[SegmentOut]:
+def list_segments(route_id: Id, _: Reader, session: SessionDep) -> list[SegmentOut]:
     return service.list_segments(session, route_id)
 
 
@@ -140,7 +141,7 @@ def list_segments(route_id: int, _: Reader, session: SessionDep) -> list[Segment
     summary="Add a manual treatment segment (by start_m/end_m or a line along the route)",
     responses=problem_responses(401, 403, 404, 422),
 )
-def add_segment(route_id: int, data: SegmentIn, _: Editor, session: SessionDep) -> SegmentOut:
+def add_segment(route_id: Id, data: SegmentIn, _: Editor, session: SessionDep) -> SegmentOut:
     return service.add_segment(session, route_id, data)
 
 
@@ -150,7 +151,7 @@ def add_segment(route_id: int, data: SegmentIn, _: Editor, session: SessionDep) 
     summary="One treatment segment",
     responses=problem_responses(401, 403, 404, 422),
 )
-def get_segment(route_id: int, segment_id: int, _: Reader, session: SessionDep) -> SegmentOut:
+def get_segment(route_id: Id, segment_id: Id, _: Reader, session: SessionDep) -> SegmentOut:
     return service.get_segment(session, route_id, segment_id)
 
 
@@ -162,7 +163,7 @@ def get_segment(route_id: int, segment_id: int, _: Reader, session: SessionDep) 
     responses=problem_responses(401, 403, 404, 422),
 )
 def update_segment(
-    route_id: int, segment_id: int, data: SegmentPatch, _: Editor, session: SessionDep
+    route_id: Id, segment_id: Id, data: SegmentPatch, _: Editor, session: SessionDep
 ) -> SegmentOut:
     return service.update_segment(session, route_id, segment_id, data)
 
@@ -174,6 +175,6 @@ def update_segment(
     summary="Delete a treatment segment",
     responses=problem_responses(401, 403, 404, 422),
 )
-def delete_segment(route_id: int, segment_id: int, _: Editor, session: SessionDep) -> Response:
+def delete_segment(route_id: Id, segment_id: Id, _: Editor, session: SessionDep) -> Response:
     service.delete_segment(session, route_id, segment_id)
     return Response(status_code=status.HTTP_204_NO_CONTENT)

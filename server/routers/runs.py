@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from datetime import datetime
 from typing import Annotated
 
 from fastapi import APIRouter, Query
@@ -10,6 +9,7 @@ from fastapi import APIRouter, Query
 from server.auth import Reader
 from server.deps import SessionDep
 from server.errors import problem_responses
+from server.schemas.fields import BigId, Id, Offset, Time
 from server.schemas.runs import RunOut, RunPage, TrackFeature
 from server.services import runs as run_service
 
@@ -25,11 +25,11 @@ router = APIRouter(prefix="/api/v1/runs", tags=["runs"])
 def list_runs(
     _: Reader,
     session: SessionDep,
-    truck_id: Annotated[int | None, Query(description="only this truck's runs")] = None,
-    since: Annotated[datetime | None, Query(description="runs that end at or after")] = None,
-    until: Annotated[datetime | None, Query(description="runs that start at or before")] = None,
+    truck_id: Annotated[Id | None, Query(description="only this truck's runs")] = None,
+    since: Annotated[Time | None, Query(description="runs that end at or after")] = None,
+    until: Annotated[Time | None, Query(description="runs that start at or before")] = None,
     limit: Annotated[int, Query(ge=1, le=500)] = 50,
-    offset: Annotated[int, Query(ge=0)] = 0,
+    offset: Annotated[Offset, Query()] = 0,
 ) -> RunPage:
     return run_service.list_runs(
         session, truck_id=truck_id, since=since, until=until, limit=limit, offset=offset
@@ -42,7 +42,7 @@ def list_runs(
     summary="One run",
     responses=problem_responses(401, 403, 404, 422),
 )
-def get_run(run_id: int, _: Reader, session: SessionDep) -> RunOut:
+def get_run(run_id: BigId, _: Reader, session: SessionDep) -> RunOut:
     return run_service.get_run(session, run_id)
 
 
@@ -55,5 +55,5 @@ def get_run(run_id: int, _: Reader, session: SessionDep) -> RunOut:
     "applicator_on per vertex.",
     responses=problem_responses(401, 403, 404, 422),
 )
-def get_track(run_id: int, _: Reader, session: SessionDep) -> TrackFeature:
+def get_track(run_id: BigId, _: Reader, session: SessionDep) -> TrackFeature:
     return run_service.track(session, run_id)

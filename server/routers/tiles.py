@@ -15,6 +15,8 @@ from server.services import tiles as tile_service
 router = APIRouter(prefix="/api/v1/maps/tiles", tags=["maps"])
 
 MVT = "application/vnd.mapbox-vector-tile"
+MAX_TILE_INDEX = 2**22 - 1
+"""The largest column or row at the deepest zoom (22)."""
 
 
 @router.get(
@@ -36,8 +38,8 @@ def get_tile(
     session: SessionDep,
     window: WindowDep,
     z: Annotated[int, Path(ge=0, le=22)],
-    x: Annotated[int, Path(ge=0)],
-    y: Annotated[int, Path(ge=0)],
+    x: Annotated[int, Path(ge=0, le=MAX_TILE_INDEX, description="column, 0..2^z - 1")],
+    y: Annotated[int, Path(ge=0, le=MAX_TILE_INDEX, description="row, 0..2^z - 1")],
     layers: Annotated[
         str | None,
         Query(description="comma-separated: pieces, observations (default: by zoom)"),

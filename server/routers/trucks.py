@@ -7,6 +7,7 @@ from fastapi import APIRouter, status
 from server.auth import Admin, Reader
 from server.deps import SessionDep
 from server.errors import problem_responses
+from server.schemas.fields import Id
 from server.schemas.trucks import TruckCreate, TruckCreated, TruckOut, TruckUpdate
 from server.services import trucks as truck_service
 
@@ -40,7 +41,7 @@ def create_truck(data: TruckCreate, _: Admin, session: SessionDep) -> TruckCreat
     summary="One truck with its last known state",
     responses=problem_responses(401, 403, 404, 422),
 )
-def get_truck(truck_id: int, _: Reader, session: SessionDep) -> TruckOut:
+def get_truck(truck_id: Id, _: Reader, session: SessionDep) -> TruckOut:
     return truck_service.get_truck(session, truck_id)
 
 
@@ -50,7 +51,7 @@ def get_truck(truck_id: int, _: Reader, session: SessionDep) -> TruckOut:
     summary="Change a truck's name, applicator, wheel-to-applicator distance, route, activity",
     responses=problem_responses(401, 403, 404, 409, 422),
 )
-def update_truck(truck_id: int, data: TruckUpdate, _: Admin, session: SessionDep) -> TruckOut:
+def update_truck(truck_id: Id, data: TruckUpdate, _: Admin, session: SessionDep) -> TruckOut:
     return truck_service.update_truck(session, truck_id, data)
 
 
@@ -60,5 +61,5 @@ def update_truck(truck_id: int, data: TruckUpdate, _: Admin, session: SessionDep
     summary="Replace the truck's upload token (the old one stops working); shown once",
     responses=problem_responses(401, 403, 404, 422),
 )
-def rotate_token(truck_id: int, _: Admin, session: SessionDep) -> TruckCreated:
+def rotate_token(truck_id: Id, _: Admin, session: SessionDep) -> TruckCreated:
     return truck_service.rotate_token(session, truck_id)

@@ -7,6 +7,7 @@ from fastapi import APIRouter, status
 from server.auth import Admin
 from server.deps import SessionDep
 from server.errors import problem_responses
+from server.schemas.fields import Id
 from server.schemas.users import UserCreate, UserOut, UserUpdate
 from server.services import users as user_service
 
@@ -38,5 +39,5 @@ def create_user(data: UserCreate, _: Admin, session: SessionDep) -> UserOut:
     description="409 when the change would leave no active admin.",
     responses=problem_responses(401, 403, 404, 409, 422),
 )
-def update_user(user_id: int, data: UserUpdate, _: Admin, session: SessionDep) -> UserOut:
+def update_user(user_id: Id, data: UserUpdate, _: Admin, session: SessionDep) -> UserOut:
     return UserOut.model_validate(user_service.update_user(session, user_id, data))

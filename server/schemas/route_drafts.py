@@ -12,6 +12,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from domain.vocabulary import SegmentKind
+from server.schemas.fields import Number
 from server.schemas.routes import LineString
 
 
@@ -19,7 +20,7 @@ class DraftPoint(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     type: Literal["Point"] = "Point"
-    coordinates: list[float] = Field(min_length=2, max_length=3)
+    coordinates: list[Number] = Field(min_length=2, max_length=3)
 
 
 class DraftFeature(BaseModel):

@@ -4,13 +4,30 @@ from __future__ import annotations
 
 import math
 from datetime import datetime
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, Strict, field_validator, model_validator
 
+from domain.fields import NotNull
 from domain.vocabulary import SegmentKind
+from server.schemas.fields import INT8_MAX, BigIdIn, Flag, IdIn, Number, Text, Time
 
-ParamValue = float | int | str | bool
+ParamValue = (
+    Flag
+    | Annotated[int, Strict(), Field(ge=-INT8_MAX, le=INT8_MAX)]
+    | Number
+    | Annotated[Text, Field(max_length=200)]
+)
+"""A segment parameter: true/false, an integer, a finite number or a short text."""
+Params = Annotated[
+    dict[Annotated[Text, Field(min_length=1, max_length=64)], ParamValue], Field(max_length=32)
+]
+MAX_ALONG_M = 10_000_000.0
+"""Distances along a route are below this (10 000 km)."""
+Along = Annotated[Number, Field(ge=0, le=MAX_ALONG_M, description="metres along the route")]
+RouteName = Annotated[Text, Field(min_length=1, max_length=128)]
+Description = Annotated[Text, Field(max_length=2000)]
+TruckIds = Annotated[list[IdIn], Field(max_length=1000)]
 
 
 class LineString(BaseModel):
@@ -19,11 +36,11 @@ class LineString(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     type: Literal["LineString"] = "LineString"
-    coordinates: list[list[float]] = Field(min_length=2)
+    coordinates: list[list[Number]] = Field(min_length=2)
 
     @field_validator("coordinates")
     @classmethod
-    def _positions(cls, coords: list[list[float]]) -> list[list[float]]:
+    def _positions(cls, coords: list[list[Number]]) -> list[list[Number]]:
         for i, c in enumerate(coords):
             if len(c) not in (2, 3):
                 raise ValueError(f"coordinates[{i}] has {len(c)} numbers; give [lon, lat(, z)]")
@@ -39,27 +56,30 @@ class AutoSegmentParams(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    curve_radius_max_m: float = Field(
-        default=400.0, gt=0, description="a stretch with a smaller radius is a curve segment"
+    curve_radius_max_m: Number = Field(
+        default=400.0,
+        gt=0,
+        le=100_000,
+        description="a stretch with a smaller radius is a curve segment",
     )
-    grade_min_pct: float = Field(
-        default=4.0, gt=0, description="a stretch steeper than this is a grade segment"
+    grade_min_pct: Number = Field(
+        default=4.0, gt=0, le=100, description="a stretch steeper than this is a grade segment"
     )
 
 
 class RouteCreate(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
-    name: str = Field(min_length=1, max_length=128)
-    description: str = ""
+    name: RouteName
+    description: Description = ""
     geometry: LineString = Field(description="the route line; altitude (z) enables grades")
-    auto_segments: bool = Field(
+    auto_segments: Flag = Field(
         default=False,
         description="find curve (and, with altitude, grade) segments from the line; use "
         "for a recorded GPS track, not a line drawn by hand",
     )
     auto: AutoSegmentParams = Field(default_factory=AutoSegmentParams)
-    truck_ids: list[int] = Field(default_factory=list, description="trucks that drive it")
+    truck_ids: TruckIds = Field(default_factory=list, description="trucks that drive it")
 
 
 class RouteFromRun(BaseModel):
@@ -67,24 +87,24 @@ class RouteFromRun(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    run_id: int
-    name: str = Field(min_length=1, max_length=128)
-    description: str = ""
-    since: datetime | None = Field(default=None, description="use the run from this time")
-    until: datetime | None = Field(default=None, description="use the run up to this time")
+    run_id: BigIdIn
+    name: RouteName
+    description: Description = ""
+    since: Time | None = Field(default=None, description="use the run from this time")
+    until: Time | None = Field(default=None, description="use the run up to this time")
     auto: AutoSegmentParams = Field(default_factory=AutoSegmentParams)
-    truck_ids: list[int] = Field(default_factory=list)
+    truck_ids: TruckIds = Field(default_factory=list)
 
 
 class RoutePatch(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
-    name: str | None = Field(default=None, min_length=1, max_length=128)
-    description: str | None = None
-    geometry: LineString | None = Field(
+    name: Annotated[RouteName | None, NotNull()] = None
+    description: Annotated[Description | None, NotNull()] = None
+    geometry: Annotated[LineString | None, NotNull()] = Field(
         default=None, description="a new line: pieces are rebuilt, segments re-located"
     )
-    regenerate_auto: bool = Field(
+    regenerate_auto: Flag = Field(
         default=False, description="replace the automatic segments (manual ones are kept)"
     )
     auto: AutoSegmentParams = Field(default_factory=AutoSegmentParams)
@@ -93,7 +113,7 @@ class RoutePatch(BaseModel):
 class TruckAssignment(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
-    truck_ids: list[int] = Field(description="the trucks that drive this route (replaces)")
+    truck_ids: TruckIds = Field(description="the trucks that drive this route (replaces)")
 
 
 class SegmentIn(BaseModel):
@@ -103,11 +123,11 @@ class SegmentIn(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     kind: SegmentKind
-    start_m: float | None = Field(default=None, ge=0)
-    end_m: float | None = Field(default=None, ge=0)
+    start_m: Along | None = None
+    end_m: Along | None = None
     geometry: LineString | None = None
-    params: dict[str, ParamValue] = Field(default_factory=dict)
-    enabled: bool = True
+    params: Params = Field(default_factory=dict)
+    enabled: Flag = True
 
     @model_validator(mode="after")
     def _located(self) -> SegmentIn:
@@ -122,12 +142,12 @@ class SegmentIn(BaseModel):
 class SegmentPatch(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
-    kind: SegmentKind | None = None
-    start_m: float | None = Field(default=None, ge=0)
-    end_m: float | None = Field(default=None, ge=0)
-    geometry: LineString | None = None
-    params: dict[str, ParamValue] | None = None
-    enabled: bool | None = None
+    kind: Annotated[SegmentKind | None, NotNull()] = None
+    start_m: Annotated[Along | None, NotNull()] = None
+    end_m: Annotated[Along | None, NotNull()] = None
+    geometry: Annotated[LineString | None, NotNull()] = None
+    params: Annotated[Params | None, NotNull()] = None
+    enabled: Annotated[Flag | None, NotNull()] = None
 
 
 class SegmentOut(BaseModel):

@@ -3,31 +3,53 @@
 from __future__ import annotations
 
 from datetime import datetime
+from typing import Annotated
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from domain.fields import NotNull
 from domain.vocabulary import ApplicatorKind, ApplicatorReason
+from server.schemas.fields import Flag, IdIn, Number
+
+TRUCK_NAME_PATTERN = r"^[A-Za-z0-9_. -]+$"
+"""Letters, digits, space, ``_ . -``: a name is shown in pages, tooltips, CSV and GPX."""
+
+TruckName = Annotated[
+    str,
+    Field(
+        min_length=1,
+        max_length=64,
+        pattern=TRUCK_NAME_PATTERN,
+        description="1-64 letters, digits, spaces, `_`, `.` or `-`",
+    ),
+]
+"""The one name rule, on create and on rename."""
+WheelToApplicatorM = Annotated[
+    Number,
+    Field(ge=0, le=50, description="distance from the friction wheel back to the applicator, m"),
+]
 
 
 class TruckCreate(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
-    name: str = Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_. -]+$")
+    name: TruckName
     applicator_kind: ApplicatorKind
-    wheel_to_applicator_m: float = Field(
-        ge=0, le=50, description="distance from the friction wheel back to the applicator, m"
-    )
-    route_id: int | None = Field(default=None, description="route the truck plows")
+    wheel_to_applicator_m: WheelToApplicatorM
+    route_id: IdIn | None = Field(default=None, description="route the truck plows")
 
 
 class TruckUpdate(BaseModel):
+    """Only the fields given change; ``route_id: null`` unassigns the route. The others
+    may be left out but not set to null."""
+
     model_config = ConfigDict(extra="forbid")
 
-    name: str | None = Field(default=None, min_length=1, max_length=64)
-    applicator_kind: ApplicatorKind | None = None
-    wheel_to_applicator_m: float | None = Field(default=None, ge=0, le=50)
-    route_id: int | None = None
-    is_active: bool | None = None
+    name: Annotated[TruckName | None, NotNull()] = None
+    applicator_kind: Annotated[ApplicatorKind | None, NotNull()] = None
+    wheel_to_applicator_m: Annotated[WheelToApplicatorM | None, NotNull()] = None
+    route_id: IdIn | None = None
+    is_active: Annotated[Flag | None, NotNull()] = None
 
 
 class Position(BaseModel):

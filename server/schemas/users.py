@@ -6,6 +6,7 @@ from datetime import datetime
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from domain.fields import Text
 from server.models import Role
 
 USERNAME_PATTERN = r"^[A-Za-z0-9_.@-]+$"
@@ -15,7 +16,7 @@ class UserCreate(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     username: str = Field(min_length=1, max_length=64, pattern=USERNAME_PATTERN)
-    password: str = Field(min_length=8, max_length=256, description="at least 8 characters")
+    password: Text = Field(min_length=8, max_length=256, description="at least 8 characters")
     role: Role = Field(description="admin, operator or supervisor (not truck)")
 
 
@@ -24,7 +25,7 @@ class UserUpdate(BaseModel):
 
     role: Role | None = None
     is_active: bool | None = None
-    password: str | None = Field(default=None, min_length=8, max_length=256)
+    password: Text | None = Field(default=None, min_length=8, max_length=256)
 
 
 class UserOut(BaseModel):
@@ -40,8 +41,8 @@ class UserOut(BaseModel):
 class LoginRequest(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
-    username: str = Field(min_length=1, max_length=64)
-    password: str = Field(min_length=1, max_length=256)
+    username: Text = Field(min_length=1, max_length=64)
+    password: Text = Field(min_length=1, max_length=256)
 
 
 class Me(BaseModel):

@@ -17,6 +17,7 @@ from sqlalchemy import text
 from sqlalchemy.orm import Session
 
 from server.errors import FieldProblem, InvalidInputError
+from server.schemas.fields import INT8_MAX
 
 BBox = tuple[float, float, float, float]
 
@@ -148,7 +149,10 @@ def parse_cursor(cursor: str | None) -> tuple[datetime | None, int | None]:
         return None, None
     try:
         t_text, run_text = cursor.rsplit("|", 1)
-        return datetime.fromisoformat(t_text), int(run_text)
+        t, run_id = datetime.fromisoformat(t_text), int(run_text)
+        if t.tzinfo is None or not 0 < run_id <= INT8_MAX:
+            raise ValueError(cursor)
+        return t, run_id
     except ValueError as exc:
         raise InvalidInputError(
             f"cursor {cursor!r} is not one this server made",

@@ -83,7 +83,7 @@ def test_runs_list_filters_and_pages(client: TestClient, accounts: Accounts) -> 
     ).json()
     assert [r["client_run_id"] for r in recent["items"]] == ["r2"]
     bad = client.get("/api/v1/runs", params={"limit": 0}, headers=sup)
-    assert bad.status_code == 422 and bad.json()["errors"][0]["field"] == "query.limit"
+    assert bad.status_code == 422 and bad.json()["errors"][0]["field"] == "limit"
 
 
 def test_track_is_geojson_with_mu_profile_and_distances(
