@@ -136,7 +136,8 @@ def test_non_finite_segment_params_are_422(
 ) -> None:
     admin = accounts.headers(Role.ADMIN)
     route_id = _route(client, admin)
-    raw = '{"kind": "stop_sign", "start_m": 1, "end_m": 2, "params": {"rate": %s}}' % value
+    raw = '{"kind": "stop_sign", "start_m": 1, "end_m": 2, "params": {"rate": VALUE}}'
+    raw = raw.replace("VALUE", value)
     r = client.post(
         f"/api/v1/routes/{route_id}/segments",
         content=raw,
