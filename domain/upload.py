@@ -5,8 +5,14 @@ the GPS fix the position comes from, and the server stamps its own receipt time.
 Times are timezone-aware datetimes (ISO 8601 with an offset on the wire; naive times
 are refused because they are ambiguous).
 
-Validating with ``UploadBatch.model_validate_json(raw, context={"received_at": now})``
-also refuses times more than ``MAX_FUTURE_S`` after ``now``; the server always does.
+Bounds (a batch that breaks one is refused whole with a 422 naming the record):
+
+* every time is at or after ``EARLIEST_TIME`` (an unset device clock reads 1970 or 2000);
+* with ``context={"received_at": now}`` (the server always passes it), no time is more
+  than ``MAX_FUTURE_S`` after ``now``;
+* a batch's records span at most ``MAX_BATCH_SPAN_S`` (first to last device time), so a
+  batch touches at most two calendar months of the observations table;
+* numbers are finite JSON numbers (``"45.0"`` and ``true`` are refused), text holds no NUL.
 Errors carry the record's index: in ``loc`` for per-record checks, and in ``ctx`` (keys
 ``field``, ``index``, ``attr``) for the time checks, which run in one pass over the batch.
 """
@@ -19,7 +25,6 @@ from typing import Literal
 from uuid import UUID
 
 from pydantic import (
-    AwareDatetime,
     BaseModel,
     ConfigDict,
     Field,
@@ -28,15 +33,19 @@ from pydantic import (
 )
 from pydantic_core import PydanticCustomError
 
+from domain.fields import Flag, Number, Text, Time
 from domain.vocabulary import ApplicatorReason, QualityFlag
 
 MAX_RECORDS_PER_BATCH = 5000
-MAX_FUTURE_S = 3600.0
+MAX_FUTURE_S = 300.0
 """A time more than this after the server's receipt time is refused (clock far off)."""
-EARLIEST_TIME = datetime(2000, 1, 1, tzinfo=UTC)
+EARLIEST_TIME = datetime(2010, 1, 1, tzinfo=UTC)
+"""A time before this is refused (an unset device clock)."""
+MAX_BATCH_SPAN_S = 24 * 3600.0
+"""The records of one batch lie within this much device time (the agent sends a batch
+every few seconds; a wider batch is a clock jump or a forged one)."""
 ALT_M_RANGE = (-500.0, 9000.0)
 """Plausible GPS altitudes (m above mean sea level) an observation may carry."""
-"""A time before this is refused (an unset device clock)."""
 
 
 def _plausible(value: datetime, latest: datetime | None) -> bool:
@@ -67,6 +76,20 @@ def _time_error(
     )
 
 
+def _span_error(first: datetime, last: datetime) -> PydanticCustomError:
+    return PydanticCustomError(
+        "batch_span",
+        "the batch's records span {span_s} s of device time ({first} to {last}); "
+        "one batch may span at most {max_span_s} s: send it in several batches",
+        {
+            "span_s": f"{(last - first).total_seconds():.0f}",
+            "first": first.isoformat(),
+            "last": last.isoformat(),
+            "max_span_s": f"{MAX_BATCH_SPAN_S:.0f}",
+        },
+    )
+
+
 def _order_error(field: str, index: int, t: datetime, previous: datetime) -> PydanticCustomError:
     kind = "duplicate" if t == previous else "unsorted"
     return PydanticCustomError(
@@ -91,25 +114,25 @@ class _Strict(BaseModel):
 class ObservationIn(_Strict):
     """One μ-tagged position of the friction wheel."""
 
-    t: AwareDatetime = Field(description="device time of the sample")
-    fix_time: AwareDatetime | None = Field(
+    t: Time = Field(description="device time of the sample")
+    fix_time: Time | None = Field(
         default=None, description="time of the GPS fix the position is derived from"
     )
-    lat: float = Field(ge=-90, le=90, description="WGS 84 latitude of the wheel, degrees")
-    lon: float = Field(ge=-180, le=180, description="WGS 84 longitude of the wheel, degrees")
-    mu: float = Field(ge=0, le=1.5, description="estimated tire-road friction coefficient")
-    speed_mps: float | None = Field(default=None, ge=0, le=70, description="ground speed, m/s")
-    heading_deg: float | None = Field(
+    lat: Number = Field(ge=-90, le=90, description="WGS 84 latitude of the wheel, degrees")
+    lon: Number = Field(ge=-180, le=180, description="WGS 84 longitude of the wheel, degrees")
+    mu: Number = Field(ge=0, le=1.5, description="estimated tire-road friction coefficient")
+    speed_mps: Number | None = Field(default=None, ge=0, le=70, description="ground speed, m/s")
+    heading_deg: Number | None = Field(
         default=None, ge=0, lt=360, description="course over ground, degrees from true north"
     )
-    alt_m: float | None = Field(
+    alt_m: Number | None = Field(
         default=None,
         ge=ALT_M_RANGE[0],
         le=ALT_M_RANGE[1],
         description="GPS antenna altitude above mean sea level (NMEA GGA), metres; "
         "gives routes made from the run their grades",
     )
-    applicator_on: bool = Field(default=False, description="applicator commanded on at t")
+    applicator_on: Flag = Field(default=False, description="applicator commanded on at t")
     applicator_reason: ApplicatorReason = Field(
         default=ApplicatorReason.NONE, description="why the applicator is on"
     )
@@ -121,11 +144,11 @@ class ObservationIn(_Strict):
 class ApplicatorEventIn(_Strict):
     """The applicator was commanded on or off."""
 
-    t: AwareDatetime = Field(description="device time the command was sent")
+    t: Time = Field(description="device time the command was sent")
     event: Literal["applicator_on", "applicator_off"]
     reason: ApplicatorReason
-    lat: float | None = Field(default=None, ge=-90, le=90, description="degrees, WGS 84")
-    lon: float | None = Field(default=None, ge=-180, le=180, description="degrees, WGS 84")
+    lat: Number | None = Field(default=None, ge=-90, le=90, description="degrees, WGS 84")
+    lon: Number | None = Field(default=None, ge=-180, le=180, description="degrees, WGS 84")
 
     @model_validator(mode="after")
     def _position_complete(self) -> ApplicatorEventIn:
@@ -145,8 +168,8 @@ class UploadBatch(_Strict):
     """
 
     batch_id: UUID = Field(description="client-made id; retries reuse it")
-    run_id: str = Field(min_length=1, max_length=64, description="the truck's id for this run")
-    calibration_id: str | None = Field(
+    run_id: Text = Field(min_length=1, max_length=64, description="the truck's id for this run")
+    calibration_id: Text | None = Field(
         default=None, max_length=64, description="calibration that produced μ"
     )
     observations: list[ObservationIn] = Field(
@@ -176,6 +199,10 @@ class UploadBatch(_Strict):
                 if previous is not None and t <= previous:
                     raise _order_error(name, i, t, previous)
                 previous = t
+        firsts = [r[0].t for _, r in groups if r]
+        lasts = [r[-1].t for _, r in groups if r]
+        if max(lasts) - min(firsts) > timedelta(seconds=MAX_BATCH_SPAN_S):
+            raise _span_error(min(firsts), max(lasts))
         return self
 
 

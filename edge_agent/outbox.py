@@ -33,7 +33,24 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from domain.upload import MAX_RECORDS_PER_BATCH, ApplicatorEventIn, ObservationIn
+from domain.upload import (
+    MAX_BATCH_SPAN_S,
+    MAX_RECORDS_PER_BATCH,
+    ApplicatorEventIn,
+    ObservationIn,
+)
+
+
+def _within_span(rows: list[tuple[int, str, float, str]]) -> list[tuple[int, str, float, str]]:
+    """The leading records that fit one batch's time span (``MAX_BATCH_SPAN_S``): after a
+    clock jump or a day parked mid-run, the rest goes into the next batch."""
+    lo = hi = rows[0][2]
+    for i, row in enumerate(rows):
+        lo, hi = min(lo, row[2]), max(hi, row[2])
+        if hi - lo > MAX_BATCH_SPAN_S:
+            return rows[:i]
+    return rows
+
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS records (
@@ -190,6 +207,7 @@ class Outbox:
             "ORDER BY id LIMIT ?",
             (run_id, calibration_id, self.batch_max_records),
         ).fetchall()
+        rows = _within_span(rows)
         chosen: dict[str, list[tuple[float, str]]] = {"observation": [], "event": []}
         for _, kind, t, payload in rows:
             chosen[kind].append((t, payload))

@@ -213,7 +213,8 @@ def store_batch(
     digest = content_digest(batch, rows)
     conn = _driver_connection(session)
     if batch.observations:
-        months = partitions.months_between(batch.observations[0].t, batch.observations[-1].t)
+        # a batch spans ≤ MAX_BATCH_SPAN_S (domain.upload), so this is one month or two
+        months = partitions.months_touched(o.t for o in batch.observations)
         partitions.ensure_months(engine, session.connection(), months)
     # optimistic: a new batch is the common case; a retry shows up as a batch-id conflict
     run_id, recorded = _upsert_run_and_record_batch(conn, truck_id, batch, digest, received_at)

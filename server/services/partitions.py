@@ -22,6 +22,12 @@ def month_of(t: datetime) -> tuple[int, int]:
     return u.year, u.month
 
 
+def months_touched(times: Iterable[datetime]) -> list[tuple[int, int]]:
+    """The (year, month) of each time, once each, oldest first (UTC): only months that
+    will hold a row get a partition, not every month between the first and the last."""
+    return sorted({month_of(t) for t in times})
+
+
 def months_between(first: datetime, last: datetime) -> list[tuple[int, int]]:
     """Every (year, month) from ``first``'s month to ``last``'s, inclusive (UTC)."""
     (y, m), end = month_of(first), month_of(last)

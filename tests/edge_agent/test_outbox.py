@@ -195,3 +195,24 @@ def test_outbox_survives_kill_9_mid_write(tmp_path: Path) -> None:
     have = {datetime.fromisoformat(t) for t in stored + acking}
     assert expected <= have  # every committed observation is stored or was acked
     assert len(have) <= committed + 10  # at most the one put in flight besides
+
+
+def test_a_batch_never_spans_more_than_the_wire_format_allows(tmp_path: Path) -> None:
+    """After a day parked mid-run, the records after the gap go into the next batch."""
+    from datetime import timedelta
+
+    from domain.upload import MAX_BATCH_SPAN_S
+
+    box = Outbox(tmp_path / "outbox.sqlite", batch_max_records=50)
+    later = [
+        obs(i).model_copy(update={"t": obs(i).t + timedelta(seconds=MAX_BATCH_SPAN_S + 60)})
+        for i in range(10, 15)
+    ]
+    box.put("run-1", [obs(i) for i in range(10)] + later)
+    first = box.next_batch()
+    assert first is not None and first.n_observations == 10
+    UploadBatch.model_validate_json(first.body)
+    box.ack(first.batch_id)
+    second = box.next_batch()
+    assert second is not None and second.n_observations == 5
+    UploadBatch.model_validate_json(second.body)

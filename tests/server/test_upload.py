@@ -174,7 +174,8 @@ def test_future_dated_fix_does_not_freeze_last_position(
     client: TestClient, accounts: Accounts, session: Session
 ) -> None:
     now = datetime.now(UTC)
-    ahead = make_batch(3, start=now + timedelta(minutes=30), run_id="bad-clock")  # < 1 h: kept
+    # 4 min ahead: within MAX_FUTURE_S (5 min), so kept, but past the 60 s position tolerance
+    ahead = make_batch(3, start=now + timedelta(minutes=4), run_id="bad-clock")
     assert _post(client, accounts, ahead).status_code == 201
     headers = accounts.headers(Role.SUPERVISOR)
     state = client.get("/api/v1/trucks", headers=headers).json()[0]["state"]
