@@ -28,6 +28,18 @@ class MuClass:
     color: str
 
 
+_TEMPLATE_LITERAL = str.maketrans({"`": "&#96;", "$": "&#36;", "\\": "&#92;"})
+
+
+def tooltip_text(text: str) -> str:
+    """``text`` inert where folium puts a tooltip: inside a JavaScript template literal
+    (`` `...` ``) whose value Leaflet then shows as HTML. HTML-escaping alone leaves
+    ``${...}`` to run as code; the characters that mean something to a template literal
+    (backtick, ``$``, backslash) become HTML character references, which the literal
+    passes through untouched and the browser shows as the characters themselves."""
+    return html.escape(text, quote=True).translate(_TEMPLATE_LITERAL)
+
+
 def mu_classes(threshold: float) -> list[MuClass]:
     """The legend's surface classes (same as web/js/common.js): dry, wet, snow, ice."""
     return [
@@ -210,7 +222,7 @@ def snapshot_html(
         if pos:
             folium.Marker(
                 (pos["lat"], pos["lon"]),
-                tooltip=html.escape(
+                tooltip=tooltip_text(
                     f"{t['name']} · applicator {'on' if state.get('applicator_on') else 'off'}"
                 ),
                 icon=_truck_icon(state.get("heading_deg"), bool(state.get("applicator_on"))),
