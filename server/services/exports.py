@@ -51,18 +51,28 @@ def point_features(
     return out
 
 
+FORMULA_TRIGGERS = ("=", "+", "-", "@", "\t", "\r")
+"""A text cell starting with one of these is a formula to a spreadsheet (OWASP CSV injection)."""
+
+
+def csv_cell(value: Any) -> Any:
+    """A cell: datetimes in ISO 8601, lists joined with ``|``; text that a spreadsheet
+    would run as a formula gets a leading ``'``. Numbers stay numbers (a negative
+    longitude is not text and is written as it is)."""
+    if isinstance(value, list | tuple):
+        value = "|".join(map(str, value))
+    if isinstance(value, str) and value.startswith(FORMULA_TRIGGERS):
+        return "'" + value
+    return _clean(value)
+
+
 def csv_text(rows: Iterable[Mapping[str, Any]], columns: Sequence[str]) -> str:
-    """CSV with a header line; datetimes in ISO 8601, lists joined with ``|``."""
+    """CSV with a header line, one ``csv_cell`` per column."""
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(columns)
     for r in rows:
-        w.writerow(
-            [
-                "|".join(map(str, v)) if isinstance(v, list | tuple) else _clean(v)
-                for v in (r.get(c) for c in columns)
-            ]
-        )
+        w.writerow([csv_cell(r.get(c)) for c in columns])
     return buf.getvalue()
 
 

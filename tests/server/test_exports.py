@@ -113,3 +113,29 @@ def test_map_window_exports_pieces(client, accounts) -> None:
     ns = {"g": GPX_NS}
     assert len(root.findall("g:trk", ns)) == 1
     assert len(root.findall("g:trk/g:trkseg", ns)) == 20
+
+
+def test_csv_neutralises_formulas_in_text_but_keeps_negative_numbers() -> None:
+    hostile = ['=HYPERLINK("http://x")', "+1+1", "-2+3", "@SUM(A1)", "\tx", "\rx"]
+    rows = [{"lon": -93.2, "lat": 45.0, "note": h, "quality": ["-x"]} for h in hostile]
+    text = csv_text(rows, ["lon", "lat", "note", "quality"])
+    parsed = list(csv.DictReader(io.StringIO(text, newline="")))
+    assert [r["note"] for r in parsed] == ["'" + h for h in hostile]
+    assert all(r["quality"] == "'-x" for r in parsed)
+    assert all(r["lon"] == "-93.2" and float(r["lon"]) == -93.2 for r in parsed)
+
+
+def test_run_csv_export_neutralises_a_hostile_calibration_id(client, accounts) -> None:
+    from tests.server.fleet import body, make_batch
+
+    batch = make_batch(3, events=0)
+    batch["calibration_id"] = "=cmd|' /C calc'!A0"
+    headers = {**accounts.headers(Role.TRUCK), "Content-Type": "application/json"}
+    r = client.post("/api/v1/uploads", content=body(batch), headers=headers)
+    assert r.status_code == 201, r.text
+    run_id = r.json()["run_id"]
+    sup = accounts.headers(Role.SUPERVISOR)
+    text = client.get(f"/api/v1/maps/runs/{run_id}/export.csv", headers=sup).text
+    rows = list(csv.DictReader(io.StringIO(text)))
+    assert [r["calibration_id"] for r in rows] == ["'=cmd|' /C calc'!A0"] * 3
+    assert all(float(r["lon"]) == -93.265 for r in rows)
