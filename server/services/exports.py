@@ -67,9 +67,10 @@ def csv_cell(value: Any) -> Any:
 
 
 def csv_text(rows: Iterable[Mapping[str, Any]], columns: Sequence[str]) -> str:
-    """CSV with a header line, one ``csv_cell`` per column."""
+    """CSV (RFC 4180: CRLF line ends, so a CR or LF inside a cell is quoted) with a header
+    line, one ``csv_cell`` per column."""
     buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
+    w = csv.writer(buf, lineterminator="\r\n")
     w.writerow(columns)
     for r in rows:
         w.writerow([csv_cell(r.get(c)) for c in columns])
