@@ -244,7 +244,7 @@ def install_error_handlers(app: FastAPI) -> None:
     app.add_exception_handler(Exception, _unexpected)
 
 
-_DESCRIPTIONS = {
+PROBLEM_DESCRIPTIONS = {
     400: "Malformed request: a body that cannot be parsed (not JSON, not gzip although "
     "it says so) or a Content-Length that is not a number",
     401: "No credentials, or credentials that are not valid",
@@ -261,4 +261,4 @@ _DESCRIPTIONS = {
 
 def problem_responses(*statuses: int) -> dict[int | str, dict[str, Any]]:
     """OpenAPI ``responses`` entries for these statuses, each a ``Problem``."""
-    return {s: {"model": Problem, "description": _DESCRIPTIONS[s]} for s in statuses}
+    return {s: {"model": Problem, "description": PROBLEM_DESCRIPTIONS[s]} for s in statuses}

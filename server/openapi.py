@@ -16,7 +16,7 @@ from pydantic import BaseModel
 from pydantic.json_schema import models_json_schema
 
 from domain.upload import UploadBatch
-from server.errors import PROBLEM_MEDIA_TYPE
+from server.errors import PROBLEM_DESCRIPTIONS, PROBLEM_MEDIA_TYPE
 from server.schemas.users import LoginRequest
 
 EXTRA_SCHEMAS: tuple[type[BaseModel], ...] = (UploadBatch, LoginRequest)
@@ -35,6 +35,45 @@ def _problems_as_problem_json(doc: dict[str, Any]) -> None:
                     content[PROBLEM_MEDIA_TYPE] = content.pop("application/json")
 
 
+GEOJSON = "application/geo+json"
+
+
+def _geojson_bodies(doc: dict[str, Any]) -> None:
+    """A route that answers GeoJSON documents its model under ``application/geo+json``
+    only (FastAPI also lists it under ``application/json``, which it never sends)."""
+    for operations in doc.get("paths", {}).values():
+        for operation in operations.values():
+            content = operation.get("responses", {}).get("200", {}).get("content", {})
+            if GEOJSON in content and "application/json" in content:
+                schema = content.pop("application/json").get("schema")
+                if schema and not content[GEOJSON].get("schema"):
+                    content[GEOJSON]["schema"] = schema
+
+
+def _problem(status: int) -> dict[str, Any]:
+    return {
+        "description": PROBLEM_DESCRIPTIONS[status],
+        "content": {PROBLEM_MEDIA_TYPE: {"schema": {"$ref": _PROBLEM_REF}}},
+    }
+
+
+def _common_problems(doc: dict[str, Any]) -> None:
+    """What every operation can answer, whatever the route declares: 503 (database
+    unavailable); with a body, 400 (unparseable) and 413 (over the body limit); with
+    parameters or a body, 422."""
+    for operations in doc.get("paths", {}).values():
+        for operation in operations.values():
+            responses = operation.setdefault("responses", {})
+            statuses = [503]
+            if "requestBody" in operation:
+                statuses += [400, 413, 422]
+            if operation.get("parameters"):
+                statuses.append(422)
+            for status in statuses:
+                responses.setdefault(str(status), _problem(status))
+            operation["responses"] = dict(sorted(responses.items()))
+
+
 def build_openapi(app: FastAPI) -> dict[str, Any]:
     doc = get_openapi(
         title=app.title,
@@ -49,6 +88,8 @@ def build_openapi(app: FastAPI) -> dict[str, Any]:
     for name, schema in extra.get("$defs", {}).items():
         schemas.setdefault(name, schema)
     _problems_as_problem_json(doc)
+    _geojson_bodies(doc)
+    _common_problems(doc)
     return doc
 
 

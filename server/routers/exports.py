@@ -15,10 +15,25 @@ from server.services.map_exports import MEDIA_TYPES, ExportFormat, export_map, e
 
 router = APIRouter(prefix="/api/v1/maps", tags=["exports"])
 
+_SCHEMAS: dict[ExportFormat, dict[str, Any]] = {
+    ExportFormat.GEOJSON: {
+        "type": "object",
+        "description": "a GeoJSON FeatureCollection (RFC 7946) of Point or LineString features",
+        "required": ["type", "features"],
+        "properties": {
+            "type": {"const": "FeatureCollection"},
+            "features": {"type": "array", "items": {"type": "object"}},
+        },
+    }
+}
+"""CSV and GPX are text; GeoJSON is a JSON object."""
 _CONTENT: dict[int | str, dict[str, Any]] = {
     200: {
         "description": "the export as a file",
-        "content": {m.split(";")[0]: {"schema": {"type": "string"}} for m in MEDIA_TYPES.values()},
+        "content": {
+            m.split(";")[0]: {"schema": _SCHEMAS.get(fmt, {"type": "string"})}
+            for fmt, m in MEDIA_TYPES.items()
+        },
     }
 }
 
