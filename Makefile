@@ -1,7 +1,7 @@
 # The two commands a newcomer needs:  make demo  and  make test.
 # Both set up what they need first (system packages when root, .venv, the database).
 
-.PHONY: demo test bootstrap lint typecheck pytest clean-db openapi
+.PHONY: demo test bootstrap lint typecheck pytest clean-db openapi fuzz
 
 demo:
 	@scripts/bootstrap.sh demo
@@ -28,6 +28,12 @@ pytest:
 
 openapi:
 	.venv/bin/frictionmap openapi > docs/openapi.json
+
+# A longer schemathesis run than CI's (tests/server/test_fuzz.py), with a random seed.
+FUZZ_EXAMPLES ?= 500
+fuzz:
+	@scripts/bootstrap.sh test
+	FRICTIONMAP_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) .venv/bin/pytest tests/server/test_fuzz.py -p no:cacheprovider
 
 clean-db:
 	-.venv/bin/frictionmap db stop
