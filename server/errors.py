@@ -234,6 +234,23 @@ async def _unexpected(request: Request, exc: Exception) -> JSONResponse:
     return problem_response(500, "Internal server error", "internal", "Something went wrong.")
 
 
+async def _data_error(request: Request, exc: Exception) -> JSONResponse:
+    """A NUL that reached the database driver (psycopg refuses it before sending) is the
+    client's: 422. The request schemas refuse NUL by field (``domain.fields.Text``); this
+    is the net under forms that bypass them. Any other data error is a bug: a 500."""
+    orig = getattr(exc, "orig", None)
+    if not (isinstance(orig, psycopg.DataError) and "NUL" in str(orig)):
+        return await _unexpected(request, exc)
+    log.warning("NUL in text on %s %s", request.method, request.url.path)
+    return problem_response(
+        422,
+        InvalidInputError.title,
+        InvalidInputError.slug,
+        "text must not contain the NUL character (\\x00)",
+        [FieldProblem(field="(text)", message="contains NUL", type="string_nul")],
+    )
+
+
 def install_error_handlers(app: FastAPI) -> None:
     """Answer every error as problem details (call once from the app factory)."""
     app.add_exception_handler(DomainError, _domain_error)
@@ -241,6 +258,7 @@ def install_error_handlers(app: FastAPI) -> None:
     app.add_exception_handler(StarletteHTTPException, _http_error)
     for error in DATABASE_UNAVAILABLE:
         app.add_exception_handler(error, _database_unavailable)
+    app.add_exception_handler(sa_exc.DataError, _data_error)
     app.add_exception_handler(Exception, _unexpected)
 
 

@@ -82,8 +82,6 @@ def role_headers(fuzz_app: FastAPI) -> dict[str, dict[str, str]]:
 schema = schemathesis.openapi.from_path(OPENAPI)
 
 
-
-
 @schema.parametrize()
 @schema.given(role=st.sampled_from(ROLE_DRAW))
 @settings(

@@ -229,3 +229,10 @@ def test_loose_types_in_json_bodies_are_422(client: TestClient, accounts: Accoun
         r = client.post(url, json=payload, headers=admin)
         assert r.status_code == 422, (url, r.text)
         assert field in _fields(r), (url, r.json())
+
+
+def test_a_nul_in_a_log_in_form_is_422_not_500(client: TestClient) -> None:
+    """The OAuth2 form reads its fields itself (no Text type): the net in errors.py."""
+    r = client.post("/api/v1/auth/token", data={"username": NUL, "password": "x"})
+    assert r.status_code == 422, r.text
+    assert r.json()["errors"][0]["type"] == "string_nul"
