@@ -39,8 +39,10 @@ from domain.vocabulary import ApplicatorReason, QualityFlag
 MAX_RECORDS_PER_BATCH = 5000
 MAX_FUTURE_S = 300.0
 """A time more than this after the server's receipt time is refused (clock far off)."""
-EARLIEST_TIME = datetime(2010, 1, 1, tzinfo=UTC)
-"""A time before this is refused (an unset device clock)."""
+EARLIEST_TIME = datetime(2008, 1, 1, tzinfo=UTC)
+"""A time before this is refused (an unset device clock, or a receiver after a GPS week
+rollover reporting 1999, 2000 or 2006). The report's field tests (winter 2008-09) are
+the oldest data anyone replays: the simulator starts its runs on 2009-02-10."""
 MAX_BATCH_SPAN_S = 24 * 3600.0
 """The records of one batch lie within this much device time (the agent sends a batch
 every few seconds; a wider batch is a clock jump or a forged one)."""

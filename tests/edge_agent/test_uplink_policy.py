@@ -108,7 +108,7 @@ def test_database_outage_is_503_and_the_batch_is_retried_until_stored(
 def test_a_batch_refused_with_4xx_is_set_aside_with_the_reason_never_retried(
     tmp_path: Path, server: LiveServer, token: str, caplog: pytest.LogCaptureFixture
 ) -> None:
-    box = outbox(tmp_path, datetime(2009, 6, 1, tzinfo=UTC))  # a device clock never set
+    box = outbox(tmp_path, datetime(2006, 6, 1, tzinfo=UTC))  # a receiver past a GPS rollover
     link = uplink(box, server.base_url, token)
     with caplog.at_level(logging.ERROR, logger="edge_agent.uplink"):
         result = link.upload_once()

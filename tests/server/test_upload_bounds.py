@@ -1,4 +1,4 @@
-"""A batch's times are bounded: plausible (not before 2010, not minutes ahead of receipt)
+"""A batch's times are bounded: plausible (not before 2008, not minutes ahead of receipt)
 and within 24 h of each other, so one upload cannot make hundreds of partitions or a run
 that starts in 2000. Refused batches store nothing, partitions included."""
 
