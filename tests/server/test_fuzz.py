@@ -87,6 +87,7 @@ schema = schemathesis.openapi.from_path(OPENAPI)
 @settings(
     max_examples=EXAMPLES,
     deadline=None,
+    database=None,  # no example database left behind
     derandomize=EXAMPLES <= CI_EXAMPLES,  # the same cases on every CI run; `make fuzz` explores
     suppress_health_check=list(HealthCheck),
 )
