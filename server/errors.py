@@ -11,11 +11,14 @@ import logging
 from collections.abc import Iterable, Sequence
 from typing import Any
 
+import psycopg
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from pydantic import BaseModel, Field, ValidationError
+from sqlalchemy import exc as sa_exc
 from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.routing import Match
 
 log = logging.getLogger(__name__)
 
@@ -118,12 +121,16 @@ def field_path(loc: Iterable[int | str]) -> str:
     return out
 
 
+REQUEST_PARTS = ("body", "query", "path", "header", "cookie")
+"""Where FastAPI found a bad value: the first part of its ``loc``, left out of ``field``."""
+
+
 def field_problems(errors: Iterable[Any], strip: tuple[str, ...] = ()) -> list[FieldProblem]:
     """Pydantic error dicts as field problems (``strip`` drops leading loc parts like body)."""
     out = []
     for err in errors:
         loc = tuple(err.get("loc", ()))
-        while loc and loc[0] in strip:
+        if loc and loc[0] in strip:  # only the first part: a body field may be named "path"
             loc = loc[1:]
         ctx = err.get("ctx") or {}
         index = next((p for p in loc if isinstance(p, int)), None)
@@ -166,16 +173,72 @@ async def _domain_error(request: Request, exc: Exception) -> JSONResponse:
 
 async def _request_validation(request: Request, exc: Exception) -> JSONResponse:
     assert isinstance(exc, RequestValidationError)
-    problems = field_problems(exc.errors(), strip=("body",))
+    problems = field_problems(exc.errors(), strip=REQUEST_PARTS)
     detail = f"{len(problems)} invalid field(s)" + (f": {problems[0].field}" if problems else "")
     return problem_response(422, InvalidInputError.title, InvalidInputError.slug, detail, problems)
 
 
+_HTTP_SLUGS = {
+    400: "bad-request",
+    404: "not-found",
+    405: "method-not-allowed",
+    413: "payload-too-large",
+}
+
+
+HTTP_METHODS = ("DELETE", "GET", "HEAD", "OPTIONS", "PATCH", "POST", "PUT")
+
+
+def allowed_methods(request: Request) -> list[str]:
+    """Every method some route answers at this path (Starlette's own ``Allow`` names only
+    the first route that matches the path, e.g. GET but not POST of /routes)."""
+    routes = request.app.router.routes
+    return [
+        method
+        for method in HTTP_METHODS
+        if any(r.matches({**request.scope, "method": method})[0] is Match.FULL for r in routes)
+    ]
+
+
 async def _http_error(request: Request, exc: Exception) -> JSONResponse:
     assert isinstance(exc, StarletteHTTPException)
-    slug = {404: "not-found", 405: "method-not-allowed"}.get(exc.status_code, "http-error")
-    resp = problem_response(exc.status_code, str(exc.detail), slug, str(exc.detail))
-    resp.headers.update(exc.headers or {})
+    code = exc.status_code
+    slug = _HTTP_SLUGS.get(code, "http-error")
+    title = "Method not allowed" if code == 405 else str(exc.detail)
+    detail = str(exc.detail)
+    headers = dict(exc.headers or {})
+    if code == 405:
+        allow = allowed_methods(request)
+        headers["Allow"] = ", ".join(allow)
+        detail = f"{request.method} is not allowed here; allowed: {', '.join(allow)}"
+    resp = problem_response(code, title, slug, detail)
+    resp.headers.update(headers)
+    return resp
+
+
+DATABASE_RETRY_AFTER_S = 5
+"""What a 503 for an unreachable database asks the client to wait, seconds."""
+
+DATABASE_UNAVAILABLE = (
+    sa_exc.OperationalError,
+    sa_exc.InterfaceError,
+    sa_exc.TimeoutError,
+    sa_exc.DisconnectionError,
+    psycopg.OperationalError,
+    psycopg.InterfaceError,
+)
+"""Errors of a database that cannot be reached or went away (not of the request)."""
+
+
+async def _database_unavailable(request: Request, exc: Exception) -> JSONResponse:
+    log.error("database unavailable on %s %s: %s", request.method, request.url.path, exc)
+    resp = problem_response(
+        503,
+        "Service unavailable",
+        "database-unavailable",
+        f"The database is unavailable; retry in {DATABASE_RETRY_AFTER_S} s.",
+    )
+    resp.headers["Retry-After"] = str(DATABASE_RETRY_AFTER_S)
     return resp
 
 
@@ -184,27 +247,49 @@ async def _unexpected(request: Request, exc: Exception) -> JSONResponse:
     return problem_response(500, "Internal server error", "internal", "Something went wrong.")
 
 
+async def _data_error(request: Request, exc: Exception) -> JSONResponse:
+    """A NUL that reached the database driver (psycopg refuses it before sending) is the
+    client's: 422. The request schemas refuse NUL by field (``domain.fields.Text``); this
+    is the net under forms that bypass them. Any other data error is a bug: a 500."""
+    orig = getattr(exc, "orig", None)
+    if not (isinstance(orig, psycopg.DataError) and "NUL" in str(orig)):
+        return await _unexpected(request, exc)
+    log.warning("NUL in text on %s %s", request.method, request.url.path)
+    return problem_response(
+        422,
+        InvalidInputError.title,
+        InvalidInputError.slug,
+        "text must not contain the NUL character (\\x00)",
+        [FieldProblem(field="(text)", message="contains NUL", type="string_nul")],
+    )
+
+
 def install_error_handlers(app: FastAPI) -> None:
     """Answer every error as problem details (call once from the app factory)."""
     app.add_exception_handler(DomainError, _domain_error)
     app.add_exception_handler(RequestValidationError, _request_validation)
     app.add_exception_handler(StarletteHTTPException, _http_error)
+    for error in DATABASE_UNAVAILABLE:
+        app.add_exception_handler(error, _database_unavailable)
+    app.add_exception_handler(sa_exc.DataError, _data_error)
     app.add_exception_handler(Exception, _unexpected)
 
 
-_DESCRIPTIONS = {
-    400: "Malformed request (e.g. a body that is not gzip although it says so)",
+PROBLEM_DESCRIPTIONS = {
+    400: "Malformed request: a body that cannot be parsed (not JSON, not gzip although "
+    "it says so) or a Content-Length that is not a number",
     401: "No credentials, or credentials that are not valid",
     403: "Authenticated, but this role may not do this",
     404: "No such resource",
     409: "Conflicts with what is stored",
-    413: "Body larger than the server accepts (compressed or decompressed)",
+    413: "Body larger than this endpoint accepts (compressed or decompressed)",
     415: "Unsupported content type or encoding",
     422: "Invalid input; `errors` names each field and record index",
     429: "Too many attempts; `Retry-After` says how many seconds to wait",
+    503: "The database is unavailable; retry after `Retry-After` seconds",
 }
 
 
 def problem_responses(*statuses: int) -> dict[int | str, dict[str, Any]]:
     """OpenAPI ``responses`` entries for these statuses, each a ``Problem``."""
-    return {s: {"model": Problem, "description": _DESCRIPTIONS[s]} for s in statuses}
+    return {s: {"model": Problem, "description": PROBLEM_DESCRIPTIONS[s]} for s in statuses}

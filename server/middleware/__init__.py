@@ -1,1 +1,2 @@
-"""ASGI middleware of the server (registered in server/app.py)."""
+"""ASGI middleware of the server, registered in server/app.py (body limits run first,
+before routing, authentication and body parsing)."""

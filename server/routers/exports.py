@@ -10,14 +10,30 @@ from server.auth import Reader
 from server.deps import SessionDep
 from server.errors import problem_responses
 from server.routers.maps import BBoxDep, Fresh, WindowDep
+from server.schemas.fields import BigId
 from server.services.map_exports import MEDIA_TYPES, ExportFormat, export_map, export_run
 
 router = APIRouter(prefix="/api/v1/maps", tags=["exports"])
 
+_SCHEMAS: dict[ExportFormat, dict[str, Any]] = {
+    ExportFormat.GEOJSON: {
+        "type": "object",
+        "description": "a GeoJSON FeatureCollection (RFC 7946) of Point or LineString features",
+        "required": ["type", "features"],
+        "properties": {
+            "type": {"const": "FeatureCollection"},
+            "features": {"type": "array", "items": {"type": "object"}},
+        },
+    }
+}
+"""CSV and GPX are text; GeoJSON is a JSON object."""
 _CONTENT: dict[int | str, dict[str, Any]] = {
     200: {
         "description": "the export as a file",
-        "content": {m.split(";")[0]: {"schema": {"type": "string"}} for m in MEDIA_TYPES.values()},
+        "content": {
+            m.split(";")[0]: {"schema": _SCHEMAS.get(fmt, {"type": "string"})}
+            for fmt, m in MEDIA_TYPES.items()
+        },
     }
 }
 
@@ -36,7 +52,7 @@ def _file(body: str, fmt: ExportFormat, name: str) -> Response:
     response_class=Response,
     responses={**_CONTENT, **problem_responses(401, 403, 404, 422)},
 )
-def get_run_export(run_id: int, fmt: ExportFormat, _: Reader, session: SessionDep) -> Response:
+def get_run_export(run_id: BigId, fmt: ExportFormat, _: Reader, session: SessionDep) -> Response:
     return _file(export_run(session, run_id, fmt), fmt, f"run-{run_id}")
 
 
