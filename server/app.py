@@ -11,6 +11,7 @@ from fastapi.staticfiles import StaticFiles
 
 from server.db import make_engine, make_session_factory
 from server.errors import install_error_handlers
+from server.ogc import install_ogc
 from server.openapi import install_openapi
 from server.routers import api_router
 from server.services.map_worker import MapRefreshWorker
@@ -49,6 +50,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.engine = engine
     app.state.session_factory = make_session_factory(engine)
     app.include_router(api_router)
+    install_ogc(app)  # issue 19: the public OGC API - Features feed
     install_error_handlers(app)
     install_openapi(app)
     app.mount(STATIC_PREFIX, StaticFiles(directory=WEB_DIR), name="static")

@@ -50,6 +50,16 @@ class Settings(BaseSettings):
     mu_threshold: float = Field(
         default=MU_THRESHOLD_DEFAULT, description="μ below which road counts slippery."
     )
+    public_feed: bool = Field(
+        default=False,
+        description="Serve the OGC API - Features feed under /ogc (and the /public map) to "
+        "anonymous clients; off = signed-in users only.",
+    )
+    public_feed_delay_s: float = Field(
+        default=1800.0,
+        ge=0,
+        description="The feed shows only data older than now minus this many seconds.",
+    )
 
     def resolved_database_url(self) -> str:
         """The database URL, or the embedded cluster's URL when none is configured."""

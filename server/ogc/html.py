@@ -1,0 +1,61 @@
+"""HTML views of the feed's documents (conformance class ``html``), rendered with Jinja2.
+
+Templates in server/ogc/templates extend one base page; autoescaping is on, and the pages
+have no scripts at all (the feed's map is /public, which reads the JSON).
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+from jinja2 import Environment, FileSystemLoader, select_autoescape
+
+from server.ogc.collections import MU_CLASSES
+
+TEMPLATES = Path(__file__).resolve().parent / "templates"
+
+
+@lru_cache(maxsize=1)
+def _env() -> Environment:
+    return Environment(
+        loader=FileSystemLoader(TEMPLATES),
+        autoescape=select_autoescape(["html"]),
+        trim_blocks=True,
+        lstrip_blocks=True,
+    )
+
+
+def delay_text(delay_s: float) -> str:
+    if delay_s % 3600 == 0 and delay_s >= 3600:
+        return f"{delay_s / 3600:g} h"
+    if delay_s % 60 == 0:
+        return f"{delay_s / 60:g} min"
+    return f"{delay_s:g} s"
+
+
+def render(
+    template: str,
+    *,
+    title: str,
+    doc: dict[str, Any],
+    crumbs: list[tuple[str, str]],
+    json_href: str,
+    delay_s: float,
+    **extra: Any,
+) -> str:
+    return (
+        _env()
+        .get_template(template)
+        .render(
+            title=title,
+            doc=doc,
+            links=doc.get("links", []),
+            crumbs=crumbs,
+            json_href=json_href,
+            delay_text=delay_text(delay_s),
+            colors={c.key: c.color for c in MU_CLASSES},
+            **extra,
+        )
+    )
