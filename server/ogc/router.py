@@ -53,6 +53,7 @@ CONFORMANCE = [
     "http://www.opengis.net/spec/ogcapi-features-1/1.0/conf/oas30",
 ]
 _FEATURE_ID_MAX_DIGITS = 18
+MAX_ZOOM = 22
 
 
 def _url(request: Request, path: str, params: dict[str, Any] | None = None) -> str:
@@ -236,32 +237,26 @@ def api_definition(
 
 
 def collection_doc(
-    request: Request, session: Session, coll: FeedCollection, query: service.Query
+    request: Request, session: Session, coll: FeedCollection, query: service.Query, html: bool
 ) -> dict[str, Any]:
     bbox, interval = service.extent(session, coll, query)
     path = f"{PREFIX}/collections/{coll.id}"
     items = f"{path}/items"
+    links = [
+        *_self_links(request, path, html),
+        Link(
+            href=_url(request, items, {"f": "json"}),
+            rel="items",
+            type=openapi.GEOJSON,
+            title="GeoJSON",
+        ),
+        Link(href=_url(request, items, {"f": "html"}), rel="items", type=HTML, title="HTML"),
+    ]
     return {
         "id": coll.id,
         "title": coll.title,
         "description": coll.description,
-        "links": [
-            Link(href=_url(request, path, {"f": "json"}), rel="self", type=JSON).model_dump(
-                exclude_none=True
-            ),
-            Link(href=_url(request, path, {"f": "html"}), rel="alternate", type=HTML).model_dump(
-                exclude_none=True
-            ),
-            Link(
-                href=_url(request, items, {"f": "json"}),
-                rel="items",
-                type=openapi.GEOJSON,
-                title="GeoJSON",
-            ).model_dump(exclude_none=True),
-            Link(
-                href=_url(request, items, {"f": "html"}), rel="items", type=HTML, title="HTML"
-            ).model_dump(exclude_none=True),
-        ],
+        "links": [link.model_dump(exclude_none=True) for link in links],
         "extent": {
             **({"spatial": {"bbox": [bbox], "crs": CRS84}} if bbox else {}),
             **(
@@ -295,7 +290,7 @@ def collections(
                 for link in _self_links(request, PREFIX + "/collections", html)
             ],
             "collections": [
-                collection_doc(request, session, c, query) for c in COLLECTIONS.values()
+                collection_doc(request, session, c, query, False) for c in COLLECTIONS.values()
             ],
         }
         if not html:
@@ -323,7 +318,7 @@ def collection(
     query = _query(request, settings)
 
     def build() -> Response:
-        doc = collection_doc(request, session, coll, query)
+        doc = collection_doc(request, session, coll, query, html)
         if not html:
             return _json(doc)
         crumbs = [
@@ -517,11 +512,17 @@ def road_conditions_tile(
     settings: SettingsDep,
 ) -> Response:
     zi, xi, yi = (_tile_index(n, v) for n, v in (("z", z), ("x", x), ("y", y)))
-    if zi > 22:
+    if zi > MAX_ZOOM:
         raise BadRequestError(
-            f"zoom {zi} is above 22",
-            [FieldProblem(field="z", message="must be <= 22", type="less_than_equal")],
+            f"zoom {zi} is above {MAX_ZOOM}",
+            [FieldProblem(field="z", message=f"must be <= {MAX_ZOOM}", type="less_than_equal")],
         )
+    for name, v in (("x", xi), ("y", yi)):
+        if v >= 1 << zi:
+            raise BadRequestError(
+                f"tile {name}={v} is outside zoom {zi} (0..{(1 << zi) - 1})",
+                [FieldProblem(field=name, message="outside the zoom level", type="out_of_range")],
+            )
     check_known(request.query_params, TILE_PARAMS)
     query = _query(
         request,
