@@ -6,6 +6,8 @@ have no scripts at all (the feed's map is /public, which reads the JSON).
 
 from __future__ import annotations
 
+import json
+from datetime import UTC, datetime
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
@@ -17,14 +19,34 @@ from server.ogc.collections import MU_CLASSES
 TEMPLATES = Path(__file__).resolve().parent / "templates"
 
 
+def show(value: Any) -> str:
+    """A property value for a table cell: times in UTC to the second, yes/no, JSON."""
+    if value is None:
+        return "–"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, dict | list):
+        return json.dumps(value)
+    if isinstance(value, str) and len(value) >= 19 and value[10:11] == "T":
+        try:
+            t = datetime.fromisoformat(value)
+        except ValueError:
+            return value
+        if t.tzinfo is not None:
+            return f"{t.astimezone(UTC):%Y-%m-%d %H:%M:%S} UTC"
+    return str(value)
+
+
 @lru_cache(maxsize=1)
 def _env() -> Environment:
-    return Environment(
+    env = Environment(
         loader=FileSystemLoader(TEMPLATES),
         autoescape=select_autoescape(["html"]),
         trim_blocks=True,
         lstrip_blocks=True,
     )
+    env.filters["show"] = show
+    return env
 
 
 def delay_text(delay_s: float) -> str:

@@ -18,6 +18,7 @@ from openapi_spec_validator import validate
 from server.app import create_app
 from server.models import Role
 from server.ogc.collections import MU_CLASSES
+from server.ogc.html import show
 from server.ogc.params import ITEMS_PARAMS, MAX_LIMIT
 from server.ogc.router import router as ogc_router
 from server.services.rate_limit import RateLimiter
@@ -309,7 +310,12 @@ def test_items_html_lists_the_features_with_paging(feed: Feed) -> None:
     assert "5 of 20 features" in html
     assert html.count('href="/ogc/collections/road_conditions/items/') == 5
     assert 'rel="next"' in html and "offset=5" in html
-    assert ">ice<" not in html or "swatch" in html
+    html = feed.client.get(RC, params={"f": "html", "limit": 20}).text
+    ice = next(c for c in MU_CLASSES if c.key == "ice")
+    assert f'fill="{ice.color}"' in html  # the ice pieces carry the legend's colour
+    first = road(feed, limit=1)["features"][0]["properties"]["measured_at"]
+    shown = show(first)
+    assert shown.endswith(" UTC") and len(shown) == 23 and shown in html  # UTC, to the second
 
 
 # ---- what the feed never shows --------------------------------------------------------------

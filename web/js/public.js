@@ -38,8 +38,8 @@ async function allItems(collection, bbox) {
 }
 
 function renderLegend() {
-  document.getElementById("legend").innerHTML = CLASSES.map((c) => {
-    const bound = c.min_mu === null ? "" : ` (μ ≥ ${c.min_mu})`;
+  document.getElementById("legend").innerHTML = CLASSES.map((c, i) => {
+    const bound = c.min_mu === null ? ` (μ < ${CLASSES[i - 1].min_mu})` : ` (μ ≥ ${c.min_mu})`;
     return `<li><svg class="swatch" width="14" height="14" aria-hidden="true"><rect width="14" height="14" fill="${escapeHtml(c.color)}"></rect></svg>${escapeHtml(c.label)}${bound}</li>`;
   }).join("");
   document.getElementById("delay").textContent = config.delay_text;
