@@ -106,7 +106,13 @@ def not_modified(request: Request, etag: str) -> bool:
 
 def cache_headers(settings: Settings, etag: str) -> dict[str, str]:
     if settings.public_feed:
-        return {"ETag": etag, "Cache-Control": "public, max-age=60", "Vary": "Accept"}
+        return {
+            "ETag": etag,
+            "Cache-Control": "public, max-age=60",
+            "Vary": "Accept",
+            "Access-Control-Allow-Origin": "*",  # other sites' web maps may read it
+            "Access-Control-Expose-Headers": "ETag",
+        }
     return {
         "ETag": etag,
         "Cache-Control": "private, no-cache",

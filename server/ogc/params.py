@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from datetime import datetime
+from datetime import UTC, datetime
 from typing import Any
 
 from starlette.datastructures import QueryParams
@@ -107,7 +107,10 @@ def _instant(text: str) -> datetime:
         raise _bad("datetime", f"{text!r} is not an RFC 3339 date-time") from None
     if t.tzinfo is None:
         raise _bad("datetime", f"{text!r} has no time zone; add Z or an offset", "timezone_aware")
-    return t
+    try:
+        return t.astimezone(UTC)
+    except OverflowError:
+        raise _bad("datetime", f"{text!r} is outside the years 1..9999 in UTC") from None
 
 
 def parse_datetime(value: str | None) -> Interval | None:

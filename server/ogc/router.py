@@ -434,7 +434,7 @@ def items(
 
 
 def _feature_id(raw: str) -> int | None:
-    if not raw.isdigit() or len(raw) > _FEATURE_ID_MAX_DIGITS:
+    if not (raw.isascii() and raw.isdigit()) or len(raw) > _FEATURE_ID_MAX_DIGITS:
         return None
     return int(raw)
 
@@ -492,7 +492,7 @@ def item(
 
 
 def _tile_index(name: str, raw: str) -> int:
-    if not raw.isdigit() or len(raw) > 8:
+    if not (raw.isascii() and raw.isdigit()) or len(raw) > 8:
         raise BadRequestError(
             f"tile {name} {raw!r} is not a non-negative integer",
             [FieldProblem(field=name, message="not a non-negative integer", type="int_parsing")],

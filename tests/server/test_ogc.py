@@ -105,6 +105,7 @@ def test_unknown_collection_and_feature_are_404(feed: Feed) -> None:
         RC + "/999999",
         RC + "/abc",
         RC + "/" + "9" * 30,
+        RC + "/²",  # a digit to str.isdigit, not to int()
         ITEMS.format("slippery_spots") + "/-1",
     ):
         r = feed.client.get(path)
@@ -170,6 +171,8 @@ def test_limit_above_the_maximum_is_served_as_the_maximum(feed: Feed) -> None:
         ({"datetime": "2026-01-05T06:00:00"}, "datetime"),  # no time zone
         ({"datetime": "2026-01-06T00:00:00Z/2026-01-05T00:00:00Z"}, "datetime"),
         ({"datetime": "2026-01-05T00:00:00Z/../.."}, "datetime"),
+        ({"datetime": "0001-01-01T00:00:00+14:00"}, "datetime"),  # before year 1 in UTC
+        ({"datetime": "9999-12-31T23:59:59-14:00/.."}, "datetime"),
         ({"f": "xml"}, "f"),
         ({"truck_id": 1}, "truck_id"),  # unknown parameters are 400 (/req/core/query-param-unknown)
     ],
@@ -444,6 +447,7 @@ def test_etag_gives_304_until_the_data_or_the_cutoff_changes(feed: Feed) -> None
     first = feed.client.get(RC)
     etag = first.headers["etag"]
     assert first.headers["cache-control"].startswith("public")
+    assert first.headers["access-control-allow-origin"] == "*"  # a public feed, for any site
     again = feed.client.get(RC, headers={"If-None-Match": etag})
     assert again.status_code == 304 and again.content == b""
     other = feed.client.get(RC, params={"limit": 3}, headers={"If-None-Match": etag})
