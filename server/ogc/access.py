@@ -90,10 +90,11 @@ Access = Annotated[None, Depends(feed_access)]
 
 
 def etag_for(version: str, request: Request, html: bool) -> str:
-    """A strong ETag: the data version, the resource and its query, and the format."""
+    """A weak ETag (pages carry their generation time) of the data version, the resource
+    and its query, and the format."""
     query = "&".join(sorted(f"{k}={v}" for k, v in request.query_params.multi_items()))
     key = f"{version}|{request.url.path}|{query}|{'html' if html else 'json'}"
-    return '"' + hashlib.sha256(key.encode()).hexdigest()[:32] + '"'
+    return 'W/"' + hashlib.sha256(key.encode()).hexdigest()[:32] + '"'
 
 
 def not_modified(request: Request, etag: str) -> bool:
@@ -101,7 +102,7 @@ def not_modified(request: Request, etag: str) -> bool:
     if not header:
         return False
     tags = [t.strip().removeprefix("W/") for t in header.split(",")]
-    return "*" in tags or etag in tags
+    return "*" in tags or etag.removeprefix("W/") in tags
 
 
 def cache_headers(settings: Settings, etag: str) -> dict[str, str]:

@@ -27,6 +27,7 @@ class LandingPage(BaseModel):
 
 class Conformance(BaseModel):
     conformsTo: list[str]  # noqa: N815 (the standard's name)
+    links: list[Link] = []
 
 
 class SpatialExtent(BaseModel):
@@ -64,7 +65,7 @@ class Feature(BaseModel):
     id: int | str
     geometry: dict[str, Any]
     properties: dict[str, Any]
-    links: list[Link] = []
+    links: list[Link] | None = Field(default=None, description="on a single feature")
 
 
 class FeatureCollection(BaseModel):
