@@ -11,6 +11,7 @@ from datetime import UTC, datetime, timedelta
 
 from fastapi import FastAPI
 from fastapi.testclient import TestClient
+from sqlalchemy import text
 
 from server.models import Role
 from tests.server.fleet import Accounts
@@ -27,6 +28,7 @@ TRUCK_NAME = "Zamboni-Plow-4711"
 """a name that cannot occur in a response by chance"""
 OTHER_TRUCK = "Quokka-Truck-0815"
 RUN_ID = "run-zz-secret-77"
+TRUCK_ID0 = 987_651
 RUN_S = ROUTE_M / SPEED_MPS
 """the run takes 100 s"""
 
@@ -63,6 +65,9 @@ def whole_minute(t: datetime) -> datetime:
 
 
 def seed_feed(app: FastAPI, client: TestClient, accounts: Accounts) -> Feed:
+    # truck ids no other number in a response can equal by chance (see the leak test)
+    accounts.session.execute(text(f"ALTER TABLE trucks ALTER COLUMN id RESTART WITH {TRUCK_ID0}"))
+    accounts.session.commit()
     token = accounts.truck(TRUCK_NAME)
     accounts.truck(OTHER_TRUCK)
     truck_id = accounts.truck_ids[TRUCK_NAME]

@@ -26,7 +26,7 @@ from server.settings import Settings
 from tests.server.fleet import Accounts
 from tests.server.map_seed import ORIGIN, lonlat_at
 from tests.server.mvt import decode
-from tests.server.ogc_seed import RUN_ID, RUN_S, Feed, seed_feed
+from tests.server.ogc_seed import RUN_ID, RUN_S, TRUCK_ID0, Feed, seed_feed
 
 ITEMS = "/ogc/collections/{}/items"
 RC = ITEMS.format("road_conditions")
@@ -357,7 +357,8 @@ def every_feed_response(feed: Feed) -> Iterator[tuple[str, bytes, str]]:
 
 
 def test_no_response_names_a_truck_or_identifies_one(feed: Feed) -> None:
-    secrets = [*feed.truck_names, *feed.truck_tokens, RUN_ID]
+    assert min(feed.truck_ids) >= TRUCK_ID0  # ids that appear in no response by chance
+    secrets = [*feed.truck_names, *feed.truck_tokens, RUN_ID, *map(str, feed.truck_ids)]
     checked = 0
     for url, body, media in every_feed_response(feed):
         text = body.decode("utf-8", errors="replace").lower()
@@ -372,9 +373,6 @@ def test_no_response_names_a_truck_or_identifies_one(feed: Feed) -> None:
             assert keys == {"piece_id", "route_id", "mu_class", "measured_at", "treated"}
         checked += 1
     assert checked >= 40
-    # and the truck ids: no property anywhere takes a value from a truck's columns
-    ids = {str(t) for t in feed.truck_ids}
-    assert ids  # (the ids are small integers, so they are checked by key above, not by text)
 
 
 # ---- the vector tile ------------------------------------------------------------------------
