@@ -141,7 +141,8 @@ class FeedCollection:
     title: str
     description: str
     source_sql: str
-    """yields id, geom, t0, t1 (the feature's time, for the extent) and properties"""
+    """yields id, geom, t0, t1 (the feature's time span, for the extent; t1 NULL when it has
+    no end) and properties"""
     temporal: str
     """how ``datetime`` selects, for the docs and the OpenAPI document"""
     default_window: bool

@@ -108,11 +108,12 @@ def feature(
 def extent(
     session: Session, coll: FeedCollection, query: Query
 ) -> tuple[list[float] | None, list[str | None] | None]:
-    """The bbox and time interval of everything the collection shows at the cutoff."""
+    """The bbox and time interval of everything the collection shows at the cutoff; the
+    interval is open at the end for features without an end time (segments in force)."""
     row = session.execute(
         text(
             f"SELECT ST_XMin(x) AS w, ST_YMin(x) AS s, ST_XMax(x) AS e, ST_YMax(x) AS n, t0, t1 "
-            f"FROM (SELECT ST_Extent(geom) AS x, min(t0) AS t0, max(coalesce(t1, t0)) AS t1 "
+            f"FROM (SELECT ST_Extent(geom) AS x, min(t0) AS t0, max(t1) AS t1 "
             f"FROM ({coll.source_sql}) src) agg"
         ),
         query.params(),
@@ -120,8 +121,7 @@ def extent(
     bbox = None if row.w is None else [row.w, row.s, row.e, row.n]
     if row.t0 is None:
         return bbox, None
-    end = None if coll.id == "treatment_segments" else row.t1.isoformat()
-    return bbox, [row.t0.isoformat(), end]
+    return bbox, [row.t0.isoformat(), None if row.t1 is None else row.t1.isoformat()]
 
 
 _VERSION_SQL = """

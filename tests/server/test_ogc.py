@@ -96,6 +96,9 @@ def test_collections_describe_extent_crs_and_items_links(feed: Feed) -> None:
     items = [x for x in rc["links"] if x["rel"] == "items"]
     assert {x["type"] for x in items} == {"application/geo+json", "text/html"}
     assert rc["itemType"] == "feature"
+    assert end >= start
+    segments = doc["collections"][2]["extent"]["temporal"]["interval"][0]
+    assert segments[0] is not None and segments[1] is None  # in force, no end
 
 
 def test_unknown_collection_and_feature_are_404(feed: Feed) -> None:
