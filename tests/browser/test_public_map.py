@@ -106,6 +106,8 @@ def test_feed_html_pages_render_without_errors(
         assert "ice" in page.locator("table.ogc-table").inner_text()
         if size == "desktop":
             _shot(page, "ogc-road-conditions-items")
+        # wide tables scroll in their box; the page itself never scrolls sideways
+        assert page.evaluate("document.documentElement.scrollWidth") <= width
         page.locator("table.ogc-table tbody tr a").first.click()
         assert "mu_class" in page.locator("dl.ogc-facts").inner_text()
         guard.check()
