@@ -524,3 +524,16 @@ def test_mu_classes_match_the_supervisor_maps_legend() -> None:
         for c in MU_CLASSES
     ]
     assert rows == expect
+
+
+def test_feed_settings_come_from_the_environment(monkeypatch: pytest.MonkeyPatch) -> None:
+    for name in ("FRICTIONMAP_PUBLIC_FEED", "FRICTIONMAP_PUBLIC_FEED_DELAY_S"):
+        monkeypatch.delenv(name, raising=False)
+    assert Settings().public_feed is False  # off unless asked for
+    assert Settings().public_feed_delay_s == 1800.0
+    monkeypatch.setenv("FRICTIONMAP_PUBLIC_FEED", "on")
+    monkeypatch.setenv("FRICTIONMAP_PUBLIC_FEED_DELAY_S", "600")
+    assert Settings().public_feed is True and Settings().public_feed_delay_s == 600.0
+    monkeypatch.setenv("FRICTIONMAP_PUBLIC_FEED_DELAY_S", "-1")
+    with pytest.raises(ValueError):
+        Settings()
