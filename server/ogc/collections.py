@@ -69,7 +69,13 @@ _BBOX = """(CAST(:w AS float8) IS NULL
 
 _FID = "(CAST(:fid AS bigint) IS NULL OR {id} = :fid)"
 
-PIECE_LATEST_SQL = f"""
+
+def piece_latest_sql(pieces: str) -> str:
+    """Per road piece among ``pieces`` (a SQL query of piece ids), its latest measurement in
+    the interval [a, b] and before the cutoff: the μ then, whether material landed on that
+    pass, and when. A stats row counts only when its last observation is before the cutoff,
+    so nothing newer ever shows."""
+    return f"""
 SELECT st.piece_id,
        (array_agg(st.last_mu ORDER BY st.last_t DESC))[1] AS latest_mu,
        (array_agg(st.treated ORDER BY st.last_t DESC))[1] AS treated,
@@ -80,11 +86,12 @@ WHERE st.last_t <= :cutoff AND st.hour <= :cutoff
   AND (CAST(:a AS timestamptz) IS NULL
        OR (st.last_t >= :a AND st.hour >= date_trunc('hour', CAST(:a AS timestamptz), 'UTC')))
   AND {_FID.format(id="st.piece_id")}
+  AND st.piece_id IN ({pieces})
 GROUP BY st.piece_id
 """
-"""Per road piece, its latest measurement in the interval [a, b] and before the cutoff:
-the μ then, whether material landed on that pass, and when. A stats row counts only when
-its last observation is before the cutoff, so nothing newer ever shows."""
+
+
+_PIECES_IN_BBOX = f"SELECT id FROM road_pieces WHERE {_BBOX.format(geom='geom')}"
 
 _ROAD_CONDITIONS = f"""
 SELECT p.id, p.geom, ml.measured_at AS t0, ml.measured_at AS t1,
@@ -93,8 +100,8 @@ SELECT p.id, p.geom, ml.measured_at AS t0, ml.measured_at AS t1,
            'start_m', round(p.start_m::numeric, 1), 'end_m', round(p.end_m::numeric, 1),
            'mu_class', {mu_class_sql("ml.latest_mu")},
            'measured_at', ml.measured_at, 'treated', ml.treated) AS properties
-FROM ({PIECE_LATEST_SQL}) ml JOIN road_pieces p ON p.id = ml.piece_id
-WHERE {_BBOX.format(geom="p.geom")}
+FROM ({piece_latest_sql(_PIECES_IN_BBOX)}) ml
+JOIN road_pieces p ON p.id = ml.piece_id
 """
 
 _SLIPPERY_SPOTS = f"""

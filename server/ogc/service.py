@@ -18,9 +18,9 @@ from sqlalchemy.orm import Session
 
 from server.ogc.collections import (
     DEFAULT_WINDOW,
-    PIECE_LATEST_SQL,
     FeedCollection,
     mu_class_sql,
+    piece_latest_sql,
 )
 from server.ogc.params import BBox, Interval
 from server.services.tiles import EXTENT, check_tile
@@ -146,10 +146,12 @@ def data_version(session: Session, query: Query) -> str:
     return hashlib.sha256(key.encode()).hexdigest()[:24]
 
 
+_PIECES_IN_TILE = "SELECT p.id FROM road_pieces p, env WHERE p.geom && env.e4326"
+
 _TILE_SQL = f"""
 WITH env AS (SELECT ST_TileEnvelope(:z, :x, :y) AS e3857,
                     ST_Transform(ST_TileEnvelope(:z, :x, :y), 4326) AS e4326),
-ml AS ({PIECE_LATEST_SQL}),
+ml AS ({piece_latest_sql(_PIECES_IN_TILE)}),
 mvt AS (
     SELECT ST_AsMVTGeom(ST_Transform(p.geom, 3857), env.e3857, {EXTENT}, 64, true) AS geom,
            p.id AS piece_id, p.route_id, {mu_class_sql("ml.latest_mu")} AS mu_class,
