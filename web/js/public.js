@@ -87,8 +87,8 @@ function start() {
   let loading = null;
   async function load() {
     const b = map.getBounds();
-    const bbox = [b.getWest(), b.getSouth(), b.getEast(), b.getNorth()].map((v) => Math.max(-180, Math.min(180, v)).toFixed(5));
-    bbox[1] = Math.max(-90, bbox[1]); bbox[3] = Math.min(90, bbox[3]);
+    const clamp = (v, limit) => Math.max(-limit, Math.min(limit, v)).toFixed(5);
+    const bbox = [clamp(b.getWest(), 180), clamp(b.getSouth(), 90), clamp(b.getEast(), 180), clamp(b.getNorth(), 90)].join(",");
     try {
       const [r, s, t] = await Promise.all([allItems("road_conditions", bbox), allItems("slippery_spots", bbox), allItems("treatment_segments", bbox)]);
       for (const [layer, data] of [[roads, r], [spots, s], [segments, t]]) {
