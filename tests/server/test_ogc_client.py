@@ -8,6 +8,7 @@ import threading
 import time
 from collections.abc import Iterator
 from typing import Any
+from urllib.parse import parse_qsl, urlencode, urljoin, urlsplit, urlunsplit
 
 import httpx
 import lxml.html
@@ -108,11 +109,20 @@ def test_geojson_class_items_are_valid_feature_collections(served: tuple[str, Fe
         _check_geojson_feature(one.json())
 
 
-def test_html_class_every_resource_as_html_with_working_links(served: tuple[str, Feed]) -> None:
+def _without_f(base: str, href: str) -> str:
+    """``href`` made absolute, without the ``f`` parameter, its query sorted."""
+    parts = urlsplit(urljoin(base + "/", href))
+    query = sorted((k, v) for k, v in parse_qsl(parts.query) if k != "f")
+    return urlunsplit((parts.scheme, parts.netloc, parts.path, urlencode(query), ""))
+
+
+def test_html_class_every_resource_as_html_with_its_links(served: tuple[str, Feed]) -> None:
+    """/req/html/content: each resource as HTML, with every link of its JSON as an <a>."""
     base, _ = served
     pages = ["/ogc", "/ogc/conformance", "/ogc/collections"]
     for cid in COLLECTIONS:
-        pages += [f"/ogc/collections/{cid}", f"/ogc/collections/{cid}/items"]
+        pages += [f"/ogc/collections/{cid}", f"/ogc/collections/{cid}/items?limit=5"]
+        pages.append(f"/ogc/collections/{cid}/items/1")
     seen_links: set[str] = set()
     with httpx.Client(base_url=base, headers={"Accept": "text/html"}) as client:
         for path in pages:
@@ -120,9 +130,13 @@ def test_html_class_every_resource_as_html_with_working_links(served: tuple[str,
             assert r.status_code == 200 and r.headers["content-type"].startswith("text/html")
             tree = lxml.html.fromstring(r.text)
             assert tree.findtext(".//title") and tree.findtext(".//h1")
-            seen_links |= {
-                h for h in tree.xpath("//a/@href") if h.startswith("/ogc") or h.startswith(base)
-            }
+            anchors = {_without_f(base, h) for h in tree.xpath("//body//a/@href")}
+            doc = client.get(path, headers={"Accept": "application/json"}).json()
+            json_links = [x["href"] for x in doc.get("links", [])]
+            for c in doc.get("collections", []):
+                json_links += [x["href"] for x in c["links"]]
+            assert json_links and {_without_f(base, h) for h in json_links} <= anchors, path
+            seen_links |= {h for h in anchors if urlsplit(h).path.startswith("/ogc")}
         for href in sorted(seen_links):
             assert client.get(href).status_code == 200, href
 
