@@ -111,12 +111,18 @@ def _get(
     responses.update(_ERRORS)
     if not_found:
         responses["404"] = _problem("No such collection or feature")
+    parameters = [*(path_params or []), *(_param(p) for p in params)]
+    head = {
+        "200": {"description": "The headers GET would answer, no body"},
+        "304": responses["304"],
+    }
     return {
-        "get": {
-            "summary": summary,
-            "parameters": [*(path_params or []), *(_param(p) for p in params)],
-            "responses": responses,
-        }
+        "get": {"summary": summary, "parameters": parameters, "responses": responses},
+        "head": {
+            "summary": f"{summary}: headers only",
+            "parameters": parameters,
+            "responses": head,
+        },
     }
 
 

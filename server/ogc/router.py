@@ -44,6 +44,8 @@ router = APIRouter(include_in_schema=False)
 PREFIX = openapi.PREFIX
 FEATURE_ID_MAX_DIGITS = 18
 MAX_ZOOM = 22
+GET_HEAD = ["GET", "HEAD"]
+"""HEAD answers the headers of GET (uvicorn leaves the body out)"""
 Crumbs = list[tuple[str, str]]
 
 
@@ -115,8 +117,8 @@ def _crumbs(coll: FeedCollection) -> Crumbs:
     return [_COLLECTIONS_CRUMB, (f"{PREFIX}/collections/{coll.id}", coll.title)]
 
 
-@router.get(PREFIX)
-@router.get(PREFIX + "/")
+@router.api_route(PREFIX, methods=GET_HEAD)
+@router.api_route(PREFIX + "/", methods=GET_HEAD)
 def landing(request: Request, _: Access, session: SessionDep, settings: SettingsDep) -> Response:
     html = _html(request, PLAIN_PARAMS)
     doc = docs.dump(docs.landing(request, html))
@@ -132,7 +134,7 @@ def landing(request: Request, _: Access, session: SessionDep, settings: Settings
     )
 
 
-@router.get(PREFIX + "/conformance")
+@router.api_route(PREFIX + "/conformance", methods=GET_HEAD)
 def conformance(
     request: Request, _: Access, session: SessionDep, settings: SettingsDep
 ) -> Response:
@@ -153,7 +155,7 @@ def conformance(
     )
 
 
-@router.get(PREFIX + "/api")
+@router.api_route(PREFIX + "/api", methods=GET_HEAD)
 def api_definition(
     request: Request, _: Access, session: SessionDep, settings: SettingsDep
 ) -> Response:
@@ -169,7 +171,7 @@ def api_definition(
     )
 
 
-@router.get(PREFIX + "/collections")
+@router.api_route(PREFIX + "/collections", methods=GET_HEAD)
 def collections(
     request: Request, _: Access, __: Fresh, session: SessionDep, settings: SettingsDep
 ) -> Response:
@@ -187,7 +189,7 @@ def collections(
     return _answer(request, session, settings, query, html, build)
 
 
-@router.get(PREFIX + "/collections/{collection_id}")
+@router.api_route(PREFIX + "/collections/{collection_id}", methods=GET_HEAD)
 def collection(
     request: Request,
     collection_id: str,
@@ -219,7 +221,7 @@ def collection(
     return _answer(request, session, settings, query, html, build)
 
 
-@router.get(PREFIX + "/collections/{collection_id}/items")
+@router.api_route(PREFIX + "/collections/{collection_id}/items", methods=GET_HEAD)
 def items(
     request: Request,
     collection_id: str,
@@ -275,7 +277,7 @@ def _feature_id(raw: str) -> int | None:
     return int(raw)
 
 
-@router.get(PREFIX + "/collections/{collection_id}/items/{feature_id}")
+@router.api_route(PREFIX + "/collections/{collection_id}/items/{feature_id}", methods=GET_HEAD)
 def item(
     request: Request,
     collection_id: str,
@@ -320,7 +322,7 @@ def _tile_index(name: str, raw: str, high: int) -> int:
     return value
 
 
-@router.get(PREFIX + "/tiles/road_conditions/{z}/{x}/{y}.mvt")
+@router.api_route(PREFIX + "/tiles/road_conditions/{z}/{x}/{y}.mvt", methods=GET_HEAD)
 def road_conditions_tile(
     request: Request,
     z: str,

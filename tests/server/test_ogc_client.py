@@ -159,3 +159,16 @@ def test_oas30_class_the_definition_is_valid_and_describes_what_answers(
             assert r.status_code == 200, (url, r.text)
             declared = doc["paths"][path]["get"]["responses"]["200"]["content"]
             assert r.headers["content-type"].split(";")[0] in {m.split(";")[0] for m in declared}
+            assert "head" in doc["paths"][path] and client.head(url).status_code == 200
+
+
+def test_head_answers_the_headers_of_get_without_a_body(served: tuple[str, Feed]) -> None:
+    base, _ = served
+    for path in ("/ogc", "/ogc/collections", "/ogc/collections/road_conditions/items"):
+        got = httpx.get(base + path)
+        head = httpx.head(base + path)
+        assert head.status_code == 200 and head.content == b""
+        assert head.headers["etag"] == got.headers["etag"]
+        assert head.headers["content-type"] == got.headers["content-type"]
+        again = httpx.head(base + path, headers={"If-None-Match": got.headers["etag"]})
+        assert again.status_code == 304
