@@ -13,6 +13,7 @@ from server.db import make_engine, make_session_factory
 from server.errors import install_error_handlers
 from server.middleware.body_limit import BodyLimitMiddleware
 from server.middleware.security import BrowserSecurityMiddleware
+from server.ogc import install_ogc
 from server.openapi import install_openapi
 from server.routers import api_router
 from server.security import resolve_secret_key
@@ -59,6 +60,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.login_guard = LoginGuard(settings)
     app.add_middleware(BrowserSecurityMiddleware, tile_url=settings.tile_url)
     app.include_router(api_router)
+    install_ogc(app)  # the public road-condition feed (OGC API - Features)
     install_error_handlers(app)
     app.add_middleware(
         BodyLimitMiddleware,
