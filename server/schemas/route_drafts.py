@@ -45,7 +45,7 @@ class RouteDraft(BaseModel):
         for i, f in enumerate(self.features):
             if isinstance(f.geometry, DraftPoint):
                 kind = f.properties.get("kind")
-                if kind not in {k.value for k in SegmentKind}:
+                if not isinstance(kind, str) or kind not in {k.value for k in SegmentKind}:
                     raise ValueError(
                         f"features[{i}].properties.kind: {kind!r} is not a segment kind "
                         f"({', '.join(k.value for k in SegmentKind)})"

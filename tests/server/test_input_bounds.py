@@ -236,3 +236,23 @@ def test_a_nul_in_a_log_in_form_is_422_not_500(client: TestClient) -> None:
     r = client.post("/api/v1/auth/token", data={"username": NUL, "password": "x"})
     assert r.status_code == 422, r.text
     assert r.json()["errors"][0]["type"] == "string_nul"
+
+
+@pytest.mark.parametrize("kind", [[], {"a": 1}, None, "volcano"])
+def test_a_draft_mark_of_no_known_kind_is_422(
+    client: TestClient, accounts: Accounts, kind: Any
+) -> None:
+    draft = {
+        "type": "FeatureCollection",
+        "features": [
+            {"type": "Feature", "geometry": LINE, "properties": {"kind": "route"}},
+            {
+                "type": "Feature",
+                "geometry": {"type": "Point", "coordinates": [-93.265, 44.98]},
+                "properties": {"kind": kind},
+            },
+        ],
+    }
+    r = client.post("/api/v1/routes/drafts", json=draft, headers=accounts.headers(Role.TRUCK))
+    assert r.status_code == 422, r.text
+    assert "features[1].properties.kind" in r.text
