@@ -10,9 +10,12 @@ A line holding more than one ``$`` is a spliced line (the receiver dropped bytes
 new sentence began inside an old one). Each piece is tried on its own: a piece whose
 checksum matches is an intact sentence and is used; the torn rest is counted.
 
-A GGA has no date. It is dated from the RMC of the same epoch or, when it comes before
-any RMC, held (at most ``max_undated`` of them) until the first RMC gives the date, or
-dated from ``date_hint`` (the truck's own clock) when given.
+A GGA has no date. It is dated from the RMC of the same epoch; otherwise it takes the day
+that puts its time of day nearest (within 12 h) to a reference time: the last fix emitted,
+the last RMC, or, before either, ``time_hint`` (the run's own clock: the first
+``sensors.csv`` ``t``) or ``date_hint``. Because the reference moves with every fix, a
+GGA-only log rolls over to the next day at 00:00:00 UTC. Without any hint, GGAs before the
+first RMC are held (at most ``max_undated`` of them) until it gives the date.
 """
 
 from __future__ import annotations
@@ -124,9 +127,12 @@ class NmeaParser:
 
     Parameters
     ----------
+    time_hint
+        A UTC time (seconds since 1970) within 12 h of the first fix: the run's own clock
+        (``sensors.csv`` ``t``). GGAs before any RMC are dated to the day nearest to it.
     date_hint
-        UTC date to date GGA sentences with before any RMC was seen (e.g. the truck's
-        clock). Without it such GGAs wait for the first RMC.
+        UTC date of the first GGA before any RMC, when no ``time_hint`` is known.
+        Without either, such GGAs wait for the first RMC.
     min_date
         Dates before this are garbage (a receiver after a GPS week rollover reports
         dates around 1999 or 2006). The default is 2000-01-01.
@@ -137,6 +143,7 @@ class NmeaParser:
     def __init__(
         self,
         *,
+        time_hint: float | None = None,
         date_hint: dt.date | None = None,
         min_date: dt.date = dt.date(2000, 1, 1),
         max_undated: int = 30,
@@ -147,7 +154,9 @@ class NmeaParser:
         self._max_undated = max_undated
         self._pending: _Epoch | None = None
         self._undated: list[_Epoch] = []
-        self._ref: dt.datetime | None = None  # last RMC date + time of day: dates GGAs
+        self._ref: dt.datetime | None = None  # naive UTC of the last RMC or fix: dates GGAs
+        if time_hint is not None:
+            self._ref = (EPOCH + dt.timedelta(seconds=time_hint)).replace(tzinfo=None)
         self._last_t: float | None = None
 
     # -- input ------------------------------------------------------------------------
@@ -298,7 +307,7 @@ class NmeaParser:
         return self._emit(ep)
 
     def _date_for(self, tod: dt.time) -> dt.date | None:
-        """Date of a GGA time of day: the nearest day to the last RMC, else the date hint."""
+        """Date of a GGA time of day: the day nearest to the reference time, else the hint."""
         if self._ref is None:
             return self._date_hint
         cand = dt.datetime.combine(self._ref.date(), _naive(tod))
@@ -327,6 +336,7 @@ class NmeaParser:
             self.stats.out_of_order += 1
             return []
         self._last_t = t
+        self._ref = stamp.replace(tzinfo=None)
         self.stats.fixes += 1
         return [
             Fix(
@@ -344,10 +354,13 @@ class NmeaParser:
 
 
 def parse_nmea(
-    lines: Iterable[str], *, date_hint: dt.date | None = None
+    lines: Iterable[str],
+    *,
+    time_hint: float | None = None,
+    date_hint: dt.date | None = None,
 ) -> tuple[list[Fix], NmeaStats]:
     """Parse a finished input (a capture file's lines): all its fixes and the counts."""
-    parser = NmeaParser(date_hint=date_hint)
+    parser = NmeaParser(time_hint=time_hint, date_hint=date_hint)
     fixes = list(parser.parse_lines(lines))
     return fixes, parser.stats
 

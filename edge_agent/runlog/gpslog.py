@@ -11,13 +11,17 @@ from edge_agent.runlog.closing import Closing
 from edge_agent.runlog.errors import RunLogError
 
 
-def iter_fixes(path: Path | str, parser: NmeaParser | None = None) -> Iterator[Fix]:
+def iter_fixes(
+    path: Path | str, parser: NmeaParser | None = None, *, time_hint: float | None = None
+) -> Iterator[Fix]:
     """Stream the fixes of a ``gps.nmea`` file; bad sentences are counted in ``parser.stats``.
 
     Pass your own ``parser`` to read its :class:`~edge_agent.gps.nmea.NmeaStats` afterwards.
+    ``time_hint`` (the run's clock, seconds since 1970 UTC) dates a GGA-only log; it is
+    used only when no ``parser`` is given.
     """
     p = Path(path)
-    parser = parser if parser is not None else NmeaParser()
+    parser = parser if parser is not None else NmeaParser(time_hint=time_hint)
     try:
         f = p.open("r", encoding="ascii", errors="replace", newline=None)
     except FileNotFoundError:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import datetime as dt
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -45,8 +46,29 @@ class RunLog:
     def samples(self) -> Iterator[SensorSample]:
         return self.sensors().samples()
 
+    def clock_hint(self) -> float | None:
+        """The run's own UTC clock, to date GGA-only fixes: the first ``sensors.csv`` ``t``,
+        else meta.json's optional ``start_time`` (ISO 8601 UTC), else None."""
+        t = self.sensors().first_t()
+        if t is not None:
+            return t
+        start = self.meta.extra.get("start_time")
+        if isinstance(start, str):
+            try:
+                stamp = dt.datetime.fromisoformat(start.replace("Z", "+00:00"))
+            except ValueError:
+                return None
+            if stamp.tzinfo is not None:
+                return stamp.timestamp()
+        return None
+
     def fixes(self, parser: NmeaParser | None = None) -> Iterator[Fix]:
-        """Stream the GPS fixes; pass a parser to read its counts of bad sentences."""
+        """Stream the GPS fixes; pass a parser to read its counts of bad sentences.
+
+        GGA sentences without an RMC are dated from the run's clock (:meth:`clock_hint`)
+        unless ``parser`` is given (then it is the parser's own ``time_hint``)."""
+        if parser is None:
+            parser = NmeaParser(time_hint=self.clock_hint())
         return iter_fixes(self.gps_path, parser)
 
 

@@ -152,6 +152,24 @@ class SensorReader:
                         yield last
                     return
 
+    def first_t(self) -> float | None:
+        """``t`` of the first row that parses (reads only the file's start), or None."""
+        k = self.header.index("t")
+        with self.path.open("rb") as f:
+            f.readline()
+            for _ in range(100):
+                raw = f.readline()
+                if not raw:
+                    return None
+                cells = raw.decode("ascii", "replace").split(",")
+                try:
+                    t = float(cells[k])
+                except (IndexError, ValueError):
+                    continue
+                if math.isfinite(t):
+                    return t
+        return None
+
     def samples(self) -> Iterator[SensorSample]:
         """Yield the rows one at a time (streaming)."""
         for block in self.blocks():
