@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from pyproj import Transformer
 from scipy.signal import savgol_filter
+from shapely import LineString, Point
 
 from domain.vocabulary import SegmentKind
 
@@ -223,6 +224,167 @@ def profile_track(
         grade = 100.0 * savgol_filter(z_raw, wg, 2, deriv=1, delta=p.step_m)
     edge_m = max(p.curve_window_m, p.grade_window_m if z is not None else 0.0) / 2
     return TrackProfile(proj, s, xf, yf, z_s, kappa, grade, xr, yr, z_raw, edge_m)
+
+
+@dataclass(frozen=True)
+class LineParams:
+    """How a recorded track becomes a route line; distances in metres.
+
+    The line follows the fixes (lightly smoothed), not the 200 m curvature smoothing: that
+    cuts urban corners and comes out short."""
+
+    min_step_m: float = 6.0
+    """a fix closer than this to the last kept one is dropped (standstill jitter)"""
+    loop_radius_m: float = 15.0
+    loop_max_m: float = 400.0
+    """a track that comes back within ``loop_radius_m`` of itself, heading the same way,
+    after at most ``loop_max_m`` of driving made a loop (a parking lot, a turning circle):
+    the loop is cut. Out-and-back driving (heading reversed) is kept: that is road."""
+    loop_heading_deg: float = 60.0
+    smooth_m: float = 24.0
+    """Savitzky-Golay window (cubic) over the track resampled every ``resample_m``; it
+    widens with the fixes' white jitter σ to ``smooth_per_jitter · σ`` (jitter makes a
+    line zig-zag and come out long), at most ``smooth_max_m`` (wider cuts corners)"""
+    smooth_per_jitter: float = 20.0
+    smooth_max_m: float = 80.0
+    resample_m: float = 2.0
+    simplify_m: float = 0.5
+    """vertices closer than this to the line through their neighbours are dropped"""
+
+
+def thin_track(x_m: FloatArray, y_m: FloatArray, min_step_m: float) -> NDArray[np.intp]:
+    """Indices of the fixes kept when each must be ``min_step_m`` from the last kept one."""
+    return _thin(x_m, y_m, min_step_m)
+
+
+def _heading(x: FloatArray, y: FloatArray) -> FloatArray:
+    """Heading at each point (radians), from its neighbours."""
+    gx, gy = np.gradient(x), np.gradient(y)
+    return np.arctan2(gy, gx)
+
+
+def jitter_m(x_m: FloatArray, y_m: FloatArray) -> float:
+    """Robust white-noise σ of positions (metres): each point's offset from the chord of its
+    neighbours has σ·√1.5 for white noise, and a curve adds little at fix spacing."""
+    if x_m.size < 3:
+        return 0.0
+    ax, ay = x_m[:-2], y_m[:-2]
+    bx, by = x_m[2:], y_m[2:]
+    px, py = x_m[1:-1], y_m[1:-1]
+    chord = np.hypot(bx - ax, by - ay)
+    ok = chord > 0
+    cross = (bx - ax) * (py - ay) - (by - ay) * (px - ax)
+    off = np.abs(cross[ok]) / chord[ok]
+    if off.size == 0:
+        return 0.0
+    return float(np.median(off) / (0.6745 * np.sqrt(1.5)))
+
+
+def cut_loops(x_m: FloatArray, y_m: FloatArray, params: LineParams) -> NDArray[np.intp]:
+    """Indices of the points left when every loop is cut (see :class:`LineParams`).
+
+    A loop is a stretch i..j where point j lies within ``loop_radius_m`` of point i, was
+    reached after more than ``3 · loop_radius_m`` and at most ``loop_max_m`` of driving,
+    and the heading at j is within ``loop_heading_deg`` of the heading at i."""
+    n = x_m.size
+    if n < 4:
+        return np.arange(n)
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(x_m), np.diff(y_m)))])
+    h = _heading(x_m, y_m)
+    cos_lim = np.cos(np.radians(params.loop_heading_deg))
+    keep: list[int] = []
+    i = 0
+    while i < n:
+        keep.append(i)
+        lo = int(np.searchsorted(s, s[i] + 3 * params.loop_radius_m, side="right"))
+        hi = int(np.searchsorted(s, s[i] + params.loop_max_m, side="right"))
+        if lo < hi:
+            d = np.hypot(x_m[lo:hi] - x_m[i], y_m[lo:hi] - y_m[i])
+            same = np.cos(h[lo:hi] - h[i]) > cos_lim
+            close = np.flatnonzero((d < params.loop_radius_m) & same)
+            if close.size:
+                i = lo + int(close[-1])  # jump past the loop to where it closes
+                continue
+        i += 1
+    return np.asarray(keep, dtype=np.intp)
+
+
+def route_line_xy(
+    x_m: ArrayLike, y_m: ArrayLike, params: LineParams | None = None
+) -> tuple[FloatArray, FloatArray, NDArray[np.intp]]:
+    """A route line (metres) through recorded fixes in driving order: standstill jitter
+    thinned out, loops cut, lightly smoothed, simplified; corners kept.
+
+    Returns the line's x, y and the indices of the fixes the line was made from."""
+    p = params or LineParams()
+    x = np.asarray(x_m, dtype=float)
+    y = np.asarray(y_m, dtype=float)
+    keep = _thin(x, y, p.min_step_m) if x.size else np.arange(0)
+    keep = keep[cut_loops(x[keep], y[keep], p)]
+    xk, yk = x[keep], y[keep]
+    if xk.size < 2:
+        raise ValueError(f"track needs at least 2 distinct positions, got {xk.size}")
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(xk), np.diff(yk)))])
+    su = np.unique(np.concatenate([np.arange(0.0, s[-1], p.resample_m), [s[-1]]]))
+    xu, yu = np.interp(su, s, xk), np.interp(su, s, yk)
+    window_m = float(np.clip(p.smooth_per_jitter * jitter_m(xk, yk), p.smooth_m, p.smooth_max_m))
+    w = int(round(window_m / p.resample_m)) | 1
+    if su.size > w:
+        xu, yu = savgol_filter(xu, w, 3), savgol_filter(yu, w, 3)
+    simple = np.asarray(LineString(np.column_stack([xu, yu])).simplify(p.simplify_m).coords)
+    return simple[:, 0], simple[:, 1], keep
+
+
+@dataclass(frozen=True)
+class RouteTrack:
+    """A route line made from a recorded track, and the fixes it was made from."""
+
+    coords: list[list[float]]
+    """the line: [lon, lat, z] (z = altitude when the track had one, else 0)"""
+    keep: NDArray[np.intp]
+    """indices of the track's fixes used (standstill and loops left out), in order"""
+
+
+def route_from_track(
+    lon_deg: ArrayLike,
+    lat_deg: ArrayLike,
+    alt_m: ArrayLike | None = None,
+    params: LineParams | None = None,
+) -> RouteTrack:
+    """The route line of a recorded track (see :func:`route_line_xy`), in lon/lat.
+
+    The altitude of each vertex is the median of the kept fixes' altitudes within
+    ``smooth_m`` along the line (one bad GGA altitude does not make a bump)."""
+    p = params or LineParams()
+    lon = np.asarray(lon_deg, dtype=float)
+    lat = np.asarray(lat_deg, dtype=float)
+    alt = None if alt_m is None else np.asarray(alt_m, dtype=float)
+    _validate_track(lon, lat, alt)
+    if lon.size < 2:
+        raise ValueError(f"track needs at least 2 distinct positions, got {lon.size}")
+    proj = LocalProjection.centred_on(lon, lat)
+    x, y = proj.forward(lon, lat)
+    lx, ly, keep = route_line_xy(x, y, p)
+    out_lon, out_lat = proj.inverse(lx, ly)
+    z = np.zeros(lx.size)
+    if alt is not None:
+        line = LineString(np.column_stack([lx, ly]))
+        s_fix = np.asarray(
+            [line.project(Point(a, b)) for a, b in zip(x[keep], y[keep], strict=True)]
+        )
+        s_vtx = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(lx), np.diff(ly)))])
+        order = np.argsort(s_fix, kind="stable")
+        s_sorted, z_sorted = s_fix[order], alt[keep][order]
+        for k, sv in enumerate(s_vtx):
+            a = np.searchsorted(s_sorted, sv - p.smooth_m / 2)
+            b = np.searchsorted(s_sorted, sv + p.smooth_m / 2, side="right")
+            near = z_sorted[a:b] if b > a else z_sorted[[min(a, z_sorted.size - 1)]]
+            z[k] = float(np.median(near))
+    coords = [
+        [float(a), float(b), round(float(c), 2)]
+        for a, b, c in zip(out_lon, out_lat, z, strict=True)
+    ]
+    return RouteTrack(coords, keep)
 
 
 def _runs(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:

@@ -1,6 +1,7 @@
 """Routes and their treatment segments: CRUD, routes from a recorded run, auto segments.
 
-A route's line is kept as given (a drawn line) or as the smoothed GPS track (from a run);
+A route's line is kept as given (a drawn line) or made from the GPS track of a run
+(``route_geometry.route_from_track``: the fixes less standstill jitter and loops);
 its road pieces are rebuilt whenever the line changes. Segment positions ``start_m`` and
 ``end_m`` are distances along the route line, measured in a local metric projection.
 """
@@ -42,10 +43,10 @@ from server.services.route_geometry import (
     LocalProjection,
     TrackProfile,
     auto_segments,
+    route_from_track,
 )
 
 Coords = list[list[float]]
-SIMPLIFY_M = 0.5
 FEATURE_HEAD_SQL = """
 UPDATE road_pieces SET feature_head = concat(
     '{"type":"Feature","id":', id, ',"geometry":', ST_AsGeoJSON(geom, 6),
@@ -54,7 +55,6 @@ UPDATE road_pieces SET feature_head = concat(
 WHERE route_id = :r
 """
 """a piece's static GeoJSON, kept so the map only appends the window's values"""
-"""a route made from a run keeps the smoothed track to within this many metres"""
 
 
 def _wkt_z(coords: Sequence[Sequence[float]]) -> str:
@@ -390,19 +390,6 @@ def _check_line(coords: Coords, field: str) -> None:
         )
 
 
-def route_line_from_profile(prof: TrackProfile) -> Coords:
-    """The smoothed track as a route line (simplified to ``SIMPLIFY_M``), z = altitude."""
-    smooth = ShapelyLine(np.column_stack([prof.x_m, prof.y_m]))
-    xy = np.asarray(smooth.simplify(SIMPLIFY_M).coords)
-    lon, lat = prof.projection.inverse(xy[:, 0], xy[:, 1])
-    if prof.z_m is None:
-        z = np.zeros(lon.size)
-    else:
-        s = np.asarray([smooth.project(Point(p)) for p in xy])
-        z = np.interp(s, prof.s_m, prof.z_m)
-    return [[float(a), float(b), round(float(c), 2)] for a, b, c in zip(lon, lat, z, strict=True)]
-
-
 ALTITUDE_MIN_SHARE = 0.9
 """A run's track gets grades when at least this share of its points has an altitude."""
 
@@ -436,22 +423,31 @@ def create_route_from_run(session: Session, data: RouteFromRun) -> RouteOut:
         ),
         {"r": data.run_id, "a": data.since, "b": data.until},
     ).all()
+    lon = np.asarray([r[0] for r in rows], dtype=float)
+    lat = np.asarray([r[1] for r in rows], dtype=float)
+    alt_list = _altitudes(rows)
+    alt = None if alt_list is None else np.asarray(alt_list)
     try:
-        prof, segs = auto_segments(
-            [r[0] for r in rows], [r[1] for r in rows], _altitudes(rows), _auto_params(data.auto)
-        )
-    except ValueError as exc:
+        track = route_from_track(lon, lat, alt)
+        _check_line(track.coords, "run_id")
+    except (ValueError, InvalidInputError) as exc:
         raise InvalidInputError(
             f"run {data.run_id} has no usable track in that time: {exc}",
             [FieldProblem(field="run_id", message=str(exc), type="value_error")],
         ) from exc
-    coords = route_line_from_profile(prof)
+    coords = track.coords
+    k = track.keep  # curves and grades from the fixes the line kept: no loops, no jitter
+    try:
+        found = auto_segments(
+            lon[k], lat[k], None if alt is None else alt[k], _auto_params(data.auto)
+        )
+    except ValueError:
+        found = None  # too short to profile: a route without automatic segments
     _check_trucks(session, data.truck_ids, "truck_ids")
     route_id = _insert_route(session, data.name, data.description, coords)
     _rebuild_pieces(session, route_id, coords)
-    _insert_auto_segments(
-        session, route_id, RouteLine(coords), coords, data.auto, found=(prof, segs)
-    )
+    if found is not None:
+        _insert_auto_segments(session, route_id, RouteLine(coords), coords, data.auto, found)
     _set_trucks(session, route_id, data.truck_ids, "truck_ids")
     session.commit()
     return get_route(session, route_id)
