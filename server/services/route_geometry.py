@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 from numpy.typing import ArrayLike, NDArray
 from pyproj import Transformer
 from scipy.signal import savgol_filter
@@ -54,6 +55,15 @@ class GeometryParams:
     """a segment lasts while the value stays above this fraction of its threshold"""
     min_spacing_m: float = 2.0
     """fixes closer than this to the last kept one are dropped (truck standing still)"""
+    grade_cap_pct: float = 15.0
+    """steepest plausible road grade: an altitude change faster than this over distance
+    (beyond the altitude noise) is a receiver step, removed before fitting"""
+    step_window_m: float = 30.0
+    """the step detector compares altitude medians over this distance either side"""
+    min_grade_fit_m: float = 150.0
+    """no grade is fitted over less road than this (a short slice gives no grade)"""
+    curve_sub_m: float = 40.0
+    """``min_radius_m`` is the tightest circle fitted over this much of the curve"""
 
     def __post_init__(self) -> None:
         for name in ("step_m", "curve_window_m", "grade_window_m", "curve_radius_max_m"):
@@ -217,11 +227,11 @@ def profile_track(
     kappa = (dx * ddy - dy * ddx) / np.maximum(dx**2 + dy**2, 1e-12) ** 1.5
 
     z_s = grade = z_raw = None
-    if z is not None:
-        z_raw = np.interp(s, s1, np.interp(su, s0, z))
-        wg = _odd_window(p.grade_window_m, p.step_m, s.size, 2)
-        z_s = savgol_filter(z_raw, wg, 2)
-        grade = 100.0 * savgol_filter(z_raw, wg, 2, deriv=1, delta=p.step_m)
+    if z is not None and s1[-1] >= p.min_grade_fit_m:
+        z_raw = remove_altitude_steps(np.interp(s, s1, np.interp(su, s0, z)), p)
+        wg = _odd_window(p.grade_window_m, p.step_m, s.size, 1)
+        z_s = savgol_filter(z_raw, wg, 1)
+        grade = 100.0 * savgol_filter(z_raw, wg, 1, deriv=1, delta=p.step_m)
     edge_m = max(p.curve_window_m, p.grade_window_m if z is not None else 0.0) / 2
     return TrackProfile(proj, s, xf, yf, z_s, kappa, grade, xr, yr, z_raw, edge_m)
 
@@ -387,6 +397,42 @@ def route_from_track(
     return RouteTrack(coords, keep)
 
 
+def _median_jumps(z: FloatArray, n: int) -> FloatArray:
+    """``median(z[k:k+n]) - median(z[k-n:k])`` for k = n .. len(z) - n."""
+    med = np.median(sliding_window_view(z, n), axis=1)  # med[i] = median(z[i:i+n])
+    return np.asarray(med[n:] - med[:-n], dtype=float)
+
+
+def remove_altitude_steps(z_m: FloatArray, params: GeometryParams) -> FloatArray:
+    """Altitude sampled every ``step_m`` with its receiver steps taken out.
+
+    At each sample the medians of the altitude over ``step_window_m`` before and after it
+    are compared. A road changes height by at most ``grade_cap_pct`` of that distance; a
+    difference beyond that plus 5 σ of the differences' own spread (σ robustly, from their
+    median absolute deviation) is a step of the receiver (a new satellite set, a cold
+    start, a jump while standing), and everything after it is shifted back by its size."""
+    z = np.asarray(z_m, dtype=float).copy()
+    n = int(round(params.step_window_m / params.step_m))
+    if n < 1 or z.size < 2 * n + 2:
+        return z
+    jumps = _median_jumps(z, n)
+    spread = 1.4826 * float(np.median(np.abs(jumps - np.median(jumps))))
+    allow = params.grade_cap_pct / 100 * params.step_window_m + 5 * spread
+    for _ in range(100):
+        k = int(np.argmax(np.abs(jumps)))
+        if abs(jumps[k]) <= allow:
+            break
+        centre = k + n  # the jump compares z[centre-n:centre] with z[centre:centre+n]
+        lo, hi = max(1, centre - n), min(z.size - 1, centre + n)
+        at = lo + int(np.argmax(np.abs(np.diff(z[lo - 1 : hi + 1]))))
+        size = float(np.median(z[at : at + n]) - np.median(z[max(0, at - n) : at]))
+        if size == 0.0:
+            break
+        z[at:] -= size
+        jumps = _median_jumps(z, n)
+    return z
+
+
 def _runs(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
     """Index ranges [i, j) where ``mask`` is True."""
     edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
@@ -440,22 +486,45 @@ def fit_circle_radius(x_m: FloatArray, y_m: FloatArray) -> float:
     return float(np.sqrt(sol[2] + cu**2 + cv**2))
 
 
+MIN_TRUCK_RADIUS_M = 12.0
+"""Tightest turning radius of a plow truck (a tandem-axle dump truck turns in about a
+24 m circle, curb to curb). No curve segment is tighter: a tighter fit is a manoeuvre
+(a parking lot, a turnaround) or GPS noise, not a road curve."""
+
+
+def _min_radius(x: FloatArray, y: FloatArray, sub_n: int, radius_m: float) -> float:
+    """The tightest circle fitted over any ``sub_n`` consecutive points, never above the
+    whole segment's ``radius_m`` (so ``min_radius_m <= radius_m`` by definition)."""
+    tightest = radius_m
+    if x.size > sub_n >= 3:
+        step = max(1, sub_n // 4)
+        for a in range(0, x.size - sub_n + 1, step):
+            tightest = min(tightest, fit_circle_radius(x[a : a + sub_n], y[a : a + sub_n]))
+    return tightest
+
+
 def find_curve_segments(
     profile: TrackProfile, params: GeometryParams | None = None
 ) -> list[AutoSegment]:
     """Curves: stretches with radius below ``curve_radius_max_m``, left and right apart.
 
-    The segment's ``radius_m`` is a circle fitted to the unsmoothed positions along it;
-    ``min_radius_m`` is 1 / max |κ| of the smoothed curvature.
+    ``radius_m`` is a circle fitted to the unsmoothed positions along the segment;
+    ``min_radius_m`` the tightest circle over ``curve_sub_m`` of it (at most ``radius_m``).
+    A curve tighter than :data:`MIN_TRUCK_RADIUS_M` is no road curve and not emitted;
+    ``min_radius_m`` is not reported below it either.
     """
     p = params or GeometryParams()
     k = profile.curvature_per_m
     limit = 1.0 / p.curve_radius_max_m
+    sub_n = max(3, int(round(p.curve_sub_m / p.step_m)))
     found: list[AutoSegment] = []
     for sense, signed in (("left", k), ("right", -k)):
         for i, j in _stretches(profile, signed, limit, p, p.min_curve_m):
-            ak = np.abs(k[i:j])
-            radius = fit_circle_radius(profile.x_raw_m[i:j], profile.y_raw_m[i:j])
+            xr, yr = profile.x_raw_m[i:j], profile.y_raw_m[i:j]
+            radius = fit_circle_radius(xr, yr)
+            if radius < MIN_TRUCK_RADIUS_M:
+                continue
+            tightest = max(_min_radius(xr, yr, sub_n, radius), MIN_TRUCK_RADIUS_M)
             found.append(
                 AutoSegment(
                     SegmentKind.CURVE,
@@ -463,7 +532,7 @@ def find_curve_segments(
                     float(profile.s_m[j - 1]),
                     {
                         "radius_m": round(radius, 1),
-                        "min_radius_m": round(float(1.0 / ak.max()), 1),
+                        "min_radius_m": round(tightest, 1),
                         "direction": sense,
                     },
                 )
@@ -474,8 +543,10 @@ def find_curve_segments(
 def find_grade_segments(
     profile: TrackProfile, params: GeometryParams | None = None
 ) -> list[AutoSegment]:
-    """Grades: stretches steeper than ``grade_min_pct``; ``grade_pct`` is a line fit of the
-    altitude over the stretch (signed, uphill positive), ``max_grade_pct`` the steepest."""
+    """Grades: stretches steeper than ``grade_min_pct`` (uphill positive, in the direction of
+    the track). ``grade_pct`` is the slope of a line fitted to the (de-stepped) altitude over
+    the stretch's core; ``max_grade_pct`` the steepest ``grade_window_m`` fit inside the
+    stretch, and never less steep than ``grade_pct`` (same sign, ``|max| >= |grade|``)."""
     p = params or GeometryParams()
     if profile.grade_pct is None or profile.z_raw_m is None:
         return []
@@ -484,16 +555,18 @@ def find_grade_segments(
     for signed in (g, -g):
         for i, j in _stretches(profile, signed, p.grade_min_pct, p, p.min_grade_m):
             a, b = _core(i, j, p.grade_window_m / 4 / p.step_m)
-            slope = np.polyfit(profile.s_m[a:b], profile.z_raw_m[a:b], 1)[0]
-            steepest = g[i:j][np.argmax(np.abs(g[i:j]))]
+            slope = 100.0 * float(np.polyfit(profile.s_m[a:b], profile.z_raw_m[a:b], 1)[0])
+            steepest = float(g[i:j][np.argmax(np.abs(g[i:j]))])
+            if abs(steepest) < abs(slope):
+                steepest = slope
             found.append(
                 AutoSegment(
                     SegmentKind.GRADE,
                     float(profile.s_m[i]),
                     float(profile.s_m[j - 1]),
                     {
-                        "grade_pct": round(float(100.0 * slope), 2),
-                        "max_grade_pct": round(float(steepest), 2),
+                        "grade_pct": round(slope, 2),
+                        "max_grade_pct": round(steepest, 2),
                     },
                 )
             )
