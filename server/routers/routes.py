@@ -5,11 +5,13 @@ Operators (and admins) edit; supervisors read.
 
 from __future__ import annotations
 
-from fastapi import APIRouter, Response, status
+from typing import Annotated
+
+from fastapi import APIRouter, Depends, Request, Response, status
 
 from server.auth import Editor, Reader
 from server.deps import SessionDep, SettingsDep
-from server.errors import problem_responses
+from server.errors import PayloadTooLargeError, problem_responses
 from server.schemas.routes import (
     PackageVersion,
     PublishOut,
@@ -23,8 +25,9 @@ from server.schemas.routes import (
     SegmentPatch,
     TruckAssignment,
 )
-from server.services import route_package
+from server.services import body, route_import, route_package
 from server.services import routes as service
+from server.services.route_import import ImportForm
 
 router = APIRouter(prefix="/api/v1/routes", tags=["routes"])
 
@@ -61,6 +64,36 @@ def create_route(data: RouteCreate, _: Editor, session: SessionDep) -> RouteOut:
 )
 def create_route_from_run(data: RouteFromRun, _: Editor, session: SessionDep) -> RouteOut:
     return service.create_route_from_run(session, data)
+
+
+async def route_file_form(request: Request, settings: SettingsDep) -> ImportForm:
+    """Read the import form (at most ``max_upload_bytes``) before the endpoint runs."""
+    limit = settings.max_upload_bytes
+    declared = request.headers.get("content-length", "")
+    if declared.isdigit() and int(declared) > limit:
+        raise PayloadTooLargeError(f"body of {declared} bytes exceeds {limit} bytes")
+    raw = await body.read_limited(request.stream(), limit)
+    upload, fields = await route_import.read_form(request.headers, raw)
+    return ImportForm(upload, fields, limit)
+
+
+@router.post(
+    "/import",
+    response_model=RouteOut,
+    status_code=status.HTTP_201_CREATED,
+    summary="Create a route from a file: GPX track or route, GeoJSON, KML, zipped Shapefile",
+    description="Multipart form: `file` (.gpx, .geojson/.json, .kml, or .zip holding a "
+    "Shapefile), `name`, optional `description` and `auto_segments` (default true: curve "
+    "segments, and grade segments when the file has elevation). The file must hold one "
+    "line (parts within 100 m of each other are joined); a bad file is a 422 naming the "
+    "problem, more than `max_upload_bytes` a 413.",
+    responses=problem_responses(401, 403, 409, 413, 415, 422),
+    openapi_extra={"requestBody": route_import.REQUEST_BODY},
+)
+def import_route(
+    _: Editor, form: Annotated[ImportForm, Depends(route_file_form)], session: SessionDep
+) -> RouteOut:
+    return route_import.import_route(session, form)
 
 
 @router.get(
