@@ -407,6 +407,26 @@ $("finish-draw").addEventListener("click", async () => {
   } catch (err) { say(statusEl, `Could not create the route: ${err.message}`, "error"); }
 });
 
+// Import a route file a DOT already has (POST /routes/import: GPX, GeoJSON, KML, zipped Shapefile).
+async function importRouteFile() {
+  const file = $("import-file").files[0];
+  const name = $("new-name").value.trim();
+  if (!file) { say(statusEl, "Choose a route file first.", "error"); $("import-file").focus(); return; }
+  if (!name) { say(statusEl, "Give the new route a name.", "error"); $("new-name").focus(); return; }
+  const form = new FormData();
+  form.append("file", file);
+  form.append("name", name);
+  try {
+    const created = await api(paths.routeImport, { method: "POST", body: form });
+    $("import-file").value = "";
+    await loadRouteList(created.id);
+    await openRoute(created.id);
+    const auto = state.segments.filter((s) => s.source === "auto").length;
+    say(statusEl, `Route “${name}” imported from ${file.name} with ${auto} automatic segment${auto === 1 ? "" : "s"}.`, "ok");
+  } catch (err) { say(statusEl, `Could not import ${file.name}: ${err.message}`, "error"); }
+}
+$("import-route").addEventListener("click", importRouteFile);
+
 $("route-select").addEventListener("change", (e) => openRoute(e.target.value).catch((err) => say(statusEl, `Could not open the route: ${err.message}`, "error")));
 
 // ---- save, publish, delete ----------------------------------------------------------------

@@ -16,6 +16,7 @@ export const paths = {
   routes: "/api/v1/routes",
   route: (id) => `/api/v1/routes/${id}`,
   routeFromRun: "/api/v1/routes/from-run",
+  routeImport: "/api/v1/routes/import",
   segments: (routeId) => `/api/v1/routes/${routeId}/segments`,
   segment: (routeId, segId) => `/api/v1/routes/${routeId}/segments/${segId}`,
   publish: (routeId) => `/api/v1/routes/${routeId}/publish`,
