@@ -4,7 +4,7 @@
 server with ``If-None-Match`` and falls back to the cache when offline, so the truck
 works without coverage. :class:`ZoneTracker` puts the package's treatment segments and
 slippery spots into the controller's coordinate (the wheel odometer ``s_m``): it projects
-the wheel's position onto the route line (pyproj, a local azimuthal-equidistant plane)
+the wheel's position onto the route line (``domain.route_metric``, the server's metric)
 and measures the distance along the route to each segment ahead, in either direction of
 travel.
 """
@@ -19,9 +19,8 @@ from pathlib import Path
 from typing import Any
 
 import httpx
-from pyproj import Transformer
-from shapely.geometry import LineString, Point
 
+from domain.route_metric import RouteMetric
 from domain.vocabulary import ApplicatorReason, SegmentKind
 from edge_agent.control import Zone
 
@@ -182,9 +181,7 @@ class RoutePackageStore:
 @dataclass
 class _RouteGeom:
     route: PackageRoute
-    line: LineString
-    scale: float  # package metres per projected metre
-    to_xy: Transformer
+    metric: RouteMetric  # metres along the route, as the server measures them
 
 
 @dataclass(frozen=True)
@@ -212,39 +209,26 @@ class ZoneTracker:
         self._geoms: list[_RouteGeom] = []
         self._last: RouteFix | None = None
         for route in package.routes if package else []:
-            lon0, lat0 = route.coords[0]
-            to_xy = Transformer.from_crs(
-                "EPSG:4326",
-                f"+proj=aeqd +lat_0={lat0} +lon_0={lon0} +datum=WGS84 +units=m",
-                always_xy=True,
-            )
-            xs, ys = to_xy.transform([c[0] for c in route.coords], [c[1] for c in route.coords])
-            line = LineString(list(zip(xs, ys, strict=True)))
-            scale = route.length_m / line.length if line.length > 0 else 1.0
-            self._geoms.append(_RouteGeom(route, line, scale, to_xy))
+            self._geoms.append(_RouteGeom(route, RouteMetric(route.coords)))
 
     def locate(self, lat: float, lon: float, course_deg: float | None) -> RouteFix | None:
         best: tuple[float, _RouteGeom, float] | None = None
         for g in self._geoms:
-            x, y = g.to_xy.transform(lon, lat)
-            p = Point(x, y)
-            d = g.line.distance(p)
+            along, d = g.metric.locate(lon, lat)
             if d <= self.match_m and (best is None or d < best[0]):
-                best = (d, g, g.line.project(p))
+                best = (d, g, along)
         if best is None:
             self._last = None
             return None
-        offset, g, along_xy = best
-        direction = self._direction(g, along_xy, course_deg)
-        fix = RouteFix(g.route.id, along_xy * g.scale, offset, direction)
+        offset, g, along_m = best
+        direction = self._direction(g, along_m, course_deg)
+        fix = RouteFix(g.route.id, along_m, offset, direction)
         self._last = fix
         return fix
 
-    def _direction(self, g: _RouteGeom, along_xy: float, course_deg: float | None) -> int:
+    def _direction(self, g: _RouteGeom, along_m: float, course_deg: float | None) -> int:
         if course_deg is not None:
-            a = g.line.interpolate(max(0.0, along_xy - 1.0))
-            b = g.line.interpolate(min(g.line.length, along_xy + 1.0))
-            bearing = math.degrees(math.atan2(b.x - a.x, b.y - a.y)) % 360
+            bearing = g.metric.bearing_deg(along_m)
             diff = (course_deg - bearing + 180) % 360 - 180
             return 1 if abs(diff) <= 90 else -1
         if self._last is not None and self._last.route_id == g.route.id:

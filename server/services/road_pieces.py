@@ -1,7 +1,7 @@
 """Cutting a route's line into road pieces of at most 50 m: the cells of the friction map.
 
 Pieces are equal in length along a route (a 120 m route gives three 40 m pieces), measured
-in a local transverse Mercator (see :mod:`server.services.route_geometry`). Pure functions.
+in the one route metric (:mod:`domain.route_metric`). Pure functions.
 """
 
 from __future__ import annotations
@@ -11,10 +11,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from shapely import LineString
-from shapely.ops import substring
 
-from server.services.route_geometry import LocalProjection
+from domain.route_metric import RouteMetric
 
 PIECE_MAX_M = 50.0
 
@@ -37,19 +35,17 @@ class RoadPiece:
 
 
 def line_length_m(coords: Sequence[Sequence[float]]) -> float:
-    """Length in metres of a lon/lat(/z) polyline (horizontal, local projection)."""
-    return float(_metric_line(coords)[0].length)
+    """Length in metres of a lon/lat(/z) polyline (horizontal, ``domain.route_metric``)."""
+    return _metric(coords).length_m
 
 
-def _metric_line(coords: Sequence[Sequence[float]]) -> tuple[LineString, LocalProjection]:
+def _metric(coords: Sequence[Sequence[float]]) -> RouteMetric:
     if len(coords) < 2:
         raise ValueError(f"a route line needs at least 2 points, got {len(coords)}")
     arr = np.asarray([(c[0], c[1]) for c in coords], dtype=float)
     if not np.all(np.isfinite(arr)):
         raise ValueError("route line has a coordinate that is not a finite number")
-    proj = LocalProjection.centred_on(arr[:, 0], arr[:, 1])
-    x, y = proj.forward(arr[:, 0], arr[:, 1])
-    return LineString(np.column_stack([x, y])), proj
+    return RouteMetric(arr)
 
 
 def cut_into_pieces(
@@ -58,8 +54,8 @@ def cut_into_pieces(
     """Equal pieces of at most ``max_length_m`` covering the whole line, in order."""
     if max_length_m <= 0:
         raise ValueError(f"max_length_m must be > 0, got {max_length_m}")
-    line, proj = _metric_line(coords)
-    total = line.length
+    metric = _metric(coords)
+    total = metric.length_m
     if total <= 0:
         raise ValueError("route line has zero length")
     n = max(1, math.ceil(round(total, 3) / max_length_m))  # to the mm: no sliver piece
@@ -67,14 +63,7 @@ def cut_into_pieces(
     pieces = []
     for k in range(n):
         a, b = k * step, total if k == n - 1 else (k + 1) * step
-        part = substring(line, a, b)
-        xy = np.asarray(part.coords)[:, :2]
-        lon, lat = proj.inverse(xy[:, 0], xy[:, 1])
-        pieces.append(
-            RoadPiece(
-                k, round(a, 3), round(b, 3), tuple(zip(lon.tolist(), lat.tolist(), strict=True))
-            )
-        )
+        pieces.append(RoadPiece(k, round(a, 3), round(b, 3), tuple(metric.sub_coords(a, b))))
     return pieces
 
 
@@ -82,14 +71,4 @@ def sub_line(
     coords: Sequence[Sequence[float]], start_m: float, end_m: float
 ) -> list[tuple[float, float]]:
     """The part of a lon/lat line from ``start_m`` to ``end_m`` along it (clamped)."""
-    line, proj = _metric_line(coords)
-    a = max(0.0, min(start_m, line.length))
-    b = max(a, min(end_m, line.length))
-    part = substring(line, a, b)
-    xy = (
-        np.asarray(part.coords)[:, :2]
-        if part.geom_type == "LineString"
-        else np.asarray([part.coords[0], part.coords[0]])
-    )
-    lon, lat = proj.inverse(xy[:, 0], xy[:, 1])
-    return list(zip(lon.tolist(), lat.tolist(), strict=True))
+    return _metric(coords).sub_coords(start_m, end_m)

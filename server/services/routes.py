@@ -3,7 +3,7 @@
 A route's line is kept as given (a drawn line) or made from the GPS track of a run
 (``route_geometry.route_from_track``: the fixes less standstill jitter and loops);
 its road pieces are rebuilt whenever the line changes. Segment positions ``start_m`` and
-``end_m`` are distances along the route line, measured in a local metric projection.
+``end_m`` are metres along the route line as ``domain.route_metric`` defines them.
 """
 
 from __future__ import annotations
@@ -14,12 +14,11 @@ from datetime import UTC, datetime
 from typing import Any
 
 import numpy as np
-from shapely import LineString as ShapelyLine
-from shapely import Point
 from sqlalchemy import text
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
+from domain.route_metric import RouteMetric
 from server.errors import ConflictError, FieldProblem, InvalidInputError, NotFoundError
 from server.models.routes import SegmentSource
 from server.schemas.routes import (
@@ -40,7 +39,6 @@ from server.services.road_pieces import cut_into_pieces, line_length_m, sub_line
 from server.services.route_geometry import (
     AutoSegment,
     GeometryParams,
-    LocalProjection,
     TrackProfile,
     auto_segments,
     route_from_track,
@@ -75,22 +73,19 @@ def _not_found(route_id: int) -> NotFoundError:
 
 
 class RouteLine:
-    """A route line in a local metric projection, to measure and locate along it."""
+    """A route line, measured and located along in the one route metric
+    (``domain.route_metric``: the truck and the editor compute the same ``start_m``)."""
 
     def __init__(self, coords: Coords) -> None:
-        arr = np.asarray([c[:2] for c in coords], dtype=float)
-        self.proj = LocalProjection.centred_on(arr[:, 0], arr[:, 1])
-        x, y = self.proj.forward(arr[:, 0], arr[:, 1])
-        self.line = ShapelyLine(np.column_stack([x, y]))
+        self.metric = RouteMetric(coords)
         self.coords = coords
 
     @property
     def length_m(self) -> float:
-        return float(self.line.length)
+        return self.metric.length_m
 
     def locate(self, lon: float, lat: float) -> float:
-        x, y = self.proj.forward([lon], [lat])
-        return float(self.line.project(Point(float(x[0]), float(y[0]))))
+        return self.metric.locate(lon, lat)[0]
 
 
 # ---- reading ---------------------------------------------------------------------------------
@@ -287,9 +282,7 @@ def densify(coords: Coords, step_m: float = 5.0) -> Coords:
     """The line with vertices at most ``step_m`` apart (lon/lat/z interpolated linearly),
     so that a line drawn with a few clicks can be profiled like a recorded track."""
     arr = np.asarray([[c[0], c[1], c[2] if len(c) > 2 else 0.0] for c in coords], dtype=float)
-    line = RouteLine(coords)
-    xy = np.asarray(line.line.coords)
-    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+    s = RouteLine(coords).metric.cum_m
     su = np.unique(np.concatenate([s, np.arange(0.0, s[-1], step_m)]))
     return np.column_stack([np.interp(su, s, arr[:, k]) for k in range(3)]).tolist()
 
