@@ -210,6 +210,8 @@ def profile_track(
     # pass 1: uniform in chord length, smooth, measure the arc length of the smooth curve
     s0 = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))])
     su = np.arange(0.0, s0[-1], p.step_m)
+    if su.size < 5:
+        raise ValueError(f"track too short for a profile: {s0[-1]:.1f} m")
     xu, yu = np.interp(su, s0, x), np.interp(su, s0, y)
     w = _odd_window(p.curve_window_m, p.step_m, su.size, 3)
     xs, ys = savgol_filter(xu, w, 3), savgol_filter(yu, w, 3)
