@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -14,6 +15,7 @@ def test_docs_table_matches_the_script() -> None:
     )
     assert spec is not None and spec.loader is not None
     mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod  # dataclasses look their module up there
     spec.loader.exec_module(mod)
     made = mod.table([*mod.capture_rows(), mod.gpx_row(), *mod.synthetic_rows()])
     doc = (ROOT / "docs" / "maps.md").read_text(encoding="utf-8")
