@@ -4,7 +4,8 @@ Report §3.6: "the software automatically calculates road curvature and road gra
 use of recorded GPS measurements" and designates curved sections (and grades) as segments of
 default applicator use. Here the track (lon/lat from RMC/GGA, altitude from GGA) is
 
-1. projected to a local transverse Mercator centred on the track (pyproj), metres east/north;
+1. projected to a local transverse Mercator centred on the track (pyproj), metres east/north,
+   with standstill jitter thinned out and loops cut (:func:`cut_loops`: a parking lot);
 2. resampled at a fixed distance step, then re-parameterised by the arc length of a first
    smoothing pass (raw chord lengths of a noisy track are too long by about σ²/spacing);
 3. differentiated with Savitzky-Golay filters over a window given in metres (scipy.signal):
@@ -202,6 +203,7 @@ def profile_track(
     proj = LocalProjection.centred_on(lon, lat) if lon.size else LocalProjection(0, 0)
     x, y = proj.forward(lon, lat)
     keep = _thin(x, y, p.min_spacing_m) if x.size else np.arange(0)
+    keep = keep[cut_loops(x[keep], y[keep], LineParams())]  # a parking lot is no curve
     x, y = x[keep], y[keep]
     z = None if alt is None else alt[keep]
     if x.size < 3:

@@ -111,9 +111,10 @@ def drive(
     alt_noise_m: float = 1.0,
     lot_after_m: float | None = None,
     lot_radius_m: float = 15.0,
+    lot_laps: int = 1,
 ) -> Drive:
-    """Drive ``legs`` once, 1 Hz fixes; with ``lot_after_m``, a loop through a parking lot
-    (a circle of ``lot_radius_m`` off the road's right side) at that distance."""
+    """Drive ``legs`` once, 1 Hz fixes; with ``lot_after_m``, ``lot_laps`` loops through a
+    parking lot (a circle of ``lot_radius_m`` off the road's right side) at that distance."""
     rng = np.random.default_rng(seed)
     pts, turns, stops = _road(legs)
     road = LineString(pts[:, :2])
@@ -130,7 +131,8 @@ def drive(
         right = np.array([d[1], -d[0]])
         centre = p0 + right * lot_radius_m
         a0 = np.arctan2(*(p0 - centre)[::-1])
-        ang = a0 - np.linspace(0.0, 2 * np.pi, int(2 * np.pi * lot_radius_m / 0.5))
+        turn = 2 * np.pi * lot_laps
+        ang = a0 - np.linspace(0.0, turn, int(turn * lot_radius_m / 0.5))
         loop = centre + lot_radius_m * np.column_stack([np.cos(ang), np.sin(ang)])
         path_xy = np.vstack([pts[: k + 1, :2], loop[1:], pts[k + 1 :, :2]])
         lot_z = np.full(len(loop) - 1, pts[k, 2])
@@ -138,7 +140,7 @@ def drive(
         path_s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(path_xy, axis=0).T))])
         shift = float(path_s[-1]) - length
         turns = [t + shift if t > lot_after_m else t for t in turns]
-        lot_s = (lot_after_m, lot_after_m + 2 * np.pi * lot_radius_m)
+        lot_s = (lot_after_m, lot_after_m + turn * lot_radius_m)
         stops = list(stops)
     else:
         lot_s = None

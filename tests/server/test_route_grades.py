@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from shapely import Point
 
 from domain.vocabulary import SegmentKind
 from server.services.route_geometry import (
@@ -12,6 +13,7 @@ from server.services.route_geometry import (
     GeometryParams,
     auto_segments,
     remove_altitude_steps,
+    route_from_track,
 )
 from tests.server.drives import CITY_LONG, Drive, Leg, drive
 
@@ -97,3 +99,20 @@ def test_segment_parameters_are_consistent_on_a_city_drive(seed: int) -> None:
             assert abs(float(p["max_grade_pct"])) >= abs(float(p["grade_pct"])), p
             assert np.sign(float(p["max_grade_pct"])) == np.sign(float(p["grade_pct"]))
             assert abs(float(p["grade_pct"])) <= 15.0
+
+
+@pytest.mark.parametrize("laps", [1, 3])
+@pytest.mark.parametrize("lot_radius_m", [6.0, 10.0, 15.0])
+def test_a_parking_lot_loop_makes_no_curve(lot_radius_m: float, laps: int) -> None:
+    """A straight road with loops through a lot at 600 m: the route from the run cuts them,
+    and neither its fixes nor the whole track give a curve segment (the old code made a
+    15.6 m curve with a min_radius_m of 323 m from three 15 m laps)."""
+    d = drive([Leg(1200.0)], seed=2, lot_after_m=600.0, lot_radius_m=lot_radius_m, lot_laps=laps)
+    lon, lat = d.lonlat()
+    keep = route_from_track(lon, lat).keep
+    road = d.road
+    on_road = [road.distance(Point(d.x_true_m[i], d.y_true_m[i])) < 5.0 for i in keep]
+    assert all(on_road)  # no kept fix is inside the lot (a loop fix at the exit is on the road)
+    for lo, la in ((lon[keep], lat[keep]), (lon, lat)):
+        _, segs = auto_segments(lo, la)
+        assert [s.params for s in segs if s.kind == SegmentKind.CURVE] == []
