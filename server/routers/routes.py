@@ -55,11 +55,11 @@ def create_route(data: RouteCreate, _: Editor, session: SessionDep) -> RouteOut:
     response_model=RouteOut,
     status_code=status.HTTP_201_CREATED,
     summary="Create a route from a recorded run's GPS track, with automatic curve segments",
-    description="The track is projected to a local transverse Mercator, smoothed, and its "
-    "curvature computed; stretches with a radius below `auto.curve_radius_max_m` become "
-    "`auto` curve segments with `params.radius_m`. Observations carry no altitude, so no "
-    "grade segments come from a run: POST /api/v1/routes with a 3-D line and "
-    "`auto_segments: true` for those.",
+    description="The route line follows the run's positions with standstill jitter and "
+    "loops (a parking lot) left out, lightly smoothed (docs/maps.md). Stretches with a "
+    "radius below `auto.curve_radius_max_m` become `auto` curve segments; with the "
+    "observations' GGA altitude, grades steeper than `auto.grade_min_pct` become grade "
+    "segments.",
     responses=problem_responses(401, 403, 409, 422),
 )
 def create_route_from_run(data: RouteFromRun, _: Editor, session: SessionDep) -> RouteOut:
