@@ -9,6 +9,10 @@ Two forms, because the truck and the office need different things:
 * :class:`DeadReckoner` (real time, causal): extrapolates from the last fix along its
   course at its speed. It never uses a fix later than the sample time.
 
+A GGA-only receiver gives no speed or course; both then take them from the fix before
+(:func:`with_motion`: distance and bearing over the time between the two), so the wheel
+is still moved on between fixes.
+
 Both return a :class:`Position` carrying its ``age_s``: how far in time the position is
 from the fix it rests on (for interpolation, the nearer of the two bracketing fixes).
 """
@@ -17,14 +21,35 @@ from __future__ import annotations
 
 import bisect
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from edge_agent.gps.geo import angle_diff_deg, destination
+from edge_agent.gps.geo import angle_diff_deg, bearing_deg, destination, haversine_m
 from edge_agent.gps.nmea import Fix
+
+MOTION_MAX_GAP_S = 5.0
+"""speed and course are derived only from a fix at most this long before"""
+MOTION_MIN_MOVE_M = 2.0
+"""closer than this (under 2 m/s at 1 Hz, or GPS jitter at a stop), no course is derived"""
+
+
+def with_motion(prev: Fix | None, fix: Fix) -> Fix:
+    """``fix`` with the speed and course it lacks (a GGA-only receiver) derived from
+    ``prev``: the distance and bearing between the two over the time between them."""
+    if fix.speed_mps is not None and fix.course_deg is not None:
+        return fix
+    if prev is None or not (0.0 < fix.t - prev.t <= MOTION_MAX_GAP_S):
+        return fix
+    dist = float(haversine_m(prev.lat, prev.lon, fix.lat, fix.lon))
+    speed = fix.speed_mps if fix.speed_mps is not None else dist / (fix.t - prev.t)
+    course = fix.course_deg
+    if course is None and dist >= MOTION_MIN_MOVE_M:
+        course = float(bearing_deg(prev.lat, prev.lon, fix.lat, fix.lon))
+    return replace(fix, speed_mps=speed, course_deg=course)
+
 
 Method = Literal["fix", "interpolated", "extrapolated"]
 
@@ -79,7 +104,9 @@ class FixTrack:
         max_gap_s: float = 5.0,
         max_extrapolation_s: float = 2.0,
     ) -> None:
-        self.fixes = list(fixes)
+        self.fixes: list[Fix] = []
+        for f in fixes:
+            self.fixes.append(with_motion(self.fixes[-1] if self.fixes else None, f))
         self._t = np.array([f.t for f in self.fixes], dtype=float)
         self._t_list = self._t.tolist()
         if self._t.size > 1 and np.any(np.diff(self._t) <= 0):
@@ -147,7 +174,7 @@ class DeadReckoner:
     def update(self, fix: Fix) -> None:
         """Take a new fix (fixes older than the current one are ignored)."""
         if self.last_fix is None or fix.t > self.last_fix.t:
-            self.last_fix = fix
+            self.last_fix = with_motion(self.last_fix, fix)
 
     def at(self, t: float) -> Position | None:
         """Position at ``t`` from the last fix at or before it, or ``None``."""

@@ -106,3 +106,30 @@ def test_gga_only_run_replays_with_positions_across_midnight(tmp_path: Path) -> 
     assert len(past_midnight) > 500
     lat = np.array([float(c[2]) for c in past_midnight])
     assert np.all(np.abs(lat - fixes[-1].lat) < 0.01)
+
+
+def test_gga_only_fixes_get_speed_and_course_from_the_fix_before() -> None:
+    """20 m/s due east, GGA only: the dead reckoner moves the wheel on between fixes (it
+    held it before, up to 20 m behind), and a stop gives no course."""
+    from edge_agent.gps import DeadReckoner, FixTrack
+    from edge_agent.gps.geo import haversine_m
+    from edge_agent.gps.nmea import Fix
+
+    lon_per_m = 1.0 / (111_320.0 * np.cos(np.radians(45.0)))
+    fixes = [Fix(t=100.0 + k, lat=45.0, lon=-93.0 + 20.0 * k * lon_per_m) for k in range(5)]
+    dr = DeadReckoner()
+    for f in fixes:
+        dr.update(f)
+    assert dr.last_fix is not None
+    assert dr.last_fix.speed_mps == pytest.approx(20.0, rel=0.01)
+    assert dr.last_fix.course_deg == pytest.approx(90.0, abs=0.1)
+    p = dr.at(104.5)
+    assert p is not None
+    ahead = float(haversine_m(45.0, fixes[-1].lon, p.lat, p.lon))
+    assert ahead == pytest.approx(10.0, rel=0.02)
+    track = FixTrack(fixes)
+    q = track.at(105.5)  # past the last fix: extrapolated along the derived course
+    assert q is not None and q.lon > fixes[-1].lon
+    standing = [Fix(t=200.0 + k, lat=45.0 + 1e-6 * (k % 2), lon=-93.0) for k in range(3)]
+    still = FixTrack(standing).fixes[-1]
+    assert still.course_deg is None and still.speed_mps is not None and still.speed_mps < 0.2
