@@ -64,4 +64,7 @@ def test_operator_imports_a_gpx_route_file(
     expect(grades).to_have_count(1)
     expect(grades.first).to_have_attribute("data-source", "auto")
     length = page.evaluate("() => fmEditor.state.route.line.length_m")
+    route_id = page.evaluate("() => fmEditor.state.route.id")
+    # the live database is shared: other pages fit their view to all routes
+    assert page.request.delete(live_server.url(f"/api/v1/routes/{route_id}")).ok
     assert abs(length - 4000.0) < 8.0

@@ -99,15 +99,18 @@ def test_start_m_is_the_same_on_server_truck_and_editor(
     )
     assert created.ok, created.text()
     body = created.json()
-    assert body["length_m"] == pytest.approx(server_line.length_m, abs=0.01)
-    for k in range(0, len(pts), 12):
-        p = pts[k].tolist()
-        seg = page.request.post(
-            live_server.url(f"/api/v1/routes/{body['id']}/segments"),
-            data={"kind": "bridge", "geometry": {"type": "LineString", "coordinates": [p, p]}},
-        )
-        assert seg.ok, seg.text()
-        assert seg.json()["start_m"] == pytest.approx(server[k], abs=0.01)
+    try:
+        assert body["length_m"] == pytest.approx(server_line.length_m, abs=0.01)
+        for k in range(0, len(pts), 12):
+            p = pts[k].tolist()
+            seg = page.request.post(
+                live_server.url(f"/api/v1/routes/{body['id']}/segments"),
+                data={"kind": "bridge", "geometry": {"type": "LineString", "coordinates": [p, p]}},
+            )
+            assert seg.ok, seg.text()
+            assert seg.json()["start_m"] == pytest.approx(server[k], abs=0.01)
+    finally:  # the live database is shared: other pages fit their view to all routes
+        assert page.request.delete(live_server.url(f"/api/v1/routes/{body['id']}")).ok
 
     # the truck
     pkg_route = PackageRoute(1, "r", server_line.length_m, [tuple(c) for c in route.tolist()], [])
