@@ -24,8 +24,9 @@ from server.web_assets import STATIC_PREFIX, WEB_DIR
 
 log = logging.getLogger(__name__)
 
-LARGE_BODY_PATHS = ("/api/v1/uploads", "/api/v1/routes/drafts")
-"""What trucks send (observation batches, recorded routes) may be up to max_upload_bytes."""
+LARGE_BODY_PATHS = ("/api/v1/uploads", "/api/v1/routes/drafts", "/api/v1/routes/import")
+"""What trucks send (observation batches, recorded routes) and imported route files may be
+up to max_upload_bytes."""
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
