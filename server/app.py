@@ -17,6 +17,7 @@ from server.routers import api_router
 from server.security import resolve_secret_key
 from server.services.login_guard import LoginGuard
 from server.services.map_worker import MapRefreshWorker
+from server.services.read_routing import ReadRouting
 from server.settings import Settings, get_settings
 from server.web_assets import STATIC_PREFIX, WEB_DIR
 
@@ -28,6 +29,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     settings = settings or get_settings()
     settings = settings.model_copy(update={"secret_key": resolve_secret_key(settings)})
     engine = make_engine(settings.resolved_database_url())
+    read_routing = ReadRouting.from_settings(settings, engine)
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
@@ -40,6 +42,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         yield
         if worker is not None:
             worker.stop()
+        read_routing.dispose()
         engine.dispose()
 
     app = FastAPI(
@@ -52,6 +55,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     app.state.engine = engine
     app.state.session_factory = make_session_factory(engine)
+    app.state.read_routing = read_routing
     app.state.login_guard = LoginGuard(settings)
     app.add_middleware(BrowserSecurityMiddleware, tile_url=settings.tile_url)
     app.include_router(api_router)

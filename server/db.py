@@ -16,6 +16,23 @@ def make_engine(url: str, *, pool_size: int = 10) -> Engine:
     return create_engine(url, pool_pre_ping=True, pool_size=pool_size, max_overflow=20)
 
 
+READ_CONNECT_TIMEOUT_S = 2
+"""a standby that does not answer within this is taken as down (reads go to the primary)"""
+
+
+def make_read_engine(url: str, *, pool_size: int = 10) -> Engine:
+    """An engine for a read-only hot standby: pre-ping, and a short connect timeout so a
+    standby that is down costs a read at most ``READ_CONNECT_TIMEOUT_S`` before the
+    fallback to the primary."""
+    return create_engine(
+        url,
+        pool_pre_ping=True,
+        pool_size=pool_size,
+        max_overflow=20,
+        connect_args={"connect_timeout": READ_CONNECT_TIMEOUT_S},
+    )
+
+
 def make_session_factory(engine: Engine) -> sessionmaker[Session]:
     return sessionmaker(bind=engine, expire_on_commit=False)
 

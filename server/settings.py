@@ -25,6 +25,23 @@ class Settings(BaseSettings):
         validation_alias=AliasChoices("DATABASE_URL", "FRICTIONMAP_DATABASE_URL"),
         description="SQLAlchemy URL of the PostGIS database; unset = embedded local cluster.",
     )
+    database_read_url: str | None = Field(
+        default=None,
+        validation_alias=AliasChoices("DATABASE_READ_URL", "FRICTIONMAP_DATABASE_READ_URL"),
+        description="SQLAlchemy URL of a streaming hot standby of the database; maps, tiles, "
+        "exports and runs read from it while it is up and caught up; unset = all on the primary.",
+    )
+    read_max_lag_s: float = Field(
+        default=5.0,
+        ge=0,
+        description="reads fall back to the primary when the standby is behind and its last "
+        "replayed commit is older than this",
+    )
+    read_check_interval_s: float = Field(
+        default=1.0,
+        ge=0,
+        description="how long a check of the standby's state (up, lag) is reused; 0 = every read",
+    )
     data_dir: Path = Field(
         default=Path(".data"),
         description="Folder of the embedded local PostGIS cluster (used when no DATABASE_URL).",
@@ -69,6 +86,10 @@ class Settings(BaseSettings):
         from server.localdb import LocalCluster
 
         return LocalCluster(self.data_dir / "postgres", port=self.local_db_port).url("frictionmap")
+
+    def resolved_read_url(self) -> str | None:
+        """The standby's URL (psycopg driver), or None when reads go to the primary."""
+        return normalise_database_url(self.database_read_url) if self.database_read_url else None
 
 
 def normalise_database_url(url: str) -> str:

@@ -7,7 +7,7 @@ from typing import Any
 from fastapi import APIRouter, Response
 
 from server.auth import Reader
-from server.deps import SessionDep
+from server.deps import ReadSessionDep
 from server.errors import problem_responses
 from server.routers.maps import BBoxDep, Fresh, WindowDep
 from server.services.map_exports import MEDIA_TYPES, ExportFormat, export_map, export_run
@@ -36,7 +36,7 @@ def _file(body: str, fmt: ExportFormat, name: str) -> Response:
     response_class=Response,
     responses={**_CONTENT, **problem_responses(401, 403, 404, 422)},
 )
-def get_run_export(run_id: int, fmt: ExportFormat, _: Reader, session: SessionDep) -> Response:
+def get_run_export(run_id: int, fmt: ExportFormat, _: Reader, session: ReadSessionDep) -> Response:
     return _file(export_run(session, run_id, fmt), fmt, f"run-{run_id}")
 
 
@@ -49,6 +49,11 @@ def get_run_export(run_id: int, fmt: ExportFormat, _: Reader, session: SessionDe
     responses={**_CONTENT, **problem_responses(401, 403, 422)},
 )
 def get_map_export(
-    fmt: ExportFormat, _: Reader, __: Fresh, session: SessionDep, window: WindowDep, bbox: BBoxDep
+    fmt: ExportFormat,
+    _: Reader,
+    __: Fresh,
+    session: ReadSessionDep,
+    window: WindowDep,
+    bbox: BBoxDep,
 ) -> Response:
     return _file(export_map(session, window, bbox, fmt), fmt, "friction-map")

@@ -14,7 +14,7 @@ from fastapi import APIRouter, Depends, Query, Response
 from fastapi.responses import JSONResponse
 
 from server.auth import Reader
-from server.deps import SessionDep, SettingsDep
+from server.deps import ReadSessionDep, SessionDep, SettingsDep
 from server.errors import FieldProblem, InvalidInputError, problem_responses
 from server.schemas.maps import (
     FleetFigures,
@@ -113,7 +113,7 @@ def geojson_response(body: str | dict[str, Any]) -> Response:
 def get_pieces(
     _: Reader,
     __: Fresh,
-    session: SessionDep,
+    session: ReadSessionDep,
     settings: SettingsDep,
     window: WindowDep,
     bbox: BBoxDep,
@@ -134,7 +134,7 @@ def get_pieces(
 )
 def get_observations(
     _: Reader,
-    session: SessionDep,
+    session: ReadSessionDep,
     window: WindowDep,
     bbox: BBoxDep,
     run_id: Annotated[int | None, Query(description="only this run")] = None,
@@ -160,7 +160,7 @@ def get_observations(
 def get_spots(
     _: Reader,
     __: Fresh,
-    session: SessionDep,
+    session: ReadSessionDep,
     window: WindowDep,
     bbox: BBoxDep,
     untreated: Annotated[bool, Query(description="only spots not fully treated")] = False,
@@ -191,7 +191,7 @@ def get_spots(
     responses=problem_responses(401, 403, 422),
 )
 def get_fleet_figures(
-    _: Reader, __: Fresh, session: SessionDep, settings: SettingsDep, window: WindowDep
+    _: Reader, __: Fresh, session: ReadSessionDep, settings: SettingsDep, window: WindowDep
 ) -> dict[str, Any]:
     return fleet_figures.fleet_figures(session, window, settings.mu_threshold)
 

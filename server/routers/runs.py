@@ -8,7 +8,7 @@ from typing import Annotated
 from fastapi import APIRouter, Query
 
 from server.auth import Reader
-from server.deps import SessionDep
+from server.deps import ReadSessionDep
 from server.errors import problem_responses
 from server.schemas.runs import RunOut, RunPage, TrackFeature
 from server.services import runs as run_service
@@ -24,7 +24,7 @@ router = APIRouter(prefix="/api/v1/runs", tags=["runs"])
 )
 def list_runs(
     _: Reader,
-    session: SessionDep,
+    session: ReadSessionDep,
     truck_id: Annotated[int | None, Query(description="only this truck's runs")] = None,
     since: Annotated[datetime | None, Query(description="runs that end at or after")] = None,
     until: Annotated[datetime | None, Query(description="runs that start at or before")] = None,
@@ -42,7 +42,7 @@ def list_runs(
     summary="One run",
     responses=problem_responses(401, 403, 404, 422),
 )
-def get_run(run_id: int, _: Reader, session: SessionDep) -> RunOut:
+def get_run(run_id: int, _: Reader, session: ReadSessionDep) -> RunOut:
     return run_service.get_run(session, run_id)
 
 
@@ -55,5 +55,5 @@ def get_run(run_id: int, _: Reader, session: SessionDep) -> RunOut:
     "applicator_on per vertex.",
     responses=problem_responses(401, 403, 404, 422),
 )
-def get_track(run_id: int, _: Reader, session: SessionDep) -> TrackFeature:
+def get_track(run_id: int, _: Reader, session: ReadSessionDep) -> TrackFeature:
     return run_service.track(session, run_id)

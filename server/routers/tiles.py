@@ -7,7 +7,7 @@ from typing import Annotated
 from fastapi import APIRouter, Path, Query, Response
 
 from server.auth import Reader
-from server.deps import SessionDep
+from server.deps import ReadSessionDep
 from server.errors import problem_responses
 from server.routers.maps import Fresh, WindowDep
 from server.services import tiles as tile_service
@@ -33,7 +33,7 @@ MVT = "application/vnd.mapbox-vector-tile"
 def get_tile(
     _: Reader,
     __: Fresh,
-    session: SessionDep,
+    session: ReadSessionDep,
     window: WindowDep,
     z: Annotated[int, Path(ge=0, le=22)],
     x: Annotated[int, Path(ge=0)],
