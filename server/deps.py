@@ -10,6 +10,7 @@ from sqlalchemy.exc import DBAPIError
 from sqlalchemy.orm import Session
 
 from server.db import session_scope
+from server.services import http_cache
 from server.services.read_routing import ReadRouting
 from server.settings import Settings
 
@@ -47,3 +48,21 @@ ReadSessionDep = Annotated[Session, Depends(get_read_session)]
 """A session on the standby when it is fit to read, else on the primary (maps, tiles,
 exports, runs)."""
 SettingsDep = Annotated[Settings, Depends(get_app_settings)]
+
+
+def get_map_conditional(
+    request: Request, session: ReadSessionDep, settings: SettingsDep
+) -> http_cache.Conditional:
+    """The ETag of a map answer and whether the caller's copy is current (take it after
+    ``Fresh``, so the version is read after the refresh and before the answer)."""
+    return http_cache.conditional(
+        session,
+        request.url.path,
+        request.query_params.multi_items(),
+        request.headers.get("if-none-match"),
+        extra=f"mu_threshold={settings.mu_threshold}",
+    )
+
+
+MapConditional = Annotated[http_cache.Conditional, Depends(get_map_conditional)]
+"""ETag / 304 for map reads: ``if cache.current: return cache.not_modified()``."""

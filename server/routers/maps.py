@@ -14,7 +14,7 @@ from fastapi import APIRouter, Depends, Query, Response
 from fastapi.responses import JSONResponse
 
 from server.auth import Reader
-from server.deps import ReadSessionDep, SessionDep, SettingsDep
+from server.deps import MapConditional, ReadSessionDep, SessionDep, SettingsDep
 from server.errors import FieldProblem, InvalidInputError, problem_responses
 from server.schemas.maps import (
     FleetFigures,
@@ -23,7 +23,7 @@ from server.schemas.maps import (
     SegmentFeatureCollection,
     SpotCollection,
 )
-from server.services import fleet_figures, friction_map, map_refresh
+from server.services import fleet_figures, friction_map, http_cache, map_refresh
 from server.services import routes as route_service
 from server.services.friction_map import BBox, Window
 
@@ -108,22 +108,29 @@ def geojson_response(body: str | dict[str, Any]) -> Response:
     description="Each piece of each route in the bbox with the latest μ and the minimum μ "
     "observed in the window, when and by which truck it was last observed, and whether "
     "material landed on it. Observations count for a piece when within 15 m of it.",
-    responses={200: {"content": {GEOJSON: {}}}, **problem_responses(401, 403, 422)},
+    responses={
+        200: {"content": {GEOJSON: {}}},
+        **http_cache.NOT_MODIFIED,
+        **problem_responses(401, 403, 422),
+    },
 )
 def get_pieces(
     _: Reader,
     __: Fresh,
     session: ReadSessionDep,
+    cache: MapConditional,
     settings: SettingsDep,
     window: WindowDep,
     bbox: BBoxDep,
     route_id: Annotated[int | None, Query(description="only this route's pieces")] = None,
     observed_only: Annotated[bool, Query(description="leave out unobserved pieces")] = False,
 ) -> Response:
+    if cache.current:
+        return cache.not_modified()
     body = friction_map.pieces_geojson(
         session, window, bbox, settings.mu_threshold, route_id=route_id, observed_only=observed_only
     )
-    return geojson_response(body)
+    return cache.tag(geojson_response(body))
 
 
 @router.get(
@@ -155,12 +162,17 @@ def get_observations(
     "(FRICTIONMAP_MU_THRESHOLD, default 0.4), with length, when and by which truck, and "
     "whether material landed on them (fully, partly, not; untreated length), judged from "
     "where material landed: the applicator's position behind the wheel and its delay.",
-    responses={200: {"content": {GEOJSON: {}}}, **problem_responses(401, 403, 422)},
+    responses={
+        200: {"content": {GEOJSON: {}}},
+        **http_cache.NOT_MODIFIED,
+        **problem_responses(401, 403, 422),
+    },
 )
 def get_spots(
     _: Reader,
     __: Fresh,
     session: ReadSessionDep,
+    cache: MapConditional,
     window: WindowDep,
     bbox: BBoxDep,
     untreated: Annotated[bool, Query(description="only spots not fully treated")] = False,
@@ -170,6 +182,8 @@ def get_spots(
     limit: Annotated[int, Query(ge=1, le=5000)] = 500,
     offset: Annotated[int, Query(ge=0)] = 0,
 ) -> Response:
+    if cache.current:
+        return cache.not_modified()
     body = friction_map.spots_geojson(
         session,
         window,
@@ -181,7 +195,7 @@ def get_spots(
         limit=limit,
         offset=offset,
     )
-    return geojson_response(body)
+    return cache.tag(geojson_response(body))
 
 
 @router.get(

@@ -7,14 +7,17 @@ from typing import Annotated
 from fastapi import APIRouter, Path, Query, Response
 
 from server.auth import Reader
-from server.deps import ReadSessionDep
+from server.deps import MapConditional, ReadSessionDep
 from server.errors import problem_responses
 from server.routers.maps import Fresh, WindowDep
+from server.services import http_cache
 from server.services import tiles as tile_service
 
 router = APIRouter(prefix="/api/v1/maps/tiles", tags=["maps"])
 
 MVT = "application/vnd.mapbox-vector-tile"
+TILE_CACHE = "private, max-age=30"
+"""a tile is reused for 30 s unasked, then revalidated with its ETag"""
 
 
 @router.get(
@@ -27,6 +30,7 @@ MVT = "application/vnd.mapbox-vector-tile"
     response_class=Response,
     responses={
         200: {"content": {MVT: {"schema": {"type": "string", "format": "binary"}}}},
+        **http_cache.NOT_MODIFIED,
         **problem_responses(401, 403, 422),
     },
 )
@@ -34,6 +38,7 @@ def get_tile(
     _: Reader,
     __: Fresh,
     session: ReadSessionDep,
+    cache: MapConditional,
     window: WindowDep,
     z: Annotated[int, Path(ge=0, le=22)],
     x: Annotated[int, Path(ge=0)],
@@ -43,5 +48,7 @@ def get_tile(
         Query(description="comma-separated: pieces, observations (default: by zoom)"),
     ] = None,
 ) -> Response:
+    if cache.current:
+        return cache.not_modified(TILE_CACHE)
     body = tile_service.tile(session, z, x, y, window, tile_service.parse_layers(layers, z))
-    return Response(content=body, media_type=MVT, headers={"Cache-Control": "max-age=30"})
+    return cache.tag(Response(content=body, media_type=MVT), TILE_CACHE)
