@@ -19,7 +19,7 @@ import numpy as np
 
 from domain.vocabulary import ApplicatorReason
 from edge_agent.calibration import Calibration
-from edge_agent.estimator import EstimatorConfig, Switch, make_estimator
+from edge_agent.estimator import Decision, EstimatorConfig, make_estimator
 from edge_agent.gps import FixTrack
 from edge_agent.runlog import open_run
 
@@ -37,7 +37,7 @@ class ReplaySummary:
     samples: int = 0
     duration_s: float = 0.0
     mu_rows: int = 0
-    switches: list[Switch] = field(default_factory=list)
+    decisions: list[Decision] = field(default_factory=list)
     accel_fallback_samples: int = 0
     gaps: int = 0
     fixes: int = 0
@@ -124,13 +124,13 @@ def replay_run(
             lines = _mu_lines(block.t[pick], out.mu[pick], pos.lat, pos.lon)
             mu_f.writelines(lines)
             summary.mu_rows += len(lines)
-            if out.switches:
-                ts = np.array([s.t for s in out.switches])
+            if out.decisions:
+                ts = np.array([s.t for s in out.decisions])
                 spos = track.at_many(ts)
-                for sw, p in zip(out.switches, _fmt_pos(spos.lat, spos.lon), strict=True):
+                for sw, p in zip(out.decisions, _fmt_pos(spos.lat, spos.lon), strict=True):
                     event = "applicator_on" if sw.on else "applicator_off"
                     ev_f.write(f"{sw.t:.3f},{event},{ApplicatorReason.FRICTION.value},{p}\n")
-                summary.switches.extend(out.switches)
+                summary.decisions.extend(out.decisions)
             summary.samples += n
             summary.accel_fallback_samples += int(np.count_nonzero(~out.accel_ok))
             if first_t is None:

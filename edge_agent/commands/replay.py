@@ -41,7 +41,7 @@ def replay(
         raise fail(str(exc)) from None
     except OSError as exc:
         raise fail(f"{exc.filename or out}: {exc.strerror}") from None
-    ons = sum(1 for s in summary.switches if s.on)
+    ons = sum(1 for s in summary.decisions if s.on)
     console = Console(emoji=False, soft_wrap=True)
     if summary.torn_line is not None:
         console.print(f"note: {sensors}:{summary.torn_line}: torn last line dropped")

@@ -30,7 +30,7 @@ import numpy as np
 
 from edge_agent.estimator.bqmf import BiasedQuadraticMeanFilter
 from edge_agent.estimator.config import EstimatorConfig
-from edge_agent.estimator.decision import ApplicatorDecision, Switch
+from edge_agent.estimator.decision import ApplicatorDecision, Decision
 from edge_agent.estimator.detector import LOW, UNDECIDED, DetectorBank
 from edge_agent.estimator.health import AccelHealth
 from edge_agent.estimator.lms import LmsCanceller
@@ -58,7 +58,7 @@ class Estimate:
 
 @dataclass
 class EstimateBatch:
-    """``run`` output: one value per sample and the applicator switches made.
+    """``run`` output: one value per sample and the applicator decisions made.
 
     ``mu`` is the reported friction (:mod:`smoother`), ``mu_fast`` the chain's fast
     estimate the detector decides on, ``state`` the detector's LOW/UNDECIDED/HIGH.
@@ -68,7 +68,7 @@ class EstimateBatch:
     mu: np.ndarray
     low_friction: np.ndarray
     accel_ok: np.ndarray
-    switches: list[Switch] = field(default_factory=list)
+    decisions: list[Decision] = field(default_factory=list)
     mu_fast: np.ndarray = field(default_factory=lambda: np.zeros(0))
     state: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int8))
 
@@ -375,14 +375,14 @@ class FrictionEstimator:
             seg = np.where(rolling[sl] & warm, self.detector.run(mu[sl], level, fb), UNDECIDED)
             seg[(seg == LOW) & self._recently_unloaded(mu_inst)] = UNDECIDED
             state[sl] = seg
-        low, switches = self.decision.run(t, state)
+        low, decisions = self.decision.run(t, state)
         prev_state = np.concatenate([[self._state], state[:-1]])
         restart = (state == LOW) != (prev_state == LOW)
         if start < n:
             self._state = int(state[-1])
         reported = np.full(n, np.nan)
         reported[start:] = self.report.run(mu[start:], restart[start:], ~rolling[start:])
-        return EstimateBatch(t, reported, low, ok, switches, mu, state)
+        return EstimateBatch(t, reported, low, ok, decisions, mu, state)
 
     def _recently_unloaded(self, mu_inst: np.ndarray) -> np.ndarray:
         """Per sample: was the wheel unloaded within the last ``unloaded_hold_s``? (as step)"""

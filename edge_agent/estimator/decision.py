@@ -17,8 +17,12 @@ from edge_agent.estimator.detector import HIGH, LOW
 
 
 @dataclass(frozen=True)
-class Switch:
-    """A change of the applicator command at sample time ``t`` (s)."""
+class Decision:
+    """A change of the estimator's treat / don't-treat decision at sample time ``t`` (s).
+
+    What ``edge-agent replay`` writes to ``events.csv`` (run-log-v1.md); not the truck's
+    applicator command, which the controller derives from it (``edge_agent.control``).
+    """
 
     t: float
     on: bool
@@ -33,25 +37,25 @@ class ApplicatorDecision:
         self.on = False
         self._since_t = -np.inf
 
-    def step(self, t: float, state: int) -> Switch | None:
-        """Feed one detector state at time t; returns the switch made, if any."""
+    def step(self, t: float, state: int) -> Decision | None:
+        """Feed one detector state at time t; returns the decision change made, if any."""
         if not self.on:
             if state == LOW and t - self._since_t >= self.min_off_s:
                 self.on = True
                 self._since_t = t
-                return Switch(t, True)
+                return Decision(t, True)
         elif state == HIGH and t - self._since_t >= self.min_on_s:
             self.on = False
             self._since_t = t
-            return Switch(t, False)
+            return Decision(t, False)
         return None
 
-    def run(self, t: np.ndarray, state: np.ndarray) -> tuple[np.ndarray, list[Switch]]:
-        """Arrays in; the on/off command per sample and the switches, as :meth:`step`."""
+    def run(self, t: np.ndarray, state: np.ndarray) -> tuple[np.ndarray, list[Decision]]:
+        """Arrays in; the on/off command per sample and the decisions, as :meth:`step`."""
         t = np.asarray(t, dtype=float)
         state = np.asarray(state)
         on = np.zeros(t.size, dtype=bool)
-        switches: list[Switch] = []
+        decisions: list[Decision] = []
         # jump from switch to switch: when off only LOW samples matter, when on only
         # HIGH samples once the minimum time has passed
         low_idx = np.flatnonzero(state == LOW)
@@ -69,7 +73,7 @@ class ApplicatorDecision:
             on[pos:k] = self.on
             sw = self.step(float(t[k]), int(state[k]))
             if sw is not None:
-                switches.append(sw)
+                decisions.append(sw)
             on[k] = self.on
             pos = k + 1
-        return on, switches
+        return on, decisions

@@ -28,8 +28,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from edge_agent.estimator.kernels import lms4_loop
-
 
 @dataclass
 class LmsOutput:
@@ -214,6 +212,9 @@ class LmsCanceller:
         state = np.array(
             [*self.weights, *(self.extra_weights + [0.0, 0.0])[:2], self.bias, self.lateral_gain]
         )
+        # the batch path only (replay, validation): the 250 Hz loop never loads numba
+        from edge_agent.estimator.kernels import lms4_loop
+
         lms4_loop(
             d,
             ext,

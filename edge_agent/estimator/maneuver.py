@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from edge_agent.estimator.kernels import lateral_gain_loop
 from edge_agent.estimator.lowpass import ButterworthLowpass
 
 
@@ -87,6 +86,9 @@ class LateralCanceller:
         gains = np.zeros(len(ds))
         has_base = self._base is not None
         state = np.array([self.gain, self._base if self._base is not None else 0.0])
+        # the batch path only (replay, validation): the 250 Hz loop never loads numba
+        from edge_agent.estimator.kernels import lateral_gain_loop
+
         lateral_gain_loop(
             ds, xs, gains, state, has_base, self.step_size, self.r_clip, self.x_eps2, self.beta
         )

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from edge_agent.estimator import Switch
+from edge_agent.estimator import Decision
 
 EARLY_S = 0.3
 STEADY_S = 1.0
@@ -103,12 +103,12 @@ def truth_at(truth: Truth, t: np.ndarray) -> np.ndarray:
 
 
 def score(
-    truth: Truth, t: np.ndarray, mu: np.ndarray, switches: list[Switch], threshold: float
+    truth: Truth, t: np.ndarray, mu: np.ndarray, decisions: list[Decision], threshold: float
 ) -> Score:
-    """Score one replay (mu at times t, the applicator switches) against the truth."""
+    """Score one replay (mu at times t, the applicator decisions) against the truth."""
     patches = low_patches(truth, threshold)
-    ons = [s.t for s in switches if s.on]
-    offs = [s.t for s in switches if not s.on]
+    ons = [s.t for s in decisions if s.on]
+    offs = [s.t for s in decisions if not s.on]
     used: set[int] = set()
     latencies: list[float | None] = []
     for p in patches:

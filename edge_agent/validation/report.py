@@ -21,7 +21,7 @@ import numpy as np
 
 from domain.vocabulary import MU_THRESHOLD_DEFAULT
 from edge_agent.calibration import Calibration, calibrate_run
-from edge_agent.estimator import METHODS, Switch
+from edge_agent.estimator import METHODS, Decision
 from edge_agent.replay import replay_run
 from edge_agent.validation.metrics import Score, Truth, score
 
@@ -43,7 +43,7 @@ class MethodResult:
     t: np.ndarray
     mu: np.ndarray
     accel_fallback_s: float
-    switches: list[Switch] = field(default_factory=list)
+    decisions: list[Decision] = field(default_factory=list)
     duration_s: float = 0.0
     cpu_s: float = 0.0
 
@@ -112,7 +112,7 @@ def run_scenario(
             ]
         )
         t, mu = read_mu(out / "mu.csv")
-        sc_m = score(truth, t, mu, summary.switches, MU_THRESHOLD_DEFAULT)
+        sc_m = score(truth, t, mu, summary.decisions, MU_THRESHOLD_DEFAULT)
         res.methods[m] = MethodResult(
             method=m,
             score=sc_m,
@@ -120,7 +120,7 @@ def run_scenario(
             t=t,
             mu=mu,
             accel_fallback_s=summary.accel_fallback_samples / rate_hz,
-            switches=summary.switches,
+            decisions=summary.decisions,
             duration_s=summary.duration_s,
             cpu_s=cpu_s,
         )
@@ -187,9 +187,9 @@ def plot_scenario(res: ScenarioResult, png: Path) -> None:
 
 
 def _on_signal(r: MethodResult, t: np.ndarray) -> np.ndarray:
-    """The applicator command (0/1) at times t from the switches."""
+    """The applicator command (0/1) at times t from the decisions."""
     on = np.zeros(t.size)
-    for sw in r.switches:
+    for sw in r.decisions:
         k = int(np.searchsorted(t, sw.t))
         on[k:] = 1.0 if sw.on else 0.0
     return on
@@ -213,7 +213,7 @@ def plot_onset(res: ScenarioResult, png: Path) -> bool:
     for m, r in res.methods.items():
         s = (r.t > t0 - 1.0) & (r.t < t0 + 1.5)
         ax.plot(r.t[s] - t0, r.mu[s], color=COLORS.get(m), lw=1.0, label=m)
-        for sw in r.switches:
+        for sw in r.decisions:
             if sw.on and t0 - 1.0 < sw.t < t0 + 1.5:
                 ax.axvline(sw.t - t0, color=COLORS.get(m), ls="--", lw=0.8)
     ax.axhline(MU_THRESHOLD_DEFAULT, color="k", ls=":", lw=0.8)

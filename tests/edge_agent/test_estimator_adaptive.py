@@ -119,14 +119,14 @@ def test_decision_hysteresis_and_min_on_time() -> None:
     state = np.zeros(t.size, dtype=np.int8)
     state[(t >= 1.0) & (t < 1.1)] = LOW
     state[(t >= 1.1)] = HIGH  # recovers at once, but min_on_s holds it for 0.5 s
-    on, switches = ApplicatorDecision(min_on_s=0.5).run(t, state)
-    assert [s.on for s in switches] == [True, False]
-    assert switches[0].t == pytest.approx(1.0)
-    assert switches[1].t == pytest.approx(1.5, abs=0.005)
+    on, decisions = ApplicatorDecision(min_on_s=0.5).run(t, state)
+    assert [s.on for s in decisions] == [True, False]
+    assert decisions[0].t == pytest.approx(1.0)
+    assert decisions[1].t == pytest.approx(1.5, abs=0.005)
     assert on[(t > 1.0) & (t < 1.49)].all() and not on[t > 1.51].any()
     d = ApplicatorDecision(min_on_s=0.5)
     stepped = [d.step(float(ti), int(si)) for ti, si in zip(t, state, strict=True)]
-    assert [s for s in stepped if s is not None] == switches
+    assert [s for s in stepped if s is not None] == decisions
 
 
 def test_health_flags_nan_stuck_and_dead_and_recovers() -> None:

@@ -123,7 +123,7 @@ def test_ice_patch_is_detected_and_dry_road_is_not(method: str) -> None:
     r = synthetic_run(5, seconds=14.0)
     out = _run(method, r, _calibration())
     s = r["t"] - r["t"][0]
-    ons = [sw.t - r["t"][0] for sw in out.switches if sw.on]
+    ons = [sw.t - r["t"][0] for sw in out.decisions if sw.on]
     assert len(ons) == 1, ons
     assert 6.0 <= ons[0] < 6.0 + (0.8 if method == "lowpass" else 0.25)
     steady = (s > 2.0) & (s < 5.5)
@@ -146,7 +146,7 @@ def test_accelerometer_failure_falls_back_to_bqmf() -> None:
     out = _run("lms", r, _calibration())
     s = r["t"] - r["t"][0]
     assert out.accel_ok[s < 4.0].all() and not out.accel_ok[s >= 4.0].any()
-    ons = [sw.t - r["t"][0] for sw in out.switches if sw.on]
+    ons = [sw.t - r["t"][0] for sw in out.decisions if sw.on]
     assert len(ons) == 1 and 6.0 <= ons[0] < 6.4
     assert not np.isnan(out.mu[250:]).any()
 
@@ -167,12 +167,12 @@ def test_wheel_lift_off_is_not_ice_and_the_gate_streams_like_the_batch() -> None
 
     r = _lift_offs(synthetic_run(8, seconds=10.0, ice=(20.0, 21.0)))
     out = _run("lms", r, _calibration())
-    assert not [sw for sw in out.switches if sw.on]
+    assert not [sw for sw in out.decisions if sw.on]
     # without the unloaded-wheel gate the same lift-offs look like ice
     ungated = replace(EstimatorConfig(), unloaded_mu=0.0)
     est = make_estimator("lms", Facts(), _calibration(), ungated)
     raw = est.run(r["t"], r["force"], r["acc_vert"], r["acc_lat"], r["acc_long"])
-    assert [sw for sw in raw.switches if sw.on]
+    assert [sw for sw in raw.decisions if sw.on]
     # step, run and chunks agree on the gated decision
     est = make_estimator("lms", Facts(), _calibration(), replace(EstimatorConfig(), detector_z=0.8))
     stepped = [
@@ -213,10 +213,10 @@ def test_no_decision_in_the_start_up_second_but_a_gap_only_refills_the_windows()
     gap the taps are kept and only ``warmup_s`` passes before ice is reported again."""
     cfg = EstimatorConfig()
     r = synthetic_run(3, seconds=8.0, ice=(0.0, 3.0))  # on ice from the first sample
-    first_on = next(s.t for s in _run("lms", r, _calibration()).switches if s.on) - r["t"][0]
+    first_on = next(s.t for s in _run("lms", r, _calibration()).decisions if s.on) - r["t"][0]
     assert cfg.startup_s <= first_on < cfg.startup_s + 0.2
     r2 = synthetic_run(3, seconds=8.0, ice=(5.0, 8.0))
     r2["t"][1250:] += 0.5  # a gap at 5 s, right where the ice starts
-    on = [s.t for s in _run("lms", r2, _calibration()).switches if s.on]
+    on = [s.t for s in _run("lms", r2, _calibration()).decisions if s.on]
     gap_end = r2["t"][1250]
     assert on and cfg.warmup_s <= on[0] - gap_end < cfg.startup_s

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from edge_agent.estimator import Switch
+from edge_agent.estimator import Decision
 from edge_agent.validation.metrics import Truth, low_patches, score, steady_mask
 
 
@@ -25,7 +25,7 @@ def test_patches_are_where_true_mu_is_below_threshold() -> None:
 
 def test_latency_miss_and_false_alarm() -> None:
     tr = _truth()
-    sw = [Switch(10.09, True), Switch(12.6, False), Switch(25.0, True), Switch(25.5, False)]
+    sw = [Decision(10.09, True), Decision(12.6, False), Decision(25.0, True), Decision(25.5, False)]
     sc = score(tr, tr.t, tr.mu, sw, 0.4)
     assert sc.latencies_s[0] == pytest.approx(0.09)
     assert sc.latencies_s[1] is None and sc.misses == 1  # nothing during the second patch
@@ -35,7 +35,7 @@ def test_latency_miss_and_false_alarm() -> None:
 
 def test_already_on_counts_as_zero_latency_and_early_switch_is_not_false() -> None:
     tr = _truth()
-    sw = [Switch(9.85, True)]  # 0.15 s early: on the transition ramp; then never off
+    sw = [Decision(9.85, True)]  # 0.15 s early: on the transition ramp; then never off
     sc = score(tr, tr.t, tr.mu, sw, 0.4)
     assert sc.latencies_s[0] == pytest.approx(-0.15)
     assert sc.latencies_s[1] == pytest.approx(0.0)  # on since 9.85 s, never off
