@@ -35,8 +35,8 @@ from scipy import signal
 from domain.vocabulary import ApplicatorKind
 from edge_agent.estimator import METHODS, make_estimator
 from edge_agent.gps.nmea import nmea_checksum
-from edge_agent.replay import replay_run
 from edge_agent.runlog import ApplicatorMeta, RunMeta, RunWriter, SensorBlock
+from frictionlab.replay import replay_run
 
 RATE_HZ = 250.0
 T0 = 1_765_620_000.0

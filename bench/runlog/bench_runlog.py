@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from edge_agent.runlog.sensors import SensorReader
-from edge_agent.sim import generate_library
+from frictionlab.sim import generate_library
 
 HEADER = "t,force_lat_n,acc_vert_ms2,acc_lat_ms2,acc_long_ms2"
 

@@ -5,11 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import typer
-from rich.console import Console
 
-from edge_agent.calibration import CalibrationError, calibrate_run, save_calibration
 from edge_agent.commands import fail
-from edge_agent.runlog import RunLogError
 
 
 def calibrate(
@@ -18,6 +15,12 @@ def calibrate(
     out: Path = typer.Option(..., "--out", help="where to write CAL.json"),
 ) -> None:
     """Fit the truck's calibration (load-cell sign, offset, gain, lateral share, ...)."""
+    from rich.console import Console
+
+    from edge_agent.calibration import CalibrationError, save_calibration
+    from edge_agent.runlog import RunLogError
+    from frictionlab.fitting import calibrate_run
+
     try:
         cal = calibrate_run(run, labels)
         save_calibration(out, cal)

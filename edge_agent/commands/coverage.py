@@ -5,16 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import typer
-from rich.console import Console
-from rich.table import Table
 
 from domain.vocabulary import APPLICATOR_DELAY_S_DEFAULT, CONVENTIONAL_DROP_HEIGHT_M_DEFAULT
-from edge_agent.coverage import (
-    CoverageParams,
-    coverage_rows,
-    plot,
-    render_markdown,
-)
 
 SPEEDS_MPH = (10, 15, 20, 25, 30, 35, 40, 45, 50)
 
@@ -33,6 +25,11 @@ def coverage(
     lookahead_margin_m: float = typer.Option(3.0, min=0.0, help="look-ahead switching margin"),
 ) -> None:
     """Available time vs speed and the untreated length of an ice patch, per applicator kind."""
+    from rich.console import Console
+    from rich.table import Table
+
+    from frictionlab.coverage import CoverageParams, coverage_rows, plot, render_markdown
+
     params = CoverageParams(
         wheel_to_applicator_m=wheel_to_applicator_m,
         detection_delay_s=detection_delay_s,

@@ -5,14 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import typer
-from rich.console import Console
-from tqdm import tqdm
 
-from edge_agent.calibration import CalibrationError, load_calibration
 from edge_agent.commands import fail
-from edge_agent.estimator import METHODS
-from edge_agent.replay import replay_run
-from edge_agent.runlog import SENSORS_FILE, RunLogError
+from edge_agent.estimator.config import METHODS
 
 BYTES_PER_ROW = 42  # a sensors.csv row as the recorder writes it, for the progress estimate
 
@@ -26,6 +21,13 @@ def replay(
     method: str = typer.Option("lms", "--method", help=f"estimator: {', '.join(METHODS)}"),
 ) -> None:
     """Replay a recorded run through the friction estimator, causally, as on the truck."""
+    from rich.console import Console
+    from tqdm import tqdm
+
+    from edge_agent.calibration import CalibrationError, load_calibration
+    from edge_agent.runlog import SENSORS_FILE, RunLogError
+    from frictionlab.replay import replay_run
+
     if method not in METHODS:
         raise fail(f"--method must be one of {', '.join(METHODS)}; got {method!r}")
     try:

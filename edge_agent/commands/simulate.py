@@ -9,14 +9,6 @@ from pathlib import Path
 import typer
 
 from edge_agent.commands import fail
-from edge_agent.runlog import RunLogError
-from edge_agent.sim import (
-    ScenarioError,
-    library_names,
-    load_scenario,
-    run_scenario,
-)
-from edge_agent.sim.output import CALIBRATION_DIR
 
 
 def simulate(
@@ -38,6 +30,10 @@ def simulate(
     RUN/ gets meta.json, sensors.csv and gps.nmea (friction-log/1), truth.csv and
     truth.json; RUN/calibration/ a labelled calibration run (LABELS.csv).
     """
+    from edge_agent.runlog import RunLogError
+    from frictionlab.sim import ScenarioError, library_names, load_scenario, run_scenario
+    from frictionlab.sim.output import CALIBRATION_DIR
+
     if list_scenarios:
         for name in library_names():
             typer.echo(f"{name:28s} {load_scenario(name).description}")

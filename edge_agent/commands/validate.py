@@ -5,12 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import typer
-from rich.console import Console
 
-from edge_agent.calibration import CalibrationError
 from edge_agent.commands import fail
-from edge_agent.estimator import METHODS
-from edge_agent.runlog import RunLogError
+from edge_agent.estimator.config import METHODS
 
 
 def validate(
@@ -24,10 +21,14 @@ def validate(
     ),
 ) -> None:
     """Simulate, calibrate, replay and score every scenario; write the validation report."""
-    from edge_agent.sim import load_scenario, scenario_library
-    from edge_agent.sim.scenario import ScenarioError
-    from edge_agent.validation.report import summarise
-    from edge_agent.validation.report import validate as run_validation
+    from rich.console import Console
+
+    from edge_agent.calibration import CalibrationError
+    from edge_agent.runlog import RunLogError
+    from frictionlab.sim import load_scenario, scenario_library
+    from frictionlab.sim.scenario import ScenarioError
+    from frictionlab.validation.report import summarise
+    from frictionlab.validation.report import validate as run_validation
 
     methods = list(method) or list(METHODS)
     bad = [m for m in methods if m not in METHODS]

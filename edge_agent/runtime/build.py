@@ -48,11 +48,13 @@ def _meta_from_config(cfg: AgentConfig) -> RunMeta:
 def simulate_to_run(scenario: Path, out_dir: Path) -> Path:
     """Run the simulator on ``scenario`` into ``out_dir``; returns the run directory."""
     try:
-        sim: Any = importlib.import_module("edge_agent.sim")
+        sim: Any = importlib.import_module("frictionlab.sim")
         scen = sim.load_scenario(scenario)
         result = sim.simulate(scen, out_dir)
     except (ImportError, AttributeError) as exc:
-        raise ConfigError(f"sensors.source = 'sim' needs edge_agent.sim: {exc}") from exc
+        raise ConfigError(
+            f"sensors.source = 'sim' needs the lab (pip install frictionmap[lab]): {exc}"
+        ) from exc
     except ValueError as exc:
         raise ConfigError(f"sensors.scenario {scenario}: {exc}") from exc
     return Path(result.run_dir)

@@ -15,7 +15,7 @@ import pytest
 
 from domain.vocabulary import ApplicatorKind
 from edge_agent.runlog import ApplicatorMeta, RunMeta, RunWriter, SensorBlock
-from edge_agent.sim import Scenario, scenario_from_dict
+from frictionlab.sim import Scenario, scenario_from_dict
 
 NMEA_DATA = Path(__file__).resolve().parents[1] / "data" / "nmea"
 """Real receiver captures (gpsd test logs, BSD-2-Clause, licence headers kept)."""
@@ -100,7 +100,7 @@ def scenario_dict(
 
 
 def make_scenario(**kwargs: object) -> Scenario:
-    """:func:`scenario_dict` validated into a :class:`~edge_agent.sim.Scenario`."""
+    """:func:`scenario_dict` validated into a :class:`~frictionlab.sim.Scenario`."""
     return scenario_from_dict(scenario_dict(**kwargs))  # type: ignore[arg-type]
 
 

@@ -11,7 +11,7 @@ from typer.testing import CliRunner
 
 from domain.vocabulary import ApplicatorKind
 from edge_agent.commands import coverage as coverage_cmd
-from edge_agent.coverage import (
+from frictionlab.coverage import (
     MPS_PER_MPH,
     CoverageParams,
     available_time_s,

@@ -195,7 +195,7 @@ def test_wheel_lift_off_is_not_ice_and_the_gate_streams_like_the_batch() -> None
 def test_method_correction_is_not_shrunk_by_the_estimates_noise() -> None:
     """The per-method affine correction must not pull mu toward the mean when the raw
     estimate is noisy (regression dilution): fitted raw-on-labels and inverted."""
-    from edge_agent.calibration import _affine
+    from frictionlab.fitting import _affine
 
     rng = np.random.default_rng(5)
     target = np.repeat([0.85, 0.15, 0.85, 0.45], 2000)

@@ -17,8 +17,8 @@ import pytest
 from typer.testing import CliRunner
 
 from edge_agent.cli import _register, app
-from edge_agent.sim import scenario_from_toml, simulate, simulate_calibration
-from edge_agent.sim.output import LABELS_FILE, TRUTH_FILE
+from frictionlab.sim import scenario_from_toml, simulate, simulate_calibration
+from frictionlab.sim.output import LABELS_FILE, TRUTH_FILE
 
 _register()
 runner = CliRunner()

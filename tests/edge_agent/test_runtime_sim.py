@@ -20,7 +20,7 @@ from edge_agent.applicator import SimulatedApplicator
 from edge_agent.runtime.build import build_agent
 from edge_agent.runtime.config import load_config
 from edge_agent.runtime.sources import ReplaySource
-from edge_agent.sim.scenario import library_path
+from frictionlab.sim.scenario import library_path
 
 SPEED = 1.0
 

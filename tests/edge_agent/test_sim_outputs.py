@@ -11,8 +11,8 @@ import pytest
 from edge_agent.gps import FixTrack, NmeaParser
 from edge_agent.gps.geo import haversine_m
 from edge_agent.runlog import open_run
-from edge_agent.sim import read_truth, simulate, simulate_calibration
-from edge_agent.sim.output import TRUTH_COLUMNS
+from frictionlab.sim import read_truth, simulate, simulate_calibration
+from frictionlab.sim.output import TRUTH_COLUMNS
 from tests.edge_agent.conftest import make_scenario
 
 

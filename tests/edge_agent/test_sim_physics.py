@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from scipy.signal import butter, sosfiltfilt, welch
 
-from edge_agent.commands.plot import lag_correlation
-from edge_agent.sim import MPH, SimResult, simulate
-from edge_agent.sim.dynamics import relax
-from edge_agent.sim.truck import TruckParams
+from frictionlab.plot import lag_correlation
+from frictionlab.sim import MPH, SimResult, simulate
+from frictionlab.sim.dynamics import relax
+from frictionlab.sim.truck import TruckParams
 from tests.edge_agent.conftest import make_scenario
 
 RATE = 250.0

@@ -9,7 +9,7 @@ from typer.testing import CliRunner
 
 from edge_agent.cli import _register, app
 from edge_agent.runlog import open_run
-from edge_agent.sim import (
+from frictionlab.sim import (
     MPH,
     ScenarioError,
     generate_library,

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from edge_agent.estimator import Decision
-from edge_agent.validation.metrics import Truth, low_patches, score, steady_mask
+from frictionlab.validation.metrics import Truth, low_patches, score, steady_mask
 
 
 def _truth() -> Truth:

@@ -1,6 +1,6 @@
 """What a scenario is: a road, its surfaces and bumps, a drive, weaving, faults, a truck.
 
-Plain frozen data; :mod:`edge_agent.sim.scenario` reads it from files and validates it.
+Plain frozen data; :mod:`frictionlab.sim.scenario` reads it from files and validates it.
 """
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ import datetime as dt
 from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
-from edge_agent.sim.truck import TruckParams
+from frictionlab.sim.truck import TruckParams
 
 MPH = 0.44704
 """One mile per hour in m/s."""

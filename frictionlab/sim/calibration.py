@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 
 from edge_agent.gps.geo import bearing_deg, destination
-from edge_agent.sim.engine import SimResult, simulate
-from edge_agent.sim.model import (
+from frictionlab.sim.engine import SimResult, simulate
+from frictionlab.sim.model import (
     Calibration,
     Faults,
     Road,
@@ -25,7 +25,7 @@ from edge_agent.sim.model import (
     Surface,
     Weave,
 )
-from edge_agent.sim.output import write_result
+from frictionlab.sim.output import write_result
 
 
 def calibration_scenario(scen: Scenario) -> Scenario:

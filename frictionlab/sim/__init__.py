@@ -5,11 +5,11 @@
 >>> run_scenario(scen, Path("out/skid30"))              # doctest: +SKIP
 """
 
-from edge_agent.sim.calibration import calibration_scenario, labels, simulate_calibration
-from edge_agent.sim.engine import SimResult, Truth, simulate
-from edge_agent.sim.output import read_truth, write_result
-from edge_agent.sim.runner import generate_library, run_scenario
-from edge_agent.sim.scenario import (
+from frictionlab.sim.calibration import calibration_scenario, labels, simulate_calibration
+from frictionlab.sim.engine import SimResult, Truth, simulate
+from frictionlab.sim.output import read_truth, write_result
+from frictionlab.sim.runner import generate_library, run_scenario
+from frictionlab.sim.scenario import (
     MPH,
     SURFACE_MU,
     Scenario,
@@ -20,7 +20,7 @@ from edge_agent.sim.scenario import (
     scenario_from_toml,
     scenario_library,
 )
-from edge_agent.sim.truck import TruckParams
+from frictionlab.sim.truck import TruckParams
 
 __all__ = [
     "MPH",

@@ -14,8 +14,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.ndimage import gaussian_filter1d
 
-from edge_agent.sim.model import Speed, Weave
-from edge_agent.sim.road import Geometry
+from frictionlab.sim.model import Speed, Weave
+from frictionlab.sim.road import Geometry
 
 GRAVITY_MS2 = 9.80665
 

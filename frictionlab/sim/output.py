@@ -24,7 +24,7 @@ from edge_agent.runlog import RunWriter
 from edge_agent.runlog.labels import LABELS_FILE, write_labels
 
 if TYPE_CHECKING:
-    from edge_agent.sim.engine import SimResult, Truth
+    from frictionlab.sim.engine import SimResult, Truth
 
 TRUTH_COLUMNS = (
     "t",
@@ -81,7 +81,7 @@ def write_truth(truth: Truth, path: Path) -> None:
 
 def read_truth(path: Path) -> Truth:
     """Read a ``truth.csv`` written by :func:`write_truth`."""
-    from edge_agent.sim.engine import Truth
+    from frictionlab.sim.engine import Truth
 
     with path.open(encoding="utf-8", newline="") as f:
         reader = csv.reader(f)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from edge_agent.sim.model import Faults
+from frictionlab.sim.model import Faults
 
 SIGNAL_COLUMNS = ("force_lat_n", "acc_vert_ms2", "acc_lat_ms2", "acc_long_ms2")
 

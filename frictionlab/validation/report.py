@@ -1,10 +1,10 @@
 """``edge-agent validate``: the scenario library through every estimator, as a report.
 
-For each scenario of :func:`edge_agent.sim.scenario_library` the simulator makes the
+For each scenario of :func:`frictionlab.sim.scenario_library` the simulator makes the
 run and, for the same truck, a labelled calibration run; ``calibrate`` fits the
 calibration from the labelled run only, and ``replay`` runs every method over the
 scenario run with it. The outputs are scored against the simulator's truth
-(:mod:`edge_agent.validation.metrics`) and written as ``report.md`` with PNG figures
+(:mod:`frictionlab.validation.metrics`) and written as ``report.md`` with PNG figures
 in the style of the report's Figures 2.13-2.18, 2.22 and 3.5.
 """
 
@@ -20,13 +20,14 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from domain.vocabulary import MU_THRESHOLD_DEFAULT
-from edge_agent.calibration import Calibration, calibrate_run
+from edge_agent.calibration import Calibration
 from edge_agent.estimator import METHODS, Decision
-from edge_agent.replay import replay_run
-from edge_agent.validation.metrics import Score, Truth, score
+from frictionlab.fitting import calibrate_run
+from frictionlab.replay import replay_run
+from frictionlab.validation.metrics import Score, Truth, score
 
 if TYPE_CHECKING:
-    from edge_agent.sim import Scenario
+    from frictionlab.sim import Scenario
 
 MPH = 0.44704
 SPEED_BAND_MPS = (20 * MPH - 0.5, 40 * MPH + 0.5)
@@ -87,8 +88,8 @@ def run_scenario(
 ) -> ScenarioResult:
     """Simulate, calibrate from the labelled run, replay every method, score."""
     from edge_agent.runlog import open_run
-    from edge_agent.sim import simulate, simulate_calibration
-    from edge_agent.sim.output import LABELS_FILE, TRUTH_FILE
+    from frictionlab.sim import simulate, simulate_calibration
+    from frictionlab.sim.output import LABELS_FILE, TRUTH_FILE
 
     simulate(scenario, work / "run")
     simulate_calibration(scenario, work / "cal")
@@ -408,7 +409,7 @@ def render_markdown(
         "labelled run (`edge-agent calibrate`), then every estimator replays the scenario "
         "run causally (`edge-agent replay --calibration`). Latency is `applicator_on` minus "
         "the moment the true mu at the wheel crosses below 0.4; see "
-        "`edge_agent/validation/metrics.py` for the exact definitions.",
+        "`frictionlab/validation/metrics.py` for the exact definitions.",
         "",
         "## Targets (default estimator `lms`)",
         "",
@@ -479,7 +480,7 @@ def validate(
     heldout: bool = True,
 ) -> list[ScenarioResult]:
     """Run the scenarios, write ``out_dir/report.md`` and its PNGs; return the results."""
-    from edge_agent.sim import load_scenario
+    from frictionlab.sim import load_scenario
 
     out_dir.mkdir(parents=True, exist_ok=True)
     results: list[ScenarioResult] = []

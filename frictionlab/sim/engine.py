@@ -17,13 +17,13 @@ from numpy.typing import NDArray
 
 from domain.vocabulary import ApplicatorKind
 from edge_agent.runlog import ApplicatorMeta, RunMeta, SensorBlock
-from edge_agent.sim import dynamics
-from edge_agent.sim.faults import apply_faults
-from edge_agent.sim.model import Scenario
-from edge_agent.sim.motion import GRAVITY_MS2, Motion, drive, lateral_acceleration
-from edge_agent.sim.output import LABELS_FILE, TRUTH_FILE, write_result
-from edge_agent.sim.receiver import receiver_sentences
-from edge_agent.sim.road import (
+from frictionlab.sim import dynamics
+from frictionlab.sim.faults import apply_faults
+from frictionlab.sim.model import Scenario
+from frictionlab.sim.motion import GRAVITY_MS2, Motion, drive, lateral_acceleration
+from frictionlab.sim.output import LABELS_FILE, TRUTH_FILE, write_result
+from frictionlab.sim.receiver import receiver_sentences
+from frictionlab.sim.road import (
     Geometry,
     add_bumps,
     build_geometry,
@@ -31,7 +31,7 @@ from edge_agent.sim.road import (
     friction,
     roughness_profile,
 )
-from edge_agent.sim.truck import TruckParams
+from frictionlab.sim.truck import TruckParams
 
 OVERSAMPLE = 4
 PREROLL_S = 2.0

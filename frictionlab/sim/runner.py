@@ -5,11 +5,11 @@ from __future__ import annotations
 from collections.abc import Iterable
 from pathlib import Path
 
-from edge_agent.sim.calibration import simulate_calibration
-from edge_agent.sim.engine import SimResult, simulate
-from edge_agent.sim.model import Scenario
-from edge_agent.sim.output import CALIBRATION_DIR
-from edge_agent.sim.scenario import library_names, load_scenario
+from frictionlab.sim.calibration import simulate_calibration
+from frictionlab.sim.engine import SimResult, simulate
+from frictionlab.sim.model import Scenario
+from frictionlab.sim.output import CALIBRATION_DIR
+from frictionlab.sim.scenario import library_names, load_scenario
 
 
 def run_scenario(scen: Scenario, out: Path, *, calibration: bool = True) -> SimResult:

@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 
 from edge_agent.gps.geo import offset_latlon
 from edge_agent.gps.nmea import KNOT_MPS
-from edge_agent.sim.truck import TruckParams
+from frictionlab.sim.truck import TruckParams
 
 GEOID_SEPARATION_M = -29.0
 """Geoid height above the WGS 84 ellipsoid in Minnesota (EGM96), metres."""

@@ -4,7 +4,7 @@
 :func:`scenario_from_dict` a dict (tests build small scenarios this way). A file may
 ``extends = "other"`` (a library name or a path relative to it): its tables are merged
 over the other's, key by key; arrays replace arrays. The result is a
-:class:`~edge_agent.sim.model.Scenario`.
+:class:`~frictionlab.sim.model.Scenario`.
 
 Every mistake is a :class:`ScenarioError` naming the file and the key, never a traceback.
 The keys are documented in ``docs/simulator.md``.
@@ -25,7 +25,7 @@ from typing import Any, Literal
 import yaml
 
 from edge_agent.gps.geo import destination
-from edge_agent.sim.model import (
+from frictionlab.sim.model import (
     FOOT,
     ISO_8608_GD0,
     KMH,
@@ -41,7 +41,7 @@ from edge_agent.sim.model import (
     Surface,
     Weave,
 )
-from edge_agent.sim.truck import TruckParams
+from frictionlab.sim.truck import TruckParams
 
 __all__ = [
     "FOOT",
@@ -67,7 +67,7 @@ __all__ = [
     "scenario_library",
 ]
 
-LIBRARY = "edge_agent.scenarios"
+LIBRARY = "frictionlab.scenarios"
 
 
 class ScenarioError(ValueError):
@@ -76,7 +76,7 @@ class ScenarioError(ValueError):
 
 # -- loading ---------------------------------------------------------------------------------
 def library_names() -> list[str]:
-    """Scenario names shipped in ``edge_agent/scenarios`` (files starting ``_`` are bases)."""
+    """Scenario names shipped in ``frictionlab/scenarios`` (files starting ``_`` are bases)."""
     root = resources.files(LIBRARY)
     return sorted(
         p.name.rsplit(".", 1)[0]

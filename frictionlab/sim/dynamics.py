@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.signal import butter, cont2discrete, lfilter, sosfilt, sosfilt_zi
 
-from edge_agent.sim.truck import TruckParams
+from frictionlab.sim.truck import TruckParams
 
 TRUCK_TIRE_DAMPING_NS_PER_M = 1500.0
 

@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 from scipy.ndimage import gaussian_filter1d
 
 from edge_agent.gps.geo import EARTH_RADIUS_M
-from edge_agent.sim.model import Bump, Road, Surface
+from frictionlab.sim.model import Bump, Road, Surface
 
 N0_CYCLES_PER_M = 0.1
 """ISO 8608 reference spatial frequency."""
