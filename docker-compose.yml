@@ -40,7 +40,10 @@ services:
   # optional: the demo's simulated trucks driving against the server
   #   docker compose --profile demo up
   trucks:
-    build: .
+    build:
+      context: .
+      args:
+        EXTRAS: server,agent,lab   # the demo (server side) runs edge-agent on the simulator
     profiles: ["demo"]
     depends_on:
       server:

@@ -9,11 +9,16 @@ imports really pulled in, and statically over the source for the lab.
 from __future__ import annotations
 
 import ast
+import importlib.metadata as metadata
+import json
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import pytest
+from packaging.requirements import Requirement
+from packaging.utils import canonicalize_name
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -29,6 +34,12 @@ NOT_ON_THE_TRUCK = (
     "server",
     "frictionlab",
 )
+USED_WHEN_PRESENT = {
+    "setuptools": "its .pth hook (_distutils_hack) runs in every interpreter",
+    "charset-normalizer": "httpx decodes with it when it is installed",
+    "click": "httpx loads its own command line when click is installed",
+}
+"""Loaded here (the dev install has them) but optional to what loads them."""
 LAB_COMMANDS = {"calibrate", "coverage", "plot", "replay", "simulate", "validate"}
 
 
@@ -68,6 +79,49 @@ def test_the_batch_path_still_compiles_its_loops() -> None:
         "c.run(np.zeros(64), np.zeros(64))"
     )
     assert _loaded(code, ("numba",)) == ["numba"]
+
+
+def _closure(requirements: list[str]) -> set[str]:
+    """The distributions these requirements install, with theirs (as installed here)."""
+    seen: set[str] = set()
+    todo = [Requirement(r) for r in requirements]
+    while todo:
+        req = todo.pop()
+        name = canonicalize_name(req.name)
+        if name in seen:
+            continue
+        seen.add(name)
+        try:
+            subs = metadata.requires(name) or []
+        except metadata.PackageNotFoundError:
+            continue
+        for text in subs:
+            sub = Requirement(text)
+            wanted = req.extras or {""}
+            if sub.marker is None or any(sub.marker.evaluate({"extra": e}) for e in wanted):
+                todo.append(sub)
+    return seen
+
+
+def test_what_the_agent_imports_comes_with_the_agent_extra() -> None:
+    """Every distribution the truck's runtime loads is installed by ``frictionmap[agent]``."""
+    project = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]
+    allowed = _closure(project["dependencies"] + project["optional-dependencies"]["agent"])
+    probe = (
+        "import json, sys, importlib.metadata as m\n"
+        "import edge_agent.commands.run, edge_agent.runtime.build, edge_agent.runtime.fleet\n"
+        "import edge_agent.runtime.agent, edge_agent.operator_screen\n"
+        "dists = m.packages_distributions()\n"
+        "top = {n.split('.')[0] for n in sys.modules} - set(sys.stdlib_module_names)\n"
+        "print(json.dumps(sorted({d for n in top for d in dists.get(n, [])})))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", probe], cwd=REPO, check=True, capture_output=True, text=True
+    )
+    loaded = {canonicalize_name(d) for d in json.loads(out.stdout)}
+    loaded -= {"frictionmap", *USED_WHEN_PRESENT}
+    assert loaded, "the probe found no third-party distributions at all"
+    assert sorted(loaded - allowed) == []
 
 
 def _imports(tree: ast.Module) -> list[tuple[str, bool]]:
