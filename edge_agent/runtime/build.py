@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import importlib
 import logging
+import subprocess
+import sys
 import tempfile
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
 
 import httpx
 
@@ -46,18 +46,23 @@ def _meta_from_config(cfg: AgentConfig) -> RunMeta:
 
 
 def simulate_to_run(scenario: Path, out_dir: Path) -> Path:
-    """Run the simulator on ``scenario`` into ``out_dir``; returns the run directory."""
-    try:
-        sim: Any = importlib.import_module("frictionlab.sim")
-        scen = sim.load_scenario(scenario)
-        result = sim.simulate(scen, out_dir)
-    except (ImportError, AttributeError) as exc:
-        raise ConfigError(
-            f"sensors.source = 'sim' needs the lab (pip install frictionmap[lab]): {exc}"
-        ) from exc
-    except ValueError as exc:
-        raise ConfigError(f"sensors.scenario {scenario}: {exc}") from exc
-    return Path(result.run_dir)
+    """The lab's simulator on ``scenario`` into ``out_dir``; returns the run directory.
+
+    Runs ``edge-agent simulate`` in a child process: the agent then replays the run log
+    like any other, and its own process never loads the lab nor keeps the simulator's
+    arrays (the truck's memory stays the truck's). Needs ``frictionmap[lab]``.
+    """
+    cmd = [sys.executable, "-m", "edge_agent.cli", "simulate", str(scenario)]
+    proc = subprocess.run(
+        [*cmd, "--out", str(out_dir), "--no-calibration"], capture_output=True, text=True
+    )
+    if proc.returncode != 0:
+        lines = proc.stderr.strip().splitlines() or [f"exit status {proc.returncode}"]
+        why = lines[-1].removeprefix("error: ")
+        if "ModuleNotFoundError" in proc.stderr:
+            why += " (sensors.source = 'sim' needs the lab: pip install 'frictionmap[lab]')"
+        raise ConfigError(f"sensors.scenario {scenario}: {why}")
+    return out_dir
 
 
 def make_sources(cfg: AgentConfig, work: Path) -> tuple[SensorSource, GpsSource, RunMeta]:

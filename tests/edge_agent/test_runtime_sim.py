@@ -13,12 +13,13 @@ import csv
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from domain.upload import UploadBatch
 from domain.vocabulary import QualityFlag
 from edge_agent.applicator import SimulatedApplicator
 from edge_agent.runtime.build import build_agent
-from edge_agent.runtime.config import load_config
+from edge_agent.runtime.config import ConfigError, load_config
 from edge_agent.runtime.sources import ReplaySource
 from frictionlab.sim.scenario import library_path
 
@@ -85,3 +86,17 @@ def test_sensor_faults_and_gps_outage_on_the_simulator(tmp_path: Path) -> None:
     # the outage: void fixes from 20 s, dead-reckoned for 3 s, then nothing to locate
     assert not ((rel > 24.0) & (rel < 32.0)).any()
     assert agent.unlocated_observations > 30
+
+
+def test_a_bad_scenario_is_a_config_error_naming_it(tmp_path: Path) -> None:
+    """The simulator runs in a child process; its complaint reaches the operator intact."""
+    scenario = tmp_path / "broken.toml"
+    scenario.write_text("[road\n")
+    cfg_path = tmp_path / "truck.toml"
+    cfg_path.write_text(
+        '[truck]\nid = "plow-17"\n'
+        f'[sensors]\nsource = "sim"\nscenario = "{scenario}"\n'
+        '[storage]\ndir = "data"\n[screen]\nenabled = false\n'
+    )
+    with pytest.raises(ConfigError, match=r"sensors\.scenario .*broken\.toml: .*broken\.toml"):
+        build_agent(load_config(cfg_path))
