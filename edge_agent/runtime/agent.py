@@ -63,6 +63,9 @@ OBSERVATION_PERIOD_S = 0.2
 """5 observations per second (issue 8: at least 5/s)."""
 FLUSH_PERIOD_S = 1.0
 STALL_S = 0.5
+AFTER_LAST_SAMPLE_S = 1e-3
+"""A switch-off without a sample of its own (stall, stop) is stamped this long after the
+last sample: after every event so far, before the next sample (4 ms later at 250 Hz)."""
 LOAD_CELL_DEAD_S = 1.0
 """Lateral force missing this long: the estimator's held value is no measurement."""
 ADVISORY_SHOW_S = 10.0
@@ -473,8 +476,10 @@ class Agent:
             return
         self._stalled = True
         if self.manual is not ManualMode.ON and self._applied[0] and self._t_prev is not None:
-            # device time of the switch-off: the last sample's, plus the silence
-            self._command(False, self._applied[1], self._t_prev + (now - last), None)
+            # Device time from the samples, never the wall clock: the silence is measured
+            # on the wall clock, but under accelerated replay (or a loaded machine) it says
+            # nothing about sample time, and the samples that follow must stay after it.
+            self._command(False, self._applied[1], self._t_prev + AFTER_LAST_SAMPLE_S, None)
 
     def _sensor_warnings(self, w: dict[str, str]) -> None:
         if self._load_cell_dead() and self._t_prev is not None:
@@ -662,7 +667,9 @@ class Agent:
             while not self._gps_lines.empty():
                 self.on_nmea(self._gps_lines.get_nowait())
             if self._applied[0] and self._t_prev is not None:
-                self._command(False, self._applied[1], self._t_prev + 1e-3, self._position)
+                self._command(
+                    False, self._applied[1], self._t_prev + AFTER_LAST_SAMPLE_S, self._position
+                )
             self.flush()
             self.recorder.close()
         self.applicator.close()

@@ -238,8 +238,39 @@ def test_sensor_stall_switches_the_applicator_off_and_warns(tmp_path: Path) -> N
     r.agent.flush()
     events = [e for b in batches(r.outbox) for e in b.events]
     assert [e.event for e in events] == ["applicator_on", "applicator_off"]
-    # device time of the switch-off: the last sample, plus the 1.1 s of silence noticed
-    assert events[1].t.timestamp() == pytest.approx(T0 + 12.0 + 1.1, abs=0.05)
+    # device time of the switch-off: the last sample's (the silence is wall-clock time)
+    last_sample_t = d.samples()[-1].t
+    assert events[1].t.timestamp() == pytest.approx(last_sample_t + 1e-3, abs=1e-4)
+
+
+def test_a_stall_under_fast_replay_keeps_events_in_sample_time_order(tmp_path: Path) -> None:
+    """Issue 14: replayed 10x on a loaded machine, the sensor loop fell 0.6 s of wall clock
+    behind; the watchdog's switch-off must not be stamped past the samples still to come."""
+    r = rig(tmp_path)
+    d = Drive(duration_s=20.0, ice_m=[(100.0, 400.0)])
+    samples, fixes = d.samples(), d.nmea()
+    split = int(12.0 * RATE_HZ)
+
+    def replay(block: list[SensorSample]) -> None:  # 0.1 s of samples per 0.01 s: 10x
+        while fixes and fixes[0][0] <= block[-1].t:
+            r.agent.on_nmea(fixes.pop(0)[1])
+        r.agent.on_samples(block)
+        r.clock.now += 0.01
+
+    for i in range(0, split, 25):
+        replay(samples[i : min(i + 25, split)])
+    assert r.agent.state().applicator_on
+    r.clock.now += 0.6  # the machine was busy: no sample processed for 0.6 s (wall)
+    assert "sensor_stall" in r.agent.watchdog()
+    for i in range(split, len(samples), 25):  # the replay catches up
+        replay(samples[i : i + 25])
+    r.agent.stop()
+    events = [e for b in batches(r.outbox) for e in b.events]
+    on_off = ["applicator_on", "applicator_off"]
+    assert [e.event for e in events] == on_off * 2  # stall off, back on, off at the stop
+    times = [e.t.timestamp() for e in events]
+    assert times == sorted(times)
+    assert samples[split - 1].t < times[1] < samples[split].t
 
 
 def test_manual_override_and_modes(tmp_path: Path) -> None:
