@@ -48,12 +48,18 @@ from edge_agent.estimator.xcorr import XcorrCanceller
 
 @dataclass(frozen=True)
 class Estimate:
-    """One sample's output; ``low_friction`` is the applicator command at the wheel."""
+    """One sample's output; ``low_friction`` is the applicator command at the wheel.
+
+    ``force_missing_s``: how long the lateral force has been missing (0 while it is read);
+    meanwhile ``mu`` comes from the last reading held, which the truck stops trusting
+    after a while (``edge_agent.runtime.pipeline.LOAD_CELL_DEAD_S``).
+    """
 
     t: float
     mu: float
     low_friction: bool
     accel_ok: bool
+    force_missing_s: float = 0.0
 
 
 @dataclass
@@ -249,6 +255,7 @@ class FrictionEstimator:
         )
         self._t_prev: float | None = None
         self._force_hold: float | None = None
+        self._force_missing_since: float | None = None  # the one missing-force tracker
         self._state = UNDECIDED
         # samples without a decision: longer at start (the adaptive taps begin at zero)
         # than after a gap (the taps are kept; only the windows refill)
@@ -285,10 +292,16 @@ class FrictionEstimator:
         ok_v = self.health_vert.step(acc_vert_ms2)
         ok_l = self.health_lat.step(acc_lat_ms2)
         ok = ok_v and ok_l
+        missing_s = 0.0
         if math.isnan(force_lat_n):
+            if self._force_missing_since is None:
+                self._force_missing_since = t
+            missing_s = t - self._force_missing_since
             if self._force_hold is None:
-                return Estimate(t, math.nan, self.decision.on, ok)
+                return Estimate(t, math.nan, self.decision.on, ok, missing_s)
             force_lat_n = self._force_hold
+        else:
+            self._force_missing_since = None
         self._force_hold = force_lat_n
         u = acc_vert_ms2 if ok_v else 0.0
         x = acc_lat_ms2 if ok_l else 0.0
@@ -316,7 +329,8 @@ class FrictionEstimator:
         restart = (state == LOW) != (self._state == LOW)  # entering or leaving LOW
         self._state = state
         self.decision.step(t, state)
-        return Estimate(t, self.report.step(mu, restart, not rolling), self.decision.on, ok)
+        mu_reported = self.report.step(mu, restart, not rolling)
+        return Estimate(t, mu_reported, self.decision.on, ok, missing_s)
 
     def run(
         self,
@@ -354,6 +368,10 @@ class FrictionEstimator:
             start = n
         if start < n:
             self._force_hold = float(f[-1])
+        if valid[-1]:  # the missing-force tracker, as step leaves it
+            self._force_missing_since = None
+        elif last[-1] >= 0 or self._force_missing_since is None:
+            self._force_missing_since = float(t[last[-1] + 1])
         u = np.where(ok_v, av, 0.0)
         x = np.where(ok_l, al, 0.0)
         bounds = sorted({start, n, *[g for g in gap_at if g > start]})
