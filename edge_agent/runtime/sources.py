@@ -168,7 +168,9 @@ class SerialSensorSource:
         if abs(t - now) > 0.1:  # the board's clock drifted from ours: re-anchor
             self._anchor = (now, self._unwrapped)
             t = now
-        t = max(t, self._last_t + 1e-6)
+        # device time never runs backwards nor faster than the counter: after a re-anchor
+        # behind the last sample (a late burst read at once), one sample period per sample
+        t = max(t, self._last_t + 1.0 / self.rate_hz)
         self._last_t = t
         return t
 

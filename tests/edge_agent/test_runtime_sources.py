@@ -70,6 +70,29 @@ def test_sensor_board_over_a_pty(pty_pair: tuple[int, str]) -> None:
     source.close()
 
 
+def test_a_late_burst_from_the_board_keeps_the_sample_times_one_period_apart(
+    pty_pair: tuple[int, str],
+) -> None:
+    """A loaded machine reads 0.4 s of samples at once: the counter's times run ahead of
+    the wall clock and the source re-anchors; the times must still advance by the sample
+    period (the run log keeps milliseconds and needs them increasing)."""
+    master, name = pty_pair
+    source = SerialSensorSource(name, rate_hz=RATE_HZ, clock=lambda: T0)  # the clock stands
+    os.write(
+        master, "".join(encode_sensor_line(k, -700.0, 0.1, 0.0, 0.0) for k in range(100)).encode()
+    )
+    got: list = []
+    for _ in range(200):
+        got += source.read()
+        if len(got) >= 100:
+            break
+    assert len(got) == 100
+    t = np.array([s.t for s in got])
+    assert np.diff(t).min() == pytest.approx(1.0 / RATE_HZ, abs=1e-6)  # float64 at 1.8e9 s
+    assert (np.diff(np.round(t * 1000.0)) > 0).all()  # as sensors.csv writes them
+    source.close()
+
+
 def test_gps_over_a_pty_is_parsed_by_the_nmea_parser(pty_pair: tuple[int, str]) -> None:
     master, name = pty_pair
     gps = SerialGpsSource(name)
