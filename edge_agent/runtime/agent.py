@@ -138,11 +138,15 @@ class Agent:
                 merge_gap_m=c.merge_gap_m,
             )
         )
+        # One anti-chatter rule on the truck: the controller's minimum on-time
+        # ([control] min_on_s), which covers every reason to treat. The estimator's own
+        # (its decisions, what replay writes as events) would hold a wheel-found patch
+        # open on top of it, so the truck's estimator decides without one.
         estimator = make_estimator(
             cfg.estimator.method,
             meta,
             calibration,
-            EstimatorConfig(threshold_mu=cfg.estimator.mu_threshold),
+            EstimatorConfig(threshold_mu=cfg.estimator.mu_threshold, min_on_s=0.0),
         )
         # the stages, each owning its state; the order is the per-sample path
         self.positioner = LivePositioner(cfg.gps.max_age_s)

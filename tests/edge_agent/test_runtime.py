@@ -328,3 +328,21 @@ def test_run_log_is_written_as_it_drives(tmp_path: Path) -> None:
     run = open_run(r.run_dir)
     assert sum(1 for _ in run.samples()) == 750
     assert len(list(run.fixes())) == 3
+
+
+def test_one_minimum_on_time_the_controllers(tmp_path: Path) -> None:
+    """[control] min_on_s is the truck's only anti-chatter rule: with it at 0, the material
+    on a sub-metre patch follows the wheel's decision; the estimator adds no hidden 0.5 s."""
+    speed = 25 * 0.44704
+
+    def treated_end_m(patch_m: float, **control: float) -> float:
+        r = rig(tmp_path / f"{patch_m}-{control}", **control)
+        drive(r, Drive(speed_mps=speed, duration_s=14.0, ice_m=[(100.0, 100.0 + patch_m)]))
+        [stretch] = r.applicator.landed()
+        return stretch.end_m
+
+    # the estimator's own minimum on-time held both at the same end (0.5 s after on)
+    assert treated_end_m(1.0, min_on_s=0.0) - treated_end_m(0.6, min_on_s=0.0) > 0.2
+    # the controller's rule still holds the applicator on for min_on_s
+    start_m = 100.0 - 0.15 * speed - 0.5  # back-dated by the detection delay, minus pre_m
+    assert treated_end_m(0.6, min_on_s=1.0) >= start_m + 1.0 * speed
