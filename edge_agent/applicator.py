@@ -26,8 +26,8 @@ from typing import Protocol
 
 import serial
 
+from domain.landing import LandingModel
 from domain.vocabulary import ApplicatorReason
-from edge_agent.control.landing import LandingModel
 
 log = logging.getLogger(__name__)
 

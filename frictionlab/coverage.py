@@ -2,7 +2,7 @@
 
 Reproduces the report's Table 2.1 (eq. 2.1, ``T_available = L / V``) and Figure 3.20
 (untreated length of an ice patch vs truck speed, §3.5) from the landing model of
-:mod:`edge_agent.control.landing`:
+:mod:`domain.landing`:
 
 * A patch the friction wheel finds is detected ``detection_delay_s`` after the wheel
   enters it; the applicator's material then lands ``delay_s`` later, a conventional
@@ -31,10 +31,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from domain.landing import DROP_HEIGHT_DEFAULT_M, LandingModel
+from domain.units import MPS_PER_MPH
 from domain.vocabulary import APPLICATOR_DELAY_S_DEFAULT, ApplicatorKind
-from edge_agent.control.landing import DROP_HEIGHT_DEFAULT_M, LandingModel
 
-MPS_PER_MPH = 0.44704
 FT_PER_M = 1 / 0.3048
 
 TABLE_2_1_MPH = (20, 30, 40, 50)

@@ -1,5 +1,6 @@
 """Applicator control: where material lands, and when to switch so it lands on the ice."""
 
+from domain.landing import DROP_HEIGHT_DEFAULT_M, LandingModel
 from edge_agent.control.controller import (
     Advisory,
     ApplicatorCommand,
@@ -12,7 +13,6 @@ from edge_agent.control.controller import (
     Switch,
     Zone,
 )
-from edge_agent.control.landing import DROP_HEIGHT_DEFAULT_M, LandingModel
 
 __all__ = [
     "DROP_HEIGHT_DEFAULT_M",

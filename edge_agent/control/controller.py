@@ -34,12 +34,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
 
+from domain.landing import LandingModel
+from domain.units import MPS_PER_MPH
 from domain.vocabulary import ApplicatorReason
-from edge_agent.control.landing import LandingModel
 
 log = logging.getLogger(__name__)
-
-MPS_PER_MPH = 0.44704
 
 _PRIORITY = {
     ApplicatorReason.FRICTION: 0,

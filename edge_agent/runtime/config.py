@@ -12,8 +12,8 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from domain.landing import DROP_HEIGHT_DEFAULT_M
 from domain.vocabulary import MU_THRESHOLD_DEFAULT, ApplicatorKind
-from edge_agent.control.landing import DROP_HEIGHT_DEFAULT_M
 
 
 class _Section(BaseModel):

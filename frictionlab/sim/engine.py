@@ -15,12 +15,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from domain.units import STANDARD_GRAVITY_MS2
 from domain.vocabulary import ApplicatorKind
 from edge_agent.runlog import ApplicatorMeta, RunMeta, SensorBlock
 from frictionlab.sim import dynamics
 from frictionlab.sim.faults import apply_faults
 from frictionlab.sim.model import Scenario
-from frictionlab.sim.motion import GRAVITY_MS2, Motion, drive, lateral_acceleration
+from frictionlab.sim.motion import Motion, drive, lateral_acceleration
 from frictionlab.sim.output import LABELS_FILE, TRUTH_FILE, write_result
 from frictionlab.sim.receiver import receiver_sentences
 from frictionlab.sim.road import (
@@ -190,7 +191,7 @@ def _physics(
         a_lat_ms2=a_lat,
         acc_vert_ms2=(1 - r) * vert.wheel_acc_ms2 + r * vert.body_acc_ms2,
         acc_lat_ms2=a_lat + cross,
-        acc_long_ms2=motion.a_long + GRAVITY_MS2 * np.sin(np.arctan(grade)) + cross,
+        acc_long_ms2=motion.a_long + STANDARD_GRAVITY_MS2 * np.sin(np.arctan(grade)) + cross,
     )
 
 

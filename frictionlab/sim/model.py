@@ -9,9 +9,10 @@ import datetime as dt
 from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
+from domain.units import MPS_PER_MPH
 from frictionlab.sim.truck import TruckParams
 
-MPH = 0.44704
+MPH = MPS_PER_MPH
 """One mile per hour in m/s."""
 KMH = 1 / 3.6
 FOOT = 0.3048

@@ -17,8 +17,6 @@ from scipy.ndimage import gaussian_filter1d
 from frictionlab.sim.model import Speed, Weave
 from frictionlab.sim.road import Geometry
 
-GRAVITY_MS2 = 9.80665
-
 
 @dataclass(frozen=True)
 class Motion:

@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from domain.units import MPS_PER_MPH
 from domain.vocabulary import MU_THRESHOLD_DEFAULT
 from edge_agent.calibration import Calibration
 from edge_agent.estimator import METHODS, Decision
@@ -29,8 +30,7 @@ from frictionlab.validation.metrics import Score, Truth, score
 if TYPE_CHECKING:
     from frictionlab.sim import Scenario
 
-MPH = 0.44704
-SPEED_BAND_MPS = (20 * MPH - 0.5, 40 * MPH + 0.5)
+SPEED_BAND_MPS = (20 * MPS_PER_MPH - 0.5, 40 * MPS_PER_MPH + 0.5)
 """Onsets counted for the latency targets: 20-40 mph (with half a m/s of slack)."""
 
 COLORS = {"lms": "tab:blue", "xcorr": "tab:orange", "bqmf": "tab:green", "lowpass": "tab:red"}
@@ -220,7 +220,7 @@ def plot_onset(res: ScenarioResult, png: Path) -> bool:
     ax.axhline(MU_THRESHOLD_DEFAULT, color="k", ls=":", lw=0.8)
     ax.set_xlabel("time from true mu < 0.4 at the wheel [s] (dashed: applicator_on)")
     ax.set_ylabel("mu")
-    ax.set_title(f"{res.name}: first onset at {p.speed_mps / MPH:.0f} mph", fontsize=10)
+    ax.set_title(f"{res.name}: first onset at {p.speed_mps / MPS_PER_MPH:.0f} mph", fontsize=10)
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(png, dpi=90)

@@ -32,6 +32,7 @@ from numpy.typing import NDArray
 from sqlalchemy import text
 from sqlalchemy.orm import Session
 
+from domain.landing import LandingModel
 from domain.vocabulary import (
     APPLICATOR_DELAY_S_DEFAULT,
     CONVENTIONAL_DROP_HEIGHT_M_DEFAULT,
@@ -46,25 +47,33 @@ SNAP_TOLERANCE_M = 15.0
 """an observation farther than this from every piece of a route is not on that route"""
 MAX_STEP_M = 100.0
 """consecutive observations farther apart than this are a gap, not distance driven"""
-_G_MS2 = 9.80665
 
 
 @dataclass(frozen=True)
 class RunGeometry:
-    """Where a truck's material lands relative to its friction wheel."""
+    """Where a truck's material lands relative to its friction wheel (``domain.landing``,
+    the model the truck switches by)."""
 
     wheel_to_applicator_m: float
     applicator_kind: ApplicatorKind
+
+    @property
+    def landing(self) -> LandingModel:
+        """The truck's landing model. The trucks table holds L and the applicator kind; the
+        hardware delay and the spinner's height are the defaults (not stored per truck)."""
+        return LandingModel(
+            self.wheel_to_applicator_m,
+            self.applicator_kind,
+            APPLICATOR_DELAY_S_DEFAULT,
+            CONVENTIONAL_DROP_HEIGHT_M_DEFAULT,
+        )
 
     @property
     def landing_delay_s(self) -> float:
         """Time from command to material on the road, counted where it lands: the hardware
         delay, plus for a conventional spinner the fall during which the material keeps the
         truck's speed (so it lands that much further forward; report §3.3, Fig 3.14)."""
-        fall = 0.0
-        if self.applicator_kind is ApplicatorKind.CONVENTIONAL:
-            fall = math.sqrt(2 * CONVENTIONAL_DROP_HEIGHT_M_DEFAULT / _G_MS2)
-        return APPLICATOR_DELAY_S_DEFAULT + fall
+        return self.landing.landing_delay_s
 
 
 @dataclass

@@ -1,8 +1,10 @@
 """Where de-icing material lands: the applicator's delay and throw, in distance (report §3.3).
 
-Road positions are distances along the road in metres, in the same coordinate as the
-friction wheel's odometer ``s_m``. The applicator sits ``wheel_to_applicator_m`` (L)
-behind the wheel.
+One model for both sides: the truck's controller schedules its switching with it
+(``edge_agent.control``), the server judges from it whether a slippery spot was treated
+(``server.services.map_refresh``). Road positions are distances along the road in
+metres, in the same coordinate as the friction wheel's odometer ``s_m``. The applicator
+sits ``wheel_to_applicator_m`` (L) behind the wheel.
 
 Model (report §3.3, Figure 3.14):
 
@@ -33,10 +35,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from domain.units import STANDARD_GRAVITY_MS2
 from domain.vocabulary import CONVENTIONAL_DROP_HEIGHT_M_DEFAULT, ApplicatorKind
-
-G_MS2 = 9.80665
-"""Standard gravity, m/s²."""
 
 DROP_HEIGHT_DEFAULT_M = CONVENTIONAL_DROP_HEIGHT_M_DEFAULT
 """Fall height of a conventional spinner fitted to report §3.3 (20 ft at 26 mph)."""
@@ -66,11 +66,20 @@ class LandingModel:
         """Free-fall time from the spinner, ``sqrt(2h/g)``; 0 for a zero-velocity applicator."""
         if self.applicator_kind is ApplicatorKind.ZERO_VELOCITY:
             return 0.0
-        return math.sqrt(2.0 * self.drop_height_m / G_MS2)
+        return math.sqrt(2.0 * self.drop_height_m / STANDARD_GRAVITY_MS2)
 
     def throw_m(self, speed_mps: float) -> float:
         """Forward throw of a conventional spinner at ``speed_mps`` (0 for zero-velocity)."""
         return max(speed_mps, 0.0) * self.fall_time_s
+
+    @property
+    def landing_delay_s(self) -> float:
+        """Command to material on the road, counted where it lands: ``delay_s + t_fall``.
+
+        At constant speed material commanded at t lands at ``s_wheel(t + landing_delay_s)
+        - L`` (a spinner's material keeps the truck's speed while it falls).
+        """
+        return self.delay_s + self.fall_time_s
 
     def lead_m(self, speed_mps: float) -> float:
         """How far the wheel is ahead of the point where a command issued now lands.
