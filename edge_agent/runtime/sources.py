@@ -33,6 +33,7 @@ from typing import Protocol
 
 import serial
 
+from edge_agent.gps.nmea import nmea_checksum
 from edge_agent.runlog import SensorSample, open_run
 
 Clock = Callable[[], float]
@@ -53,13 +54,6 @@ class GpsSource(Protocol):
     def close(self) -> None: ...
 
 
-def nmea_checksum(body: str) -> str:
-    x = 0
-    for ch in body:
-        x ^= ord(ch)
-    return f"{x:02X}"
-
-
 def encode_sensor_line(
     seq: int, force_lat_n: float, acc_vert: float, acc_lat: float, acc_long: float
 ) -> str:
@@ -69,7 +63,7 @@ def encode_sensor_line(
         return "" if math.isnan(v) else f"{v:.4f}"
 
     body = f"FWS,{seq % 65536},{fmt(force_lat_n)},{fmt(acc_vert)},{fmt(acc_lat)},{fmt(acc_long)}"
-    return f"${body}*{nmea_checksum(body)}\r\n"
+    return f"${body}*{nmea_checksum(body):02X}\r\n"
 
 
 @dataclass
@@ -88,7 +82,10 @@ def parse_sensor_line(line: str) -> tuple[int, tuple[float, float, float, float]
     if not line.startswith("$") or "*" not in line:
         return "not a $FWS line"
     body, _, check = line[1:].rpartition("*")
-    if nmea_checksum(body).upper() != check.strip().upper():
+    try:
+        if int(check.strip(), 16) != nmea_checksum(body):
+            return "bad checksum"
+    except ValueError:
         return "bad checksum"
     parts = body.split(",")
     if len(parts) != 6 or parts[0] != "FWS":

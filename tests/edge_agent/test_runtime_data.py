@@ -18,8 +18,8 @@ import numpy as np
 
 from domain.vocabulary import ApplicatorKind
 from edge_agent.gps.geo import destination
+from edge_agent.gps.nmea import nmea_checksum
 from edge_agent.runlog import ApplicatorMeta, RunMeta, RunWriter, SensorSample
-from edge_agent.runtime.sources import nmea_checksum
 
 LAT0, LON0 = 45.0, -93.2
 T0 = math.floor(datetime.now(UTC).timestamp()) - 1800.0  # half an hour ago: a plausible time
@@ -55,7 +55,7 @@ def nmea_pair(t: float, lat: float, lon: float, speed_mps: float, course: float)
         f"{course:.1f},{stamp.strftime('%d%m%y')},,,A"
     )
     gga = f"GPGGA,{hms},{lat_s},{ns},{lon_s},{ew},1,08,0.9,250.0,M,-30.0,M,,"
-    return [f"${rmc}*{nmea_checksum(rmc)}", f"${gga}*{nmea_checksum(gga)}"]
+    return [f"${rmc}*{nmea_checksum(rmc):02X}", f"${gga}*{nmea_checksum(gga):02X}"]
 
 
 def position(s_m: float) -> tuple[float, float]:

@@ -13,13 +13,13 @@ import numpy as np
 import pytest
 
 from edge_agent.gps import NmeaParser
+from edge_agent.gps.nmea import nmea_checksum
 from edge_agent.runtime.sources import (
     FileGpsSource,
     ReplaySource,
     SerialGpsSource,
     SerialSensorSource,
     encode_sensor_line,
-    nmea_checksum,
     parse_sensor_line,
 )
 from tests.edge_agent.test_runtime_data import RATE_HZ, T0, Drive, nmea_pair
@@ -44,7 +44,7 @@ def test_sensor_line_round_trip_and_errors() -> None:
     assert math.isnan(values[2])
     assert parse_sensor_line(line.replace("*", "*0")[:-3] + "00") == "bad checksum"
     assert parse_sensor_line("hello") == "not a $FWS line"
-    assert "6 fields" in str(parse_sensor_line(f"$FWS,1,2*{nmea_checksum('FWS,1,2')}"))
+    assert "6 fields" in str(parse_sensor_line(f"$FWS,1,2*{nmea_checksum('FWS,1,2'):02X}"))
 
 
 def test_sensor_board_over_a_pty(pty_pair: tuple[int, str]) -> None:
