@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from edge_agent.gps import DeadReckoner, Fix, FixTrack
-from edge_agent.gps.geo import bearing_deg, destination, haversine_m
+from edge_agent.gps.geo import bearing_deg, destination, distance_m
 from tests.edge_agent.conftest import T0
 
 LAT0, LON0 = 45.2675, -93.7067  # near MnROAD, Albertville MN
@@ -25,7 +25,7 @@ def test_interpolation_lies_on_the_line_at_the_right_distance() -> None:
     track = FixTrack(_straight_track())
     p = track.at(T0 + 3.25)
     assert p is not None and p.method == "interpolated"
-    d = haversine_m(LAT0, LON0, p.lat, p.lon)
+    d = distance_m(LAT0, LON0, p.lat, p.lon)
     np.testing.assert_allclose(d, 15.0 * 3.25, atol=0.01)
     np.testing.assert_allclose(bearing_deg(LAT0, LON0, p.lat, p.lon), 60.0, atol=0.01)
     assert p.age_s == pytest.approx(0.25) and p.fix_t == T0 + 3
@@ -53,7 +53,7 @@ def test_no_position_before_the_first_fix_and_extrapolated_after_the_last() -> N
     assert track.at(T0 - 0.1) is None
     after = track.at(fixes[-1].t + 1.5)
     assert after is not None and after.method == "extrapolated" and after.age_s == 1.5
-    np.testing.assert_allclose(haversine_m(LAT0, LON0, after.lat, after.lon), 15 * 5.5, atol=0.02)
+    np.testing.assert_allclose(distance_m(LAT0, LON0, after.lat, after.lon), 15 * 5.5, atol=0.02)
     assert track.at(fixes[-1].t + 2.5) is None
 
 
@@ -105,7 +105,7 @@ def test_dead_reckoning_is_causal_and_tracks_a_straight_drive() -> None:
             assert p is not None and p.fix_t == fixes[k - 1].t
             assert p.age_s == pytest.approx(frac)
             truth = destination(LAT0, LON0, 60.0, 15.0 * (k - 1 + frac))
-            np.testing.assert_allclose(haversine_m(p.lat, p.lon, *truth), 0.0, atol=0.01)
+            np.testing.assert_allclose(distance_m(p.lat, p.lon, *truth), 0.0, atol=0.01)
         dr.update(fixes[k])
     assert dr.at(fixes[-1].t + 3.5) is None
     assert dr.at(fixes[-1].t - 0.5) is None  # earlier than the last fix: not causal

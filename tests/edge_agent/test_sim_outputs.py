@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from edge_agent.gps import FixTrack, NmeaParser
-from edge_agent.gps.geo import haversine_m
+from edge_agent.gps.geo import distance_m
 from edge_agent.runlog import open_run
 from frictionlab.sim import read_truth, simulate, simulate_calibration
 from frictionlab.sim.output import TRUTH_COLUMNS
@@ -43,7 +43,7 @@ def test_gps_error_is_metres_and_wanders_slowly() -> None:
     ft = np.array([f.t for f in fixes])
     lat = np.interp(ft, r.truth.t, r.truth.lat)
     lon = np.interp(ft, r.truth.t, r.truth.lon)
-    err = haversine_m(lat, lon, [f.lat for f in fixes], [f.lon for f in fixes])
+    err = distance_m(lat, lon, [f.lat for f in fixes], [f.lon for f in fixes])
     assert 1.0 < float(np.sqrt(np.mean(err**2))) < 10.0
     steps = np.abs(np.diff(err))
     assert float(np.median(steps)) < 0.5  # fix to fix it moves by decimetres, not metres
