@@ -1,5 +1,7 @@
 """The truck's route package (``route-package/1``): download with ETag, disk cache, zones.
 
+The format is :mod:`domain.route_package`, the server's own definition.
+
 :class:`RoutePackageStore` keeps the last package on disk; :meth:`refresh` asks the
 server with ``If-None-Match`` and falls back to the cache when offline, so the truck
 works without coverage. :class:`ZoneTracker` puts the package's treatment segments and
@@ -19,116 +21,44 @@ from pathlib import Path
 from typing import Any
 
 import httpx
+from pydantic import ValidationError
 from pyproj import Transformer
 from shapely.geometry import LineString, Point
 
-from domain.vocabulary import ApplicatorReason, SegmentKind
+from domain.route_package import PackageRoute, RoutePackage
+from domain.vocabulary import ApplicatorReason
 from edge_agent.control import Zone
 
 log = logging.getLogger(__name__)
-
-PACKAGE_FORMAT = "route-package/1"
 
 
 class RoutePackageError(ValueError):
     """A route package that cannot be used; the message names the field."""
 
 
-@dataclass(frozen=True)
-class PackageSegment:
-    id: int
-    kind: SegmentKind
-    start_m: float
-    end_m: float
+def _where(loc: tuple[int | str, ...]) -> str:
+    """``('routes', 0, 'segments', 1, 'kind')`` -> ``routes[0].segments[1].kind``."""
+    out = ""
+    for part in loc:
+        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
+    return out
 
 
-@dataclass(frozen=True)
-class PackageSpot:
-    id: int
-    route_id: int
-    start_m: float
-    end_m: float
-    min_mu: float
+def parse_package(raw: Any) -> RoutePackage:
+    """Validate a downloaded or cached package with the format's one definition.
 
-
-@dataclass(frozen=True)
-class PackageRoute:
-    id: int
-    name: str
-    length_m: float
-    coords: list[tuple[float, float]]
-    """(lon, lat) vertices of the route line, degrees."""
-    segments: list[PackageSegment]
-
-
-@dataclass(frozen=True)
-class RoutePackage:
-    version: int
-    etag: str
-    routes: list[PackageRoute]
-    spots: list[PackageSpot]
-    raw: dict[str, Any]
-
-
-def _get(obj: dict[str, Any], key: str, where: str) -> Any:
-    if not isinstance(obj, dict) or key not in obj:
-        raise RoutePackageError(f"route package: {where}.{key} is missing")
-    return obj[key]
-
-
-def parse_package(raw: dict[str, Any]) -> RoutePackage:
-    """Validate the parts the agent uses; unknown keys are ignored."""
-    if raw.get("format") != PACKAGE_FORMAT:
-        raise RoutePackageError(
-            f"route package: format {raw.get('format')!r}, expected {PACKAGE_FORMAT!r}"
-        )
-    routes = []
-    for i, r in enumerate(_get(raw, "routes", "")):
-        where = f"routes[{i}]"
-        coords = _get(_get(r, "geometry", where), "coordinates", where + ".geometry")
-        try:
-            line = [(float(c[0]), float(c[1])) for c in coords]
-        except (TypeError, ValueError, IndexError) as exc:
-            raise RoutePackageError(f"route package: {where}.geometry: {exc}") from None
-        if len(line) < 2:
-            raise RoutePackageError(f"route package: {where}.geometry needs 2+ points")
-        segs = []
-        for j, s in enumerate(_get(r, "segments", where)):
-            w = f"{where}.segments[{j}]"
-            try:
-                kind = SegmentKind(_get(s, "kind", w))
-            except ValueError:
-                raise RoutePackageError(f"route package: {w}.kind {s['kind']!r} unknown") from None
-            segs.append(
-                PackageSegment(
-                    int(_get(s, "id", w)),
-                    kind,
-                    float(_get(s, "start_m", w)),
-                    float(_get(s, "end_m", w)),
-                )
-            )
-        routes.append(
-            PackageRoute(
-                int(_get(r, "id", where)),
-                str(r.get("name", "")),
-                float(_get(r, "length_m", where)),
-                line,
-                segs,
-            )
-        )
-    spots = []
-    for i, s in enumerate(raw.get("slippery_spots", [])):
-        w = f"slippery_spots[{i}]"
-        spots.append(
-            PackageSpot(
-                int(_get(s, "id", w)),
-                int(_get(s, "route_id", w)),
-                float(_get(s, "start_m", w)),
-                float(_get(s, "end_m", w)),
-                float(s.get("min_mu", math.nan)),
-            )
-        )
-    return RoutePackage(int(raw.get("version", 0)), str(raw.get("etag", "")), routes, spots, raw)
+    :class:`RoutePackageError` names each bad field (``routes[0].geometry is missing``).
+    """
+    try:
+        return RoutePackage.model_validate(raw)
+    except ValidationError as exc:
+        problems = [
+            f"{_where(e['loc'])} is missing"
+            if e["type"] == "missing"
+            else f"{_where(e['loc'])}: {e['msg']}"
+            for e in exc.errors(include_url=False)[:5]
+        ]
+        raise RoutePackageError(f"route package: {'; '.join(problems)}") from None
 
 
 class RoutePackageStore:
@@ -212,13 +142,14 @@ class ZoneTracker:
         self._geoms: list[_RouteGeom] = []
         self._last: RouteFix | None = None
         for route in package.routes if package else []:
-            lon0, lat0 = route.coords[0]
+            coords = route.geometry.coordinates
+            lon0, lat0 = coords[0][0], coords[0][1]
             to_xy = Transformer.from_crs(
                 "EPSG:4326",
                 f"+proj=aeqd +lat_0={lat0} +lon_0={lon0} +datum=WGS84 +units=m",
                 always_xy=True,
             )
-            xs, ys = to_xy.transform([c[0] for c in route.coords], [c[1] for c in route.coords])
+            xs, ys = to_xy.transform([c[0] for c in coords], [c[1] for c in coords])
             line = LineString(list(zip(xs, ys, strict=True)))
             scale = route.length_m / line.length if line.length > 0 else 1.0
             self._geoms.append(_RouteGeom(route, line, scale, to_xy))
@@ -267,7 +198,7 @@ class ZoneTracker:
                 s.end_m + self.spot_margin_m,
                 ApplicatorReason.LOOKAHEAD,
             )
-            for s in self.package.spots
+            for s in self.package.slippery_spots
             if s.route_id == route.id
         ]
         out = []
@@ -285,21 +216,20 @@ class ZoneTracker:
 def package_geojson(package: RoutePackage | None) -> dict[str, Any]:
     """Routes (``kind: route``) and treatment segments (their kind) for the screen's map."""
     features: list[dict[str, Any]] = []
-    for r in package.raw.get("routes", []) if package else []:
+    for r in package.routes if package else []:
         features.append(
             {
                 "type": "Feature",
-                "geometry": r.get("geometry"),
-                "properties": {"kind": "route", "name": r.get("name", "")},
+                "geometry": r.geometry.model_dump(),
+                "properties": {"kind": "route", "name": r.name},
             }
         )
-        for s in r.get("segments", []):
-            if s.get("geometry"):
-                features.append(
-                    {
-                        "type": "Feature",
-                        "geometry": s["geometry"],
-                        "properties": {"kind": s.get("kind"), "id": s.get("id")},
-                    }
-                )
+        for seg in r.segments:
+            features.append(
+                {
+                    "type": "Feature",
+                    "geometry": seg.geometry.model_dump(),
+                    "properties": {"kind": seg.kind.value, "id": seg.id},
+                }
+            )
     return {"type": "FeatureCollection", "features": features}

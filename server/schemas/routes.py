@@ -2,36 +2,23 @@
 
 from __future__ import annotations
 
-import math
 from datetime import datetime
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from domain.route_package import (
+    LineString,
+    PackageRoute,
+    PackageSegment,
+    PackageSpot,
+    RoutePackage,
+)
 from domain.vocabulary import SegmentKind
 
+__all__ = ["LineString", "PackageRoute", "PackageSegment", "PackageSpot", "RoutePackage"]
+
 ParamValue = float | int | str | bool
-
-
-class LineString(BaseModel):
-    """A GeoJSON LineString: ``[lon, lat]`` or ``[lon, lat, altitude_m]`` positions (WGS 84)."""
-
-    model_config = ConfigDict(extra="forbid")
-
-    type: Literal["LineString"] = "LineString"
-    coordinates: list[list[float]] = Field(min_length=2)
-
-    @field_validator("coordinates")
-    @classmethod
-    def _positions(cls, coords: list[list[float]]) -> list[list[float]]:
-        for i, c in enumerate(coords):
-            if len(c) not in (2, 3):
-                raise ValueError(f"coordinates[{i}] has {len(c)} numbers; give [lon, lat(, z)]")
-            if not all(math.isfinite(v) for v in c):
-                raise ValueError(f"coordinates[{i}] has a number that is not finite")
-            if not (-180 <= c[0] <= 180 and -90 <= c[1] <= 90):
-                raise ValueError(f"coordinates[{i}] = {c[:2]} is outside lon/lat range")
-        return coords
 
 
 class AutoSegmentParams(BaseModel):
@@ -186,52 +173,3 @@ class PublishOut(BaseModel):
     route_id: int
     version: int | None = Field(description="highest package version among its trucks")
     trucks: list[PackageVersion]
-
-
-class PackageSegment(BaseModel):
-    id: int
-    kind: SegmentKind
-    source: Literal["auto", "manual"]
-    start_m: float
-    end_m: float
-    params: dict[str, Any]
-    geometry: LineString
-
-
-class PackageRoute(BaseModel):
-    id: int
-    name: str
-    length_m: float
-    updated_at: datetime
-    geometry: LineString = Field(description="the route line (z = altitude, 0 when unknown)")
-    segments: list[PackageSegment] = Field(description="enabled treatment segments only")
-
-
-class PackageSpot(BaseModel):
-    id: int
-    route_id: int
-    start_m: float = Field(description="distance along the route where the spot starts")
-    end_m: float
-    length_m: float
-    min_mu: float
-    seen_at: datetime
-    truck_id: int
-    treatment: Literal["fully", "partly", "not"]
-    untreated_m: float
-    geometry: LineString
-
-
-class RoutePackage(BaseModel):
-    """Everything a truck needs offline: its routes, their enabled treatment segments and
-    the fleet's recent slippery spots on them (for the agent's look-ahead)."""
-
-    format: Literal["route-package/1"] = "route-package/1"
-    truck_id: int
-    truck_name: str
-    version: int = Field(description="grows by one whenever the content changes")
-    etag: str
-    generated_at: datetime
-    mu_threshold: float
-    spots_since: datetime
-    routes: list[PackageRoute]
-    slippery_spots: list[PackageSpot]

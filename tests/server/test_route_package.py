@@ -7,6 +7,8 @@ from datetime import UTC, datetime, timedelta
 import numpy as np
 from fastapi.testclient import TestClient
 
+from edge_agent.gps.geo import bearing_deg, destination
+from edge_agent.runtime.route import ZoneTracker, parse_package
 from server.models import Role
 from tests.server.fleet import Accounts
 from tests.server.map_seed import ICE, RunPlan, create_route, upload_run
@@ -104,3 +106,25 @@ def test_who_may_read_packages(client: TestClient, accounts: Accounts) -> None:
     assert client.get(MINE).status_code == 401
     missing = client.get("/api/v1/routes/packages/9999", headers=accounts.headers(Role.SUPERVISOR))
     assert missing.status_code == 404
+
+
+def test_the_truck_reads_the_servers_package_with_the_same_definition(
+    client: TestClient, accounts: Accounts
+) -> None:
+    """Round trip: the server's answer, parsed by the truck (domain.route_package), dumps
+    back to the same JSON (no field lost or renamed), and its zones are the server's."""
+    data = _setup(client, accounts)
+    raw = client.get(MINE, headers=accounts.headers(Role.TRUCK, "plow-1")).json()
+    pkg = parse_package(raw)
+    assert pkg.model_dump(mode="json") == raw
+    (route,) = pkg.routes
+    lon0, lat0 = route.geometry.coordinates[0][:2]
+    (seg,) = data["segments"][:1]
+    # at the route's start, heading along it: the stop sign is 100-130 m ahead
+    lon1, lat1 = route.geometry.coordinates[1][:2]
+    course = float(bearing_deg(lat0, lon0, lat1, lon1))
+    lat, lon = destination(lat0, lon0, course, 1.0)
+    zones = ZoneTracker(pkg, ahead_m=400.0).zones(0.0, float(lat), float(lon), course)
+    gis = [z for z in zones if z.zone_id == f"segment-{seg['id']}"]
+    assert len(gis) == 1
+    np.testing.assert_allclose([gis[0].start_m, gis[0].end_m], [99.0, 129.0], atol=1.0)
