@@ -9,10 +9,16 @@ import typer
 from domain.vocabulary import APPLICATOR_DELAY_S_DEFAULT, CONVENTIONAL_DROP_HEIGHT_M_DEFAULT
 
 SPEEDS_MPH = (10, 15, 20, 25, 30, 35, 40, 45, 50)
+DEFAULT_OUT = "applicator-coverage"
+"""Not ``coverage``: a folder of that name in the working directory shadows the
+``coverage`` package for every Python started there (numba's import then fails). A name
+with a hyphen is no importable module, so it can shadow none."""
 
 
 def coverage(
-    out: Path = typer.Option(Path("coverage"), "--out", help="directory for coverage.md/.png"),
+    out: Path = typer.Option(
+        Path(DEFAULT_OUT), "--out", help="directory for coverage.md and coverage.png"
+    ),
     wheel_to_applicator_m: float = typer.Option(6.0, min=0.0, help="L, wheel to applicator"),
     detection_delay_s: float = typer.Option(0.15, min=0.0, help="estimator latency"),
     applicator_delay_s: float = typer.Option(

@@ -6,6 +6,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+import pytest
 import typer
 from typer.testing import CliRunner
 
@@ -74,3 +75,18 @@ def test_coverage_command_writes_table_and_figure(tmp_path: Path) -> None:
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
     bad = CliRunner().invoke(app, ["coverage", "--out", str(out), "--applicator-delay-s", "-1"])
     assert bad.exit_code == 2 and "applicator-delay-s" in bad.output
+
+
+def test_coverage_writes_to_a_folder_that_shadows_no_package(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Issue 16: the default ./coverage/ made `import coverage` find the folder."""
+    app = typer.Typer()
+    app.callback()(lambda: None)
+    coverage_cmd.register(app)
+    monkeypatch.chdir(tmp_path)
+    res = CliRunner().invoke(app, ["coverage"])
+    assert res.exit_code == 0, res.output
+    (made,) = [p for p in tmp_path.iterdir()]
+    assert (made / "coverage.md").is_file()
+    assert not made.name.isidentifier()  # can never be imported as a module
