@@ -4,7 +4,10 @@ Reads ``RUN/sensors.csv`` block by block (never the whole run at once), feeds th
 samples in order through the estimator's chain (its batch path, which gives the
 streaming numbers), and writes ``OUT/mu.csv`` (``t,mu,lat,lon``, 50 rows per second
 of samples) and ``OUT/events.csv`` (``t,event,reason,lat,lon``) as run-log-v1.md
-says. Positions come from the GPS fixes interpolated at each row's time
+says. The events are the estimator's decisions (:class:`edge_agent.estimator.Decision`):
+the commands the friction estimate sends to the applicator controller, reason
+``friction``; the truck's controller schedules the applicator from them by distance.
+Positions come from the GPS fixes interpolated at each row's time
 (:class:`edge_agent.gps.FixTrack`), empty before the first fix.
 """
 

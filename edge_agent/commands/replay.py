@@ -1,4 +1,11 @@
-"""``edge-agent replay RUN --out OUT [--calibration CAL.json]`` (run-log-v1.md)."""
+"""``edge-agent replay RUN --out OUT [--calibration CAL.json]`` (run-log-v1.md).
+
+Its ``events.csv`` holds the estimator's decisions, as the spec defines the events: the
+``applicator_on``/``applicator_off`` commands the wheel's friction estimate sends to the
+applicator controller (reason ``friction``), at the sample time they are made. Not the
+truck's applicator switching, which the controller derives from them by distance and
+joins with route segments, look-ahead spots and the operator (``edge-agent run``).
+"""
 
 from __future__ import annotations
 
@@ -20,7 +27,11 @@ def replay(
     ),
     method: str = typer.Option("lms", "--method", help=f"estimator: {', '.join(METHODS)}"),
 ) -> None:
-    """Replay a recorded run through the friction estimator, causally, as on the truck."""
+    """Replay a recorded run through the friction estimator, causally, as on the truck.
+
+    events.csv: the estimator's decisions sent to the applicator controller (run-log-v1),
+    not the controller's distance-scheduled switching.
+    """
     from rich.console import Console
     from tqdm import tqdm
 
@@ -49,7 +60,8 @@ def replay(
         console.print(f"note: {sensors}:{summary.torn_line}: torn last line dropped")
     console.print(
         f"{summary.samples} samples ({summary.duration_s:.1f} s) -> {out / 'mu.csv'} "
-        f"({summary.mu_rows} rows), {out / 'events.csv'} ({ons} applicator_on); "
+        f"({summary.mu_rows} rows), {out / 'events.csv'} ({ons} applicator_on decisions of "
+        "the estimator); "
         f"{summary.gaps} gaps, accel fallback {summary.accel_fallback_samples} samples; "
         f"{summary.real_time_factor:.0f}x real time",
         highlight=False,
