@@ -8,11 +8,11 @@ from typing import TYPE_CHECKING, Any, TypeVar
 import typer
 from rich.console import Console
 
-from server.settings import Settings, get_settings
-
 if TYPE_CHECKING:
     from pydantic import BaseModel
     from sqlalchemy.orm import Session
+
+    from server.settings import Settings
 
 M = TypeVar("M", bound="BaseModel")
 R = TypeVar("R")
@@ -25,6 +25,13 @@ app.add_typer(user_app, name="user")
 truck_app = typer.Typer(help="Trucks and their upload tokens.", no_args_is_help=True)
 app.add_typer(truck_app, name="truck")
 console = Console(stderr=True)
+
+
+def get_settings() -> Settings:
+    """The one settings object, loaded when a command runs (``--help`` stays fast)."""
+    from server.settings import get_settings as load
+
+    return load()
 
 
 def _ensure_database(settings: Settings) -> str:
