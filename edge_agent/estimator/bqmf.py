@@ -19,8 +19,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.signal import windows
 
+from edge_agent.estimator import design
 from edge_agent.estimator.window import MovingWeightedSum
 
 
@@ -28,7 +28,7 @@ def hann_weights(m: int) -> np.ndarray:
     """Hann weights for an m-sample window, normalised to sum 1 (no zero end points)."""
     if m < 1:
         raise ValueError(f"window length m must be >= 1; got {m}")
-    w = windows.hann(m + 2, sym=True)[1:-1]
+    w = design.hann(m + 2)[1:-1]
     return np.asarray(w / w.sum(), dtype=float)
 
 

@@ -10,7 +10,8 @@ from __future__ import annotations
 import functools
 
 import numpy as np
-from scipy import signal
+
+from edge_agent.estimator import design
 
 
 @functools.lru_cache(maxsize=64)
@@ -19,9 +20,13 @@ def _butter_design(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Butterworth sections and their unit-step initial state, designed once per set of
     parameters (every truck chain uses the same few filters); callers copy them."""
+    if order == 2:  # the chains' filters: scipy's numbers without importing scipy.signal
+        sos = design.butter2_lowpass_sos(cutoff_hz, sample_rate_hz)
+        return sos, design.sosfilt_zi(sos)
+    from scipy import signal
+
     sos = signal.butter(order, cutoff_hz, btype="low", fs=sample_rate_hz, output="sos")
-    zi_unit = signal.sosfilt_zi(sos)
-    return sos, zi_unit
+    return sos, signal.sosfilt_zi(sos)
 
 
 class ButterworthLowpass:
@@ -94,6 +99,8 @@ class ButterworthLowpass:
         zi = self._sync_to_array()
         if zi is None:
             zi = self._zi_unit * x[0]
+        from scipy import signal  # the batch path only: step() never loads it
+
         y, self._zi = signal.sosfilt(self.sos, x, zi=zi)
         return np.asarray(y, dtype=float)
 
@@ -128,6 +135,8 @@ class ExponentialSmoother:
             return x.copy()
         y0 = x[0] if self._y is None else self._y
         a = self.alpha
+        from scipy import signal  # the batch path only: step() never loads it
+
         y, _ = signal.lfilter([a], [1.0, a - 1.0], x, zi=[(1.0 - a) * y0])
         self._y = float(y[-1])
         return np.asarray(y, dtype=float)
@@ -145,7 +154,7 @@ class LeakyIntegrator:
     def __init__(self, corner_hz: float, scale_hz: float, sample_rate_hz: float) -> None:
         wc = 2 * np.pi * corner_hz
         wr = 2 * np.pi * scale_hz
-        b, a = signal.bilinear([wr], [1.0, wc], fs=sample_rate_hz)
+        b, a = design.bilinear([wr], [1.0, wc], fs=sample_rate_hz)
         self.b0, self.b1 = float(b[0]), float(b[1])
         self.a1 = float(a[1])
         self._b = np.asarray(b, dtype=float)
@@ -167,6 +176,8 @@ class LeakyIntegrator:
         x = np.asarray(x, dtype=float)
         if x.size == 0:
             return x.copy()
+        from scipy import signal  # the batch path only: step() never loads it
+
         y, zf = signal.lfilter(self._b, self._a, x, zi=[self._z])
         self._z = float(zf[0])
         return np.asarray(y, dtype=float)

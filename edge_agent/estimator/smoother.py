@@ -14,7 +14,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy import signal
 
 
 class RestartingAverage:
@@ -85,6 +84,8 @@ class RestartingAverage:
             k += grow
         if k < n:  # then exponential forgetting with 1/memory
             a = 1.0 / self.memory_n
+            from scipy import signal  # the batch path only: step() never loads it
+
             y, _ = signal.lfilter([a], [1.0, a - 1.0], x[k:], zi=[(1.0 - a) * self._y])
             out[k:] = y
             self._y = float(y[-1])

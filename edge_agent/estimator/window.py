@@ -10,7 +10,6 @@ fed one after the other).
 from __future__ import annotations
 
 import numpy as np
-from scipy import signal
 
 
 class MovingWeightedSum:
@@ -50,6 +49,8 @@ class MovingWeightedSum:
             # zi[k] = sum_i w[k + 1 + i] past[i]: a correlation of the weights with the past
             c = np.correlate(self.weights[1:], past[: self.n - 1], mode="full")
             zi = c[self.n - 2 : 2 * self.n - 3]
+            from scipy import signal  # the batch path only: step() never loads it
+
             y, _ = signal.lfilter(self.weights, [1.0], x, zi=zi)
         else:
             y = self.weights[0] * x

@@ -5,7 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from scipy import signal
+from scipy.signal import windows
 
+from edge_agent.estimator import design
 from edge_agent.estimator.bqmf import BiasedQuadraticMeanFilter, hann_weights
 from edge_agent.estimator.lowpass import ButterworthLowpass, ExponentialSmoother
 from edge_agent.estimator.window import MovingWeightedSum
@@ -143,3 +145,26 @@ def test_xcorr_step_equals_run_and_is_causal() -> None:
     u2[400:] -= 50.0
     again = XcorrCanceller(40, 0.3).run(d2, u2)
     np.testing.assert_array_equal(again[:400], XcorrCanceller(40, 0.3).run(d, u)[:400])
+
+
+def test_the_truck_side_filter_designs_are_scipys_bit_for_bit() -> None:
+    """edge_agent.estimator.design makes scipy.signal's coefficients without importing it
+    (77 MB on the truck); equal to the last bit, so the estimates are unchanged."""
+    for fs in (100.0, 125.0, 200.0, 250.0, 1000.0):
+        for fc in (0.1, 0.5, 1.0, 1.5, 5.0, 7.3, 10.0, 20.0, 45.0):
+            ref = signal.butter(2, fc, btype="low", fs=fs, output="sos")
+            mine = design.butter2_lowpass_sos(fc, fs)
+            assert np.array_equal(ref, mine), (fc, fs)
+            assert np.array_equal(signal.sosfilt_zi(ref), design.sosfilt_zi(mine)), (fc, fs)
+        for corner_hz, scale_hz in ((1.0, 1.5), (0.5, 3.0), (2.0, 0.7)):
+            wc, wr = 2 * np.pi * corner_hz, 2 * np.pi * scale_hz
+            for r, m in zip(
+                signal.bilinear([wr], [1.0, wc], fs=fs),
+                design.bilinear([wr], [1.0, wc], fs=fs),
+                strict=True,
+            ):
+                assert np.array_equal(r, m), (corner_hz, scale_hz, fs)
+    for m in range(0, 300):
+        assert np.array_equal(windows.hann(m, sym=True), design.hann(m)), m
+    with pytest.raises(ValueError, match="half the sample rate"):
+        design.butter2_lowpass_sos(130.0, 250.0)

@@ -64,6 +64,20 @@ def test_the_agent_runtime_loads_nothing_the_truck_does_not_install(code: str) -
     assert _loaded(code, NOT_ON_THE_TRUCK) == []
 
 
+def test_the_agents_estimator_runs_without_scipy_signal() -> None:
+    """scipy.signal is 77 MB resident: the truck builds and steps every chain without it."""
+    code = (
+        "from edge_agent.estimator import make_estimator, METHODS\n"
+        "from edge_agent.runlog import ApplicatorMeta, RunMeta\n"
+        "meta = RunMeta('t', 250.0, 6.0, 900.0, 6.0, ApplicatorMeta('zero_velocity', 0.25))\n"
+        "for m in METHODS:\n"
+        "    e = make_estimator(m, meta)\n"
+        "    for i in range(300):\n"
+        "        e.step(i / 250.0, -700.0, 0.1, 0.0, 0.0)"
+    )
+    assert _loaded(code, ("scipy.signal", "scipy.linalg", "scipy.stats")) == []
+
+
 def test_the_command_list_loads_no_numerics() -> None:
     """``edge-agent --help`` registers every command: none may import numpy or the lab."""
     code = "import edge_agent.cli as cli\ncli._register()"
