@@ -2,8 +2,8 @@
 
     .venv/bin/python bench/agent/bench_agent_footprint.py --seconds 60
 
-1. ``edge-agent --help`` and ``frictionmap --help``: best of 5 wall-clock starts
-   (target: under 0.5 s each);
+1. ``edge-agent --help`` and ``frictionmap --help``: best of 5 starts, wall clock and the
+   child's CPU time (the latter unaffected by other load; target: under 0.5 s each);
 2. the heavy packages a fresh interpreter loads with the agent's runtime and its ``run``
    command (target: none of fastapi, sqlalchemy, psycopg, folium, matplotlib, numba);
 3. ``edge-agent run`` on the simulator in real time with the operator screen and the
@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -28,13 +29,16 @@ HEAVY = ("fastapi", "sqlalchemy", "psycopg", "folium", "matplotlib", "numba", "l
 SCENARIO = ROOT / "frictionlab" / "scenarios" / "cold_weather_ice_patches.toml"
 
 
-def help_time_s(command: str, runs: int = 5) -> float:
-    best = float("inf")
+def help_time_s(command: str, runs: int = 5) -> tuple[float, float]:
+    """Best wall-clock and best CPU (user + system) seconds of ``command --help``."""
+    best, best_cpu = float("inf"), float("inf")
     for _ in range(runs):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), resource.getrusage(resource.RUSAGE_CHILDREN)
         subprocess.run([str(BIN / command), "--help"], check=True, capture_output=True)
+        c1 = resource.getrusage(resource.RUSAGE_CHILDREN)
         best = min(best, time.perf_counter() - t0)
-    return best
+        best_cpu = min(best_cpu, c1.ru_utime - c0.ru_utime + c1.ru_stime - c0.ru_stime)
+    return best, best_cpu
 
 
 def heavy_imports() -> list[str]:
@@ -88,8 +92,9 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=60.0)
     ap.add_argument("--port", type=int, default=8499, help="the operator screen's port")
     args = ap.parse_args()
-    print(f"edge-agent --help   {help_time_s('edge-agent'):.2f} s (best of 5)")
-    print(f"frictionmap --help  {help_time_s('frictionmap'):.2f} s (best of 5)")
+    for command in ("edge-agent", "frictionmap"):
+        wall, cpu = help_time_s(command)
+        print(f"{command + ' --help':20s} {wall:.2f} s wall, {cpu:.2f} s CPU (best of 5)")
     print(f"heavy packages imported by the agent's run path: {heavy_imports() or 'none'}")
     steady, elapsed, samples = agent_rss(args.seconds, args.port)
     print(
