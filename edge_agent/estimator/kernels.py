@@ -7,8 +7,10 @@ same order (no ``fastmath``: no reassociation, no fused multiply-add), so the ba
 output equals the streaming output bit for bit (tests/edge_agent/test_estimator_*).
 
 Compiled eagerly for the types the stages pass (explicit signatures), when this module
-is imported, and cached beside this file (``cache=True``): a truck pays the compile once
-per installation and a fraction of a second per process start, never inside a run.
+is imported, and cached beside this file (``cache=True``): the compile is paid once per
+installation and a fraction of a second per process start, never inside a run. Only the
+batch paths import this module (replay, validation: ``frictionmap[lab]`` installs numba);
+the truck's 250 Hz ``step()`` path never loads numba.
 """
 
 from __future__ import annotations
