@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from edge_agent.commands import fail
+from edge_agent.commands import fail, require_lab
 
 
 def calibrate(
@@ -15,6 +15,7 @@ def calibrate(
     out: Path = typer.Option(..., "--out", help="where to write CAL.json"),
 ) -> None:
     """Fit the truck's calibration (load-cell sign, offset, gain, lateral share, ...)."""
+    require_lab()
     from rich.console import Console
 
     from edge_agent.calibration import CalibrationError, save_calibration

@@ -7,6 +7,7 @@ from pathlib import Path
 import typer
 
 from domain.vocabulary import APPLICATOR_DELAY_S_DEFAULT, CONVENTIONAL_DROP_HEIGHT_M_DEFAULT
+from edge_agent.commands import require_lab
 
 SPEEDS_MPH = (10, 15, 20, 25, 30, 35, 40, 45, 50)
 DEFAULT_OUT = "applicator-coverage"
@@ -31,6 +32,7 @@ def coverage(
     lookahead_margin_m: float = typer.Option(3.0, min=0.0, help="look-ahead switching margin"),
 ) -> None:
     """Available time vs speed and the untreated length of an ice patch, per applicator kind."""
+    require_lab()
     from rich.console import Console
     from rich.table import Table
 

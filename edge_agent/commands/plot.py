@@ -9,7 +9,7 @@ from pathlib import Path
 
 import typer
 
-from edge_agent.commands import fail
+from edge_agent.commands import fail, require_lab
 
 
 def plot(
@@ -19,6 +19,7 @@ def plot(
     end: float | None = typer.Option(None, "--end", help="seconds after the run's start"),
 ) -> None:
     """Plot a run's signals, spectrum and accelerometer-to-force lag into a PNG."""
+    require_lab()
     from edge_agent.runlog import RunLogError
     from frictionlab.plot import plot_run
 

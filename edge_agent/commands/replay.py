@@ -13,7 +13,7 @@ from pathlib import Path
 
 import typer
 
-from edge_agent.commands import fail
+from edge_agent.commands import fail, require_lab
 from edge_agent.estimator.config import METHODS
 
 BYTES_PER_ROW = 42  # a sensors.csv row as the recorder writes it, for the progress estimate
@@ -32,6 +32,7 @@ def replay(
     events.csv: the estimator's decisions sent to the applicator controller (run-log-v1),
     not the controller's distance-scheduled switching.
     """
+    require_lab()
     from rich.console import Console
     from tqdm import tqdm
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import typer
 
-from edge_agent.commands import fail
+from edge_agent.commands import fail, require_lab
 
 
 def simulate(
@@ -30,6 +30,7 @@ def simulate(
     RUN/ gets meta.json, sensors.csv and gps.nmea (friction-log/1), truth.csv and
     truth.json; RUN/calibration/ a labelled calibration run (LABELS.csv).
     """
+    require_lab()
     from edge_agent.runlog import RunLogError
     from frictionlab.sim import ScenarioError, library_names, load_scenario, run_scenario
     from frictionlab.sim.output import CALIBRATION_DIR

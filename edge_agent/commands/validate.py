@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from edge_agent.commands import fail
+from edge_agent.commands import fail, require_lab
 from edge_agent.estimator.config import METHODS
 
 
@@ -21,6 +21,7 @@ def validate(
     ),
 ) -> None:
     """Simulate, calibrate, replay and score every scenario; write the validation report."""
+    require_lab()
     from rich.console import Console
 
     from edge_agent.calibration import CalibrationError

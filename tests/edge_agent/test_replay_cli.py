@@ -141,3 +141,24 @@ def test_bad_calibration_file_and_missing_run(tmp_path: Path) -> None:
         app, ["replay", str(tmp_path / "run"), "--out", str(tmp_path / "o"), "--method", "magic"]
     )
     assert res.exit_code == 2 and "--method" in res.output
+
+
+@pytest.mark.parametrize("command", ["replay", "calibrate", "simulate", "validate", "plot"])
+def test_a_lab_command_on_a_truck_install_names_the_missing_extra(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, command: str
+) -> None:
+    """A truck installs [agent] only: the lab commands say what to install, no traceback."""
+    import edge_agent.commands
+
+    monkeypatch.setattr(edge_agent.commands, "LAB_MODULES", ("numba", "not_installed_lab_mod"))
+    args = {
+        "replay": [str(tmp_path), "--out", str(tmp_path / "o")],
+        "calibrate": [str(tmp_path), "--labels", "L.csv", "--out", "c.json"],
+        "simulate": ["mixed_route", "--out", str(tmp_path / "o")],
+        "validate": ["--out", str(tmp_path / "o")],
+        "plot": [str(tmp_path)],
+    }[command]
+    res = runner.invoke(app, [command, *args])
+    assert res.exit_code == 1, res.output
+    assert "pip install 'frictionmap[lab]' (missing not_installed_lab_mod)" in res.output
+    assert res.exception is None or isinstance(res.exception, SystemExit)
