@@ -22,8 +22,10 @@ from sqlalchemy import Engine, text
 
 from domain.vocabulary import ApplicatorReason
 from edge_agent.applicator import SimulatedApplicator
+from edge_agent.runtime.agent import Mode
 from edge_agent.runtime.build import build_agent
 from edge_agent.runtime.config import load_config
+from edge_agent.runtime.fleet import PACKAGE_REFRESH_S, PackageRefresher, send_route_draft
 from server.db import make_session_factory
 from server.models import Role
 from tests.edge_agent.test_runtime_data import Drive, position
@@ -164,3 +166,51 @@ def test_run_command_bad_config_is_one_clear_line(tmp_path: Path) -> None:
     done = run_command(cfg)
     assert done.returncode == 2
     assert "no-such-run" in done.stderr and "Traceback" not in done.stderr
+
+
+@pytest.mark.slow
+def test_package_refresh_and_route_draft_against_the_fleet_server(
+    tmp_path: Path, engine: Engine, fleet_server: FleetServer
+) -> None:
+    """runtime/fleet.py: a republished route reaches the truck when the (driven) refresh
+    clock says so; a map recording goes to the server as a route draft."""
+    token, route_id = publish_route(fleet_server, engine)
+    drive = Drive(duration_s=6.0)
+    run_dir = drive.write_run(tmp_path / "recorded")
+    cfg = load_config(write_config(tmp_path, run_dir, fleet_server.base_url, token))
+    agent = build_agent(cfg)
+    assert agent.route_status == "version 1 downloaded"
+    now = [0.0]
+    refresher = PackageRefresher(agent, cfg, clock=lambda: now[0])
+    with make_session_factory(engine)() as session:
+        op = Accounts(session, "edge-test").headers(Role.OPERATOR, "refresh-operator")
+    with httpx.Client(base_url=fleet_server.base_url, headers=op, timeout=10) as c:
+        seg = c.post(
+            f"/api/v1/routes/{route_id}/segments",
+            json={"kind": "stop_sign", "start_m": 200.0, "end_m": 220.0},
+        )
+        assert seg.status_code == 201, seg.text
+        assert c.post(f"/api/v1/routes/{route_id}/publish").status_code == 200
+    now[0] = PACKAGE_REFRESH_S - 1.0
+    assert refresher.maybe_refresh() is None  # not due yet
+    now[0] = PACKAGE_REFRESH_S
+    thread = refresher.maybe_refresh()
+    assert thread is not None
+    thread.join(15)
+    assert agent.route_status == "version 2 downloaded"
+    assert agent.zones.package is not None
+    assert [s.kind.value for s in agent.zones.package.routes[0].segments] == [
+        "bridge",
+        "stop_sign",
+    ]
+    assert refresher.maybe_refresh() is None  # the next one is PACKAGE_REFRESH_S away
+
+    assert send_route_draft(agent, cfg) == {"detail": "nothing recorded yet", "sent": False}
+    agent.set_mode(Mode.MAP)
+    for _, lines in drive.nmea():
+        agent.on_nmea(lines)
+    answer = send_route_draft(agent, cfg)
+    assert answer["sent"] is True, answer
+    assert answer["detail"].endswith("sent to the server")
+    assert len(list((cfg.storage.dir / "drafts").glob("route-draft-*.geojson"))) == 1
+    agent.stop()
