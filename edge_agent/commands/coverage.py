@@ -5,22 +5,21 @@ from __future__ import annotations
 from pathlib import Path
 
 import typer
-from rich.console import Console
-from rich.table import Table
 
 from domain.vocabulary import APPLICATOR_DELAY_S_DEFAULT, CONVENTIONAL_DROP_HEIGHT_M_DEFAULT
-from edge_agent.coverage import (
-    CoverageParams,
-    coverage_rows,
-    plot,
-    render_markdown,
-)
+from edge_agent.commands import require_lab
 
 SPEEDS_MPH = (10, 15, 20, 25, 30, 35, 40, 45, 50)
+DEFAULT_OUT = "applicator-coverage"
+"""Not ``coverage``: a folder of that name in the working directory shadows the
+``coverage`` package for every Python started there (numba's import then fails). A name
+with a hyphen is no importable module, so it can shadow none."""
 
 
 def coverage(
-    out: Path = typer.Option(Path("coverage"), "--out", help="directory for coverage.md/.png"),
+    out: Path = typer.Option(
+        Path(DEFAULT_OUT), "--out", help="directory for coverage.md and coverage.png"
+    ),
     wheel_to_applicator_m: float = typer.Option(6.0, min=0.0, help="L, wheel to applicator"),
     detection_delay_s: float = typer.Option(0.15, min=0.0, help="estimator latency"),
     applicator_delay_s: float = typer.Option(
@@ -33,6 +32,12 @@ def coverage(
     lookahead_margin_m: float = typer.Option(3.0, min=0.0, help="look-ahead switching margin"),
 ) -> None:
     """Available time vs speed and the untreated length of an ice patch, per applicator kind."""
+    require_lab()
+    from rich.console import Console
+    from rich.table import Table
+
+    from frictionlab.coverage import CoverageParams, coverage_rows, plot, render_markdown
+
     params = CoverageParams(
         wheel_to_applicator_m=wheel_to_applicator_m,
         detection_delay_s=detection_delay_s,

@@ -1,18 +1,20 @@
-"""``edge-agent replay RUN --out OUT [--calibration CAL.json]`` (run-log-v1.md)."""
+"""``edge-agent replay RUN --out OUT [--calibration CAL.json]`` (run-log-v1.md).
+
+Its ``events.csv`` holds the estimator's decisions, as the spec defines the events: the
+``applicator_on``/``applicator_off`` commands the wheel's friction estimate sends to the
+applicator controller (reason ``friction``), at the sample time they are made. Not the
+truck's applicator switching, which the controller derives from them by distance and
+joins with route segments, look-ahead spots and the operator (``edge-agent run``).
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 import typer
-from rich.console import Console
-from tqdm import tqdm
 
-from edge_agent.calibration import CalibrationError, load_calibration
-from edge_agent.commands import fail
-from edge_agent.estimator import METHODS
-from edge_agent.replay import replay_run
-from edge_agent.runlog import SENSORS_FILE, RunLogError
+from edge_agent.commands import fail, require_lab
+from edge_agent.estimator.config import METHODS
 
 BYTES_PER_ROW = 42  # a sensors.csv row as the recorder writes it, for the progress estimate
 
@@ -25,7 +27,19 @@ def replay(
     ),
     method: str = typer.Option("lms", "--method", help=f"estimator: {', '.join(METHODS)}"),
 ) -> None:
-    """Replay a recorded run through the friction estimator, causally, as on the truck."""
+    """Replay a recorded run through the friction estimator, causally, as on the truck.
+
+    events.csv: the estimator's decisions sent to the applicator controller (run-log-v1),
+    not the controller's distance-scheduled switching.
+    """
+    require_lab()
+    from rich.console import Console
+    from tqdm import tqdm
+
+    from edge_agent.calibration import CalibrationError, load_calibration
+    from edge_agent.runlog import SENSORS_FILE, RunLogError
+    from frictionlab.replay import replay_run
+
     if method not in METHODS:
         raise fail(f"--method must be one of {', '.join(METHODS)}; got {method!r}")
     try:
@@ -41,13 +55,14 @@ def replay(
         raise fail(str(exc)) from None
     except OSError as exc:
         raise fail(f"{exc.filename or out}: {exc.strerror}") from None
-    ons = sum(1 for s in summary.switches if s.on)
+    ons = sum(1 for s in summary.decisions if s.on)
     console = Console(emoji=False, soft_wrap=True)
     if summary.torn_line is not None:
         console.print(f"note: {sensors}:{summary.torn_line}: torn last line dropped")
     console.print(
         f"{summary.samples} samples ({summary.duration_s:.1f} s) -> {out / 'mu.csv'} "
-        f"({summary.mu_rows} rows), {out / 'events.csv'} ({ons} applicator_on); "
+        f"({summary.mu_rows} rows), {out / 'events.csv'} ({ons} applicator_on decisions of "
+        "the estimator); "
         f"{summary.gaps} gaps, accel fallback {summary.accel_fallback_samples} samples; "
         f"{summary.real_time_factor:.0f}x real time",
         highlight=False,

@@ -159,6 +159,13 @@ class NmeaParser:
             self._ref = (EPOCH + dt.timedelta(seconds=time_hint)).replace(tzinfo=None)
         self._last_t: float | None = None
 
+    def hint_time(self, t_s: float) -> None:
+        """The device clock (UTC epoch seconds, from the sensor samples) for dating GGA-only
+        fixes when no ``time_hint`` was given; only the first hint counts, and a date from
+        the receiver (RMC, ZDA) takes over as soon as one arrives."""
+        if self._ref is None:
+            self._ref = (EPOCH + dt.timedelta(seconds=t_s)).replace(tzinfo=None)
+
     # -- input ------------------------------------------------------------------------
     def parse_lines(self, lines: Iterable[str]) -> Iterator[Fix]:
         """Feed every line, then flush: all fixes of a finished input, in order."""

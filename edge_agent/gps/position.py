@@ -27,7 +27,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from edge_agent.gps.geo import angle_diff_deg, bearing_deg, destination, haversine_m
+from edge_agent.gps.geo import angle_diff_deg, bearing_deg, destination, distance_m
 from edge_agent.gps.nmea import Fix
 
 MOTION_MAX_GAP_S = 5.0
@@ -43,7 +43,7 @@ def with_motion(prev: Fix | None, fix: Fix) -> Fix:
         return fix
     if prev is None or not (0.0 < fix.t - prev.t <= MOTION_MAX_GAP_S):
         return fix
-    dist = float(haversine_m(prev.lat, prev.lon, fix.lat, fix.lon))
+    dist = float(distance_m(prev.lat, prev.lon, fix.lat, fix.lon))
     speed = fix.speed_mps if fix.speed_mps is not None else dist / (fix.t - prev.t)
     course = fix.course_deg
     if course is None and dist >= MOTION_MIN_MOVE_M:

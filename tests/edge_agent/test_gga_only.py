@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from edge_agent.gps.nmea import NmeaParser, nmea_checksum, parse_nmea
-from edge_agent.replay import replay_run
 from edge_agent.runlog import iter_fixes, open_run
-from edge_agent.sim import simulate
+from frictionlab.replay import replay_run
+from frictionlab.sim import simulate
 from tests.edge_agent.conftest import NMEA_DATA, make_scenario
 
 MIDNIGHT = dt.datetime(2019, 4, 8, tzinfo=dt.UTC).timestamp()
@@ -112,7 +112,7 @@ def test_gga_only_fixes_get_speed_and_course_from_the_fix_before() -> None:
     """20 m/s due east, GGA only: the dead reckoner moves the wheel on between fixes (it
     held it before, up to 20 m behind), and a stop gives no course."""
     from edge_agent.gps import DeadReckoner, FixTrack
-    from edge_agent.gps.geo import haversine_m
+    from edge_agent.gps.geo import distance_m
     from edge_agent.gps.nmea import Fix
 
     lon_per_m = 1.0 / (111_320.0 * np.cos(np.radians(45.0)))
@@ -125,7 +125,7 @@ def test_gga_only_fixes_get_speed_and_course_from_the_fix_before() -> None:
     assert dr.last_fix.course_deg == pytest.approx(90.0, abs=0.1)
     p = dr.at(104.5)
     assert p is not None
-    ahead = float(haversine_m(45.0, fixes[-1].lon, p.lat, p.lon))
+    ahead = float(distance_m(45.0, fixes[-1].lon, p.lat, p.lon))
     assert ahead == pytest.approx(10.0, rel=0.02)
     track = FixTrack(fixes)
     q = track.at(105.5)  # past the last fix: extrapolated along the derived course
@@ -133,3 +133,16 @@ def test_gga_only_fixes_get_speed_and_course_from_the_fix_before() -> None:
     standing = [Fix(t=200.0 + k, lat=45.0 + 1e-6 * (k % 2), lon=-93.0) for k in range(3)]
     still = FixTrack(standing).fixes[-1]
     assert still.course_deg is None and still.speed_mps is not None and still.speed_mps < 0.2
+
+
+def test_a_live_parser_dates_gga_only_fixes_from_the_device_clock() -> None:
+    """The agent has no run log to read a clock from: it hands the parser the sensor
+    samples' device time, and GGA-only fixes get dates across midnight."""
+    parser = NmeaParser()
+    assert parser.feed(_restamp(GGA, 86_397)) == []  # no date yet: held, not dropped
+    parser.hint_time(MIDNIGHT - 2.0)
+    parser.hint_time(MIDNIGHT + 3600.0)  # only the first hint counts
+    fixes = [f for k in range(1, 6) for f in parser.feed(_restamp(GGA, 86_397 + k))]
+    fixes += parser.flush()
+    assert parser.stats.undated == 0 and parser.stats.out_of_order == 0
+    np.testing.assert_allclose([f.t - MIDNIGHT for f in fixes], [-3, -2, -1, 0, 1, 2], atol=1e-6)

@@ -13,13 +13,13 @@ import numpy as np
 import pytest
 
 from edge_agent.gps import NmeaParser
+from edge_agent.gps.nmea import nmea_checksum
 from edge_agent.runtime.sources import (
     FileGpsSource,
     ReplaySource,
     SerialGpsSource,
     SerialSensorSource,
     encode_sensor_line,
-    nmea_checksum,
     parse_sensor_line,
 )
 from tests.edge_agent.test_runtime_data import RATE_HZ, T0, Drive, nmea_pair
@@ -44,7 +44,7 @@ def test_sensor_line_round_trip_and_errors() -> None:
     assert math.isnan(values[2])
     assert parse_sensor_line(line.replace("*", "*0")[:-3] + "00") == "bad checksum"
     assert parse_sensor_line("hello") == "not a $FWS line"
-    assert "6 fields" in str(parse_sensor_line(f"$FWS,1,2*{nmea_checksum('FWS,1,2')}"))
+    assert "6 fields" in str(parse_sensor_line(f"$FWS,1,2*{nmea_checksum('FWS,1,2'):02X}"))
 
 
 def test_sensor_board_over_a_pty(pty_pair: tuple[int, str]) -> None:
@@ -67,6 +67,29 @@ def test_sensor_board_over_a_pty(pty_pair: tuple[int, str]) -> None:
     assert steps == [1, 1, 1, 1, 1, 2, 1, 1]  # the counter's time base, the gap kept
     assert got[0].force_lat_n == -700.0 - 65530
     assert (source.stats.bad_checksum, source.stats.dropped) == (1, 1)
+    source.close()
+
+
+def test_a_late_burst_from_the_board_keeps_the_sample_times_one_period_apart(
+    pty_pair: tuple[int, str],
+) -> None:
+    """A loaded machine reads 0.4 s of samples at once: the counter's times run ahead of
+    the wall clock and the source re-anchors; the times must still advance by the sample
+    period (the run log keeps milliseconds and needs them increasing)."""
+    master, name = pty_pair
+    source = SerialSensorSource(name, rate_hz=RATE_HZ, clock=lambda: T0)  # the clock stands
+    os.write(
+        master, "".join(encode_sensor_line(k, -700.0, 0.1, 0.0, 0.0) for k in range(100)).encode()
+    )
+    got: list = []
+    for _ in range(200):
+        got += source.read()
+        if len(got) >= 100:
+            break
+    assert len(got) == 100
+    t = np.array([s.t for s in got])
+    assert np.diff(t).min() == pytest.approx(1.0 / RATE_HZ, abs=1e-6)  # float64 at 1.8e9 s
+    assert (np.diff(np.round(t * 1000.0)) > 0).all()  # as sensors.csv writes them
     source.close()
 
 

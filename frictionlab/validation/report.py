@@ -1,10 +1,10 @@
 """``edge-agent validate``: the scenario library through every estimator, as a report.
 
-For each scenario of :func:`edge_agent.sim.scenario_library` the simulator makes the
+For each scenario of :func:`frictionlab.sim.scenario_library` the simulator makes the
 run and, for the same truck, a labelled calibration run; ``calibrate`` fits the
 calibration from the labelled run only, and ``replay`` runs every method over the
 scenario run with it. The outputs are scored against the simulator's truth
-(:mod:`edge_agent.validation.metrics`) and written as ``report.md`` with PNG figures
+(:mod:`frictionlab.validation.metrics`) and written as ``report.md`` with PNG figures
 in the style of the report's Figures 2.13-2.18, 2.22 and 3.5.
 """
 
@@ -19,17 +19,18 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from domain.units import MPS_PER_MPH
 from domain.vocabulary import MU_THRESHOLD_DEFAULT
-from edge_agent.calibration import Calibration, calibrate_run
-from edge_agent.estimator import METHODS, Switch
-from edge_agent.replay import replay_run
-from edge_agent.validation.metrics import Score, Truth, score
+from edge_agent.calibration import Calibration
+from edge_agent.estimator import METHODS, Decision
+from frictionlab.fitting import calibrate_run
+from frictionlab.replay import replay_run
+from frictionlab.validation.metrics import Score, Truth, score
 
 if TYPE_CHECKING:
-    from edge_agent.sim import Scenario
+    from frictionlab.sim import Scenario
 
-MPH = 0.44704
-SPEED_BAND_MPS = (20 * MPH - 0.5, 40 * MPH + 0.5)
+SPEED_BAND_MPS = (20 * MPS_PER_MPH - 0.5, 40 * MPS_PER_MPH + 0.5)
 """Onsets counted for the latency targets: 20-40 mph (with half a m/s of slack)."""
 
 COLORS = {"lms": "tab:blue", "xcorr": "tab:orange", "bqmf": "tab:green", "lowpass": "tab:red"}
@@ -43,7 +44,7 @@ class MethodResult:
     t: np.ndarray
     mu: np.ndarray
     accel_fallback_s: float
-    switches: list[Switch] = field(default_factory=list)
+    decisions: list[Decision] = field(default_factory=list)
     duration_s: float = 0.0
     cpu_s: float = 0.0
 
@@ -87,8 +88,8 @@ def run_scenario(
 ) -> ScenarioResult:
     """Simulate, calibrate from the labelled run, replay every method, score."""
     from edge_agent.runlog import open_run
-    from edge_agent.sim import simulate, simulate_calibration
-    from edge_agent.sim.output import LABELS_FILE, TRUTH_FILE
+    from frictionlab.sim import simulate, simulate_calibration
+    from frictionlab.sim.output import LABELS_FILE, TRUTH_FILE
 
     simulate(scenario, work / "run")
     simulate_calibration(scenario, work / "cal")
@@ -112,7 +113,7 @@ def run_scenario(
             ]
         )
         t, mu = read_mu(out / "mu.csv")
-        sc_m = score(truth, t, mu, summary.switches, MU_THRESHOLD_DEFAULT)
+        sc_m = score(truth, t, mu, summary.decisions, MU_THRESHOLD_DEFAULT)
         res.methods[m] = MethodResult(
             method=m,
             score=sc_m,
@@ -120,7 +121,7 @@ def run_scenario(
             t=t,
             mu=mu,
             accel_fallback_s=summary.accel_fallback_samples / rate_hz,
-            switches=summary.switches,
+            decisions=summary.decisions,
             duration_s=summary.duration_s,
             cpu_s=cpu_s,
         )
@@ -187,9 +188,9 @@ def plot_scenario(res: ScenarioResult, png: Path) -> None:
 
 
 def _on_signal(r: MethodResult, t: np.ndarray) -> np.ndarray:
-    """The applicator command (0/1) at times t from the switches."""
+    """The applicator command (0/1) at times t from the decisions."""
     on = np.zeros(t.size)
-    for sw in r.switches:
+    for sw in r.decisions:
         k = int(np.searchsorted(t, sw.t))
         on[k:] = 1.0 if sw.on else 0.0
     return on
@@ -213,13 +214,13 @@ def plot_onset(res: ScenarioResult, png: Path) -> bool:
     for m, r in res.methods.items():
         s = (r.t > t0 - 1.0) & (r.t < t0 + 1.5)
         ax.plot(r.t[s] - t0, r.mu[s], color=COLORS.get(m), lw=1.0, label=m)
-        for sw in r.switches:
+        for sw in r.decisions:
             if sw.on and t0 - 1.0 < sw.t < t0 + 1.5:
                 ax.axvline(sw.t - t0, color=COLORS.get(m), ls="--", lw=0.8)
     ax.axhline(MU_THRESHOLD_DEFAULT, color="k", ls=":", lw=0.8)
     ax.set_xlabel("time from true mu < 0.4 at the wheel [s] (dashed: applicator_on)")
     ax.set_ylabel("mu")
-    ax.set_title(f"{res.name}: first onset at {p.speed_mps / MPH:.0f} mph", fontsize=10)
+    ax.set_title(f"{res.name}: first onset at {p.speed_mps / MPS_PER_MPH:.0f} mph", fontsize=10)
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(png, dpi=90)
@@ -408,7 +409,7 @@ def render_markdown(
         "labelled run (`edge-agent calibrate`), then every estimator replays the scenario "
         "run causally (`edge-agent replay --calibration`). Latency is `applicator_on` minus "
         "the moment the true mu at the wheel crosses below 0.4; see "
-        "`edge_agent/validation/metrics.py` for the exact definitions.",
+        "`frictionlab/validation/metrics.py` for the exact definitions.",
         "",
         "## Targets (default estimator `lms`)",
         "",
@@ -479,7 +480,7 @@ def validate(
     heldout: bool = True,
 ) -> list[ScenarioResult]:
     """Run the scenarios, write ``out_dir/report.md`` and its PNGs; return the results."""
-    from edge_agent.sim import load_scenario
+    from frictionlab.sim import load_scenario
 
     out_dir.mkdir(parents=True, exist_ok=True)
     results: list[ScenarioResult] = []
