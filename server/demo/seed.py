@@ -19,6 +19,7 @@ from server.models.users import Role
 from server.schemas.routes import LineString, RouteCreate, SegmentIn
 from server.schemas.trucks import TruckCreate
 from server.schemas.users import UserCreate
+from server.services import route_publish
 from server.services import routes as route_service
 from server.services import trucks as truck_service
 from server.services import users as user_service
@@ -88,6 +89,7 @@ def _ensure_route(session: Session, route: DemoRoute, truck_db_id: int) -> None:
                 params={"note": mark.note} if mark.note else {},
             ),
         )
+    route_publish.publish(session, created.id, "demo seed")
 
 
 def seed_demo(session: Session, routes: tuple[DemoRoute, ...] = ROUTES) -> list[SeededTruck]:

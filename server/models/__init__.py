@@ -1,6 +1,11 @@
 """SQLAlchemy models (tables). API schemas live in ``server.schemas``, apart from these."""
 
-from server.models import road_pieces, route_packages, slippery_spots  # noqa: F401  (issue 6)
+from server.models import (  # noqa: F401  (tables for the metadata)
+    road_pieces,
+    route_packages,
+    route_publications,
+    slippery_spots,
+)
 from server.models.base import Base
 from server.models.events import ApplicatorEvent, ApplicatorEventKind
 from server.models.observations import Observation

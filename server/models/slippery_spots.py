@@ -15,11 +15,12 @@ from sqlalchemy import (
     Index,
     Integer,
     String,
+    Text,
 )
 from sqlalchemy.orm import Mapped, mapped_column
 
 from domain.vocabulary import TreatmentStatus
-from server.models._columns import one_of
+from server.models._columns import one_of, utc_now_column
 from server.models.base import Base
 
 
@@ -65,3 +66,20 @@ class RunHourStat(Base):
     distance_m: Mapped[float] = mapped_column(Float)
     low_m: Mapped[float] = mapped_column(Float, doc="length of slippery spots starting this hour")
     low_treated_m: Mapped[float] = mapped_column(Float)
+
+
+class SpotAcknowledgement(Base):
+    """A supervisor saw a slippery spot and said so (who, when, a note).
+
+    Keyed by the spot's run and start time, not its id: map refresh rebuilds a run's
+    spots (new ids) as more of the run arrives, and the acknowledgement must survive."""
+
+    __tablename__ = "spot_acknowledgements"
+
+    run_id: Mapped[int] = mapped_column(
+        BigInteger, ForeignKey("runs.id", ondelete="CASCADE"), primary_key=True
+    )
+    spot_t_start: Mapped[datetime] = mapped_column(DateTime(timezone=True), primary_key=True)
+    acknowledged_by: Mapped[str] = mapped_column(String(64))
+    acknowledged_at: Mapped[datetime] = utc_now_column()
+    note: Mapped[str] = mapped_column(Text, server_default="")

@@ -20,7 +20,8 @@ router = APIRouter(prefix="/api/v1/routes", tags=["routes"])
     status_code=status.HTTP_201_CREATED,
     summary="A truck sends a route recorded in map-creation mode (truck token only)",
     description="The track becomes a route with automatic curve/grade segments, assigned to "
-    "the truck; each tapped mark (stop sign, bridge, …) a manual segment around it.",
+    "the truck; each tapped mark (stop sign, bridge, …) a manual segment around it. The "
+    "route is unpublished: no truck gets it until an operator publishes it.",
     responses=problem_responses(401, 403, 422),
 )
 def post_route_draft(draft: RouteDraft, truck_id: CurrentTruckId, session: SessionDep) -> RouteOut:

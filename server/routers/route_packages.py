@@ -38,6 +38,8 @@ IfNoneMatch = Annotated[str | None, Header(description="the ETag of the package 
     "/mine",
     response_model=RoutePackage,
     summary="The calling truck's route package (truck token); 304 when unchanged",
+    description="Only published route versions; the request is recorded as this truck "
+    "having fetched them (the editor lists which trucks have a version).",
     responses={**_RESPONSES, **problem_responses(401, 403, 422)},
 )
 def get_own_package(
@@ -48,6 +50,7 @@ def get_own_package(
     if_none_match: IfNoneMatch = None,
 ) -> Response:
     pkg = route_package.route_package(session, truck_id, settings.mu_threshold)
+    route_package.fetched(session, truck_id, pkg)
     return _answer(pkg, if_none_match)
 
 

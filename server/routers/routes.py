@@ -10,8 +10,8 @@ from fastapi import APIRouter, Response, status
 from server.auth import Editor, Reader
 from server.deps import SessionDep, SettingsDep
 from server.errors import problem_responses
+from server.routers.maps import Fresh
 from server.schemas.routes import (
-    PackageVersion,
     PublishOut,
     RouteCreate,
     RouteFromRun,
@@ -108,19 +108,16 @@ def assign_trucks(route_id: int, data: TruckAssignment, _: Editor, session: Sess
 @router.post(
     "/{route_id}/publish",
     response_model=PublishOut,
-    summary="Build the route packages of the route's trucks now; their versions",
-    description="Packages are versioned by content anyway (an edit makes a new version on "
-    "the next download); publishing builds them at once so the editor can show the version.",
+    summary="Publish the route's working copy to its trucks; their package versions",
+    description="Route packages carry only published versions: saving segments changes the "
+    "working copy, and the trucks get it when it is published here. Publishing a copy "
+    "that equals the last version makes no new version (`changed: false`).",
     responses=problem_responses(401, 403, 404, 422),
 )
-def publish(route_id: int, _: Editor, session: SessionDep, settings: SettingsDep) -> PublishOut:
-    route = service.get_route(session, route_id)
-    trucks = []
-    for truck_id in route.truck_ids:
-        pkg = route_package.route_package(session, truck_id, settings.mu_threshold)
-        trucks.append(PackageVersion(truck_id=truck_id, version=pkg.version, etag=pkg.etag))
-    version = max((t.version for t in trucks), default=None)
-    return PublishOut(route_id=route_id, version=version, trucks=trucks)
+def publish(
+    route_id: int, who: Editor, __: Fresh, session: SessionDep, settings: SettingsDep
+) -> PublishOut:
+    return route_package.publish_route(session, route_id, who.name, settings.mu_threshold)
 
 
 @router.get(

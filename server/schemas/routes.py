@@ -145,6 +145,33 @@ class SegmentOut(BaseModel):
     updated_at: datetime
 
 
+class TruckFetch(BaseModel):
+    truck_id: int
+    truck_name: str
+    first_fetched_at: datetime = Field(description="when the truck first got this version")
+    last_fetched_at: datetime = Field(description="its latest package request with it")
+
+
+class Publication(BaseModel):
+    """A published version of a route: what the trucks get."""
+
+    version: int = Field(description="the route's own version, 1 for its first publication")
+    published_at: datetime
+    published_by: str = Field(description="the user who published it")
+    fetched_by: list[TruckFetch] = Field(description="trucks whose package held it")
+
+
+class RouteChange(BaseModel):
+    """One difference between the working copy and the last published version."""
+
+    change: Literal["unpublished", "renamed", "line", "added", "changed", "removed"]
+    segment_id: int | None = None
+    kind: SegmentKind | None = None
+    start_m: float | None = Field(default=None, description="the segment as it is now")
+    end_m: float | None = None
+    detail: str = ""
+
+
 class RouteOut(BaseModel):
     id: int
     name: str
@@ -158,6 +185,12 @@ class RouteOut(BaseModel):
         description="highest route-package version among its trucks (None: no truck yet)"
     )
     segments: list[SegmentOut]
+    published: Publication | None = Field(
+        default=None, description="the version trucks get (None: never published)"
+    )
+    unpublished_changes: list[RouteChange] = Field(
+        default_factory=list, description="what publishing now would change for the trucks"
+    )
     created_at: datetime
     updated_at: datetime
 
@@ -169,6 +202,9 @@ class RouteSummary(BaseModel):
     length_m: float
     segment_count: int
     truck_ids: list[int]
+    published_version: int | None = Field(
+        default=None, description="the version trucks get (None: never published, a draft)"
+    )
     updated_at: datetime
 
 
@@ -186,6 +222,8 @@ class PublishOut(BaseModel):
     route_id: int
     version: int | None = Field(description="highest package version among its trucks")
     trucks: list[PackageVersion]
+    published: Publication = Field(description="the route version the trucks now get")
+    changed: bool = Field(description="False: the working copy equalled the last version")
 
 
 class PackageSegment(BaseModel):
@@ -202,7 +240,9 @@ class PackageRoute(BaseModel):
     id: int
     name: str
     length_m: float
-    updated_at: datetime
+    updated_at: datetime = Field(description="when this version was published")
+    version: int = Field(default=1, description="the route's published version")
+    published_by: str = ""
     geometry: LineString = Field(description="the route line (z = altitude, 0 when unknown)")
     segments: list[PackageSegment] = Field(description="enabled treatment segments only")
 

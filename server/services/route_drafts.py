@@ -3,7 +3,9 @@
 The recorded track becomes a route with automatic curve and grade segments (as a route
 from a run), and each tapped mark becomes a manual segment around where it was tapped:
 ``MARK_BEFORE_M`` before it (treatment ahead of a stop sign, a bridge's approach) to
-``MARK_AFTER_M`` after it. The operator adjusts them in the route editor.
+``MARK_AFTER_M`` after it. The route is assigned to the truck but never published:
+it arrives in the route editor as a draft for review, and reaches trucks only when an
+operator publishes it (``route_publish``).
 """
 
 from __future__ import annotations

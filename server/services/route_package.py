@@ -1,5 +1,6 @@
-"""A truck's route package: its routes, their enabled treatment segments and the fleet's
-recent slippery spots on them, with a version that grows whenever the content changes.
+"""A truck's route package: the published version of its routes, their enabled treatment
+segments and the fleet's recent slippery spots on them, with a version that grows
+whenever the content changes (a publication, a new spot; never a mere save in the editor).
 
 The version and ETag are kept in ``route_package_versions``: the content (everything but
 the generation time) is hashed; a different hash than the one last served makes the next
@@ -22,8 +23,12 @@ from server.schemas.routes import (
     PackageRoute,
     PackageSegment,
     PackageSpot,
+    PackageVersion,
+    PublishOut,
     RoutePackage,
 )
+from server.services import route_publish
+from server.services import routes as route_service
 from server.services.map_refresh import SNAP_TOLERANCE_M
 from server.services.routes import RouteLine
 
@@ -48,45 +53,34 @@ def truck_route_ids(session: Session, truck_id: int) -> list[int]:
 def _routes(
     session: Session, route_ids: list[int]
 ) -> tuple[list[PackageRoute], dict[int, RouteLine]]:
-    rows = session.execute(
-        text(
-            "SELECT id, name, updated_at, ST_AsGeoJSON(geom, 8) AS gj FROM routes "
-            "WHERE id = ANY(:ids) ORDER BY id"
-        ),
-        {"ids": route_ids},
-    ).all()
-    segs = session.execute(
-        text(
-            "SELECT id, route_id, kind, source, start_m, end_m, params, "
-            "ST_AsGeoJSON(geom, 8) AS gj FROM treatment_segments "
-            "WHERE route_id = ANY(:ids) AND enabled ORDER BY route_id, start_m, id"
-        ),
-        {"ids": route_ids},
-    ).all()
+    """The published version of each route (a route never published is left out), with
+    its enabled segments: the working copy never reaches a truck."""
     lines: dict[int, RouteLine] = {}
     out = []
-    for r in rows:
-        coords = json.loads(r.gj)["coordinates"]
-        lines[r.id] = RouteLine(coords)
+    for route_id, pub in sorted(route_publish.latest_of(session, route_ids).items()):
+        c = pub.content
+        lines[route_id] = RouteLine(c["coordinates"])
         out.append(
             PackageRoute(
-                id=r.id,
-                name=r.name,
-                length_m=round(lines[r.id].length_m, 2),
-                updated_at=r.updated_at,
-                geometry=LineString(coordinates=coords),
+                id=route_id,
+                name=c["name"],
+                length_m=round(lines[route_id].length_m, 2),
+                updated_at=pub.published_at,
+                version=pub.version,
+                published_by=pub.published_by,
+                geometry=LineString(coordinates=c["coordinates"]),
                 segments=[
                     PackageSegment(
-                        id=s.id,
-                        kind=s.kind,
-                        source=s.source,
-                        start_m=s.start_m,
-                        end_m=s.end_m,
-                        params=s.params,
-                        geometry=LineString(coordinates=json.loads(s.gj)["coordinates"]),
+                        id=s["id"],
+                        kind=s["kind"],
+                        source=s["source"],
+                        start_m=s["start_m"],
+                        end_m=s["end_m"],
+                        params=s["params"],
+                        geometry=LineString(coordinates=s["coordinates"]),
                     )
-                    for s in segs
-                    if s.route_id == r.id
+                    for s in c["segments"]
+                    if s["enabled"]
                 ],
             )
         )
@@ -152,6 +146,11 @@ def _version(session: Session, truck_id: int, digest: str) -> int:
     return version
 
 
+def fetched(session: Session, truck_id: int, pkg: RoutePackage) -> None:
+    """Record that the truck itself got (or confirmed by ETag) this package's routes."""
+    route_publish.record_fetch(session, truck_id, {r.id: r.version for r in pkg.routes})
+
+
 def etag_of(truck_id: int, version: int, digest: str) -> str:
     return f'"rp-{truck_id}-{version}-{digest[:16]}"'
 
@@ -194,4 +193,21 @@ def route_package(
         spots_since=since,
         routes=routes,
         slippery_spots=spots,
+    )
+
+
+def publish_route(session: Session, route_id: int, by: str, threshold: float) -> PublishOut:
+    """Publish the route's working copy and build its trucks' packages at once, so the
+    editor can show their versions."""
+    last, changed = route_publish.publish(session, route_id, by)
+    trucks = []
+    for truck_id in route_service.get_route(session, route_id).truck_ids:
+        pkg = route_package(session, truck_id, threshold)
+        trucks.append(PackageVersion(truck_id=truck_id, version=pkg.version, etag=pkg.etag))
+    return PublishOut(
+        route_id=route_id,
+        version=max((t.version for t in trucks), default=None),
+        trucks=trucks,
+        published=route_publish.publication(session, route_id, last),
+        changed=changed,
     )

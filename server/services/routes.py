@@ -34,7 +34,7 @@ from server.schemas.routes import (
     SegmentOut,
     SegmentPatch,
 )
-from server.services import map_refresh
+from server.services import map_refresh, route_publish
 from server.services.road_pieces import cut_into_pieces, line_length_m, sub_line
 from server.services.route_geometry import (
     AutoSegment,
@@ -170,6 +170,7 @@ def get_route(session: Session, route_id: int) -> RouteOut:
         text("SELECT max(version) FROM route_package_versions WHERE truck_id = ANY(:t)"),
         {"t": trucks},
     ).scalar_one()
+    published, changes = route_publish.state(session, route_id)
     return RouteOut(
         id=row.id,
         name=row.name,
@@ -181,6 +182,8 @@ def get_route(session: Session, route_id: int) -> RouteOut:
         truck_ids=trucks,
         package_version=version,
         segments=list_segments(session, route_id),
+        published=published,
+        unpublished_changes=changes,
         created_at=row.created_at,
         updated_at=row.updated_at,
     )
@@ -190,7 +193,8 @@ def list_routes(session: Session) -> RoutePage:
     rows = session.execute(
         text(
             "SELECT r.id, r.name, r.description, r.updated_at, ST_AsGeoJSON(r.geom, 8) AS gj, "
-            "(SELECT count(*) FROM treatment_segments s WHERE s.route_id = r.id) AS n "
+            "(SELECT count(*) FROM treatment_segments s WHERE s.route_id = r.id) AS n, "
+            "(SELECT max(version) FROM route_publications p WHERE p.route_id = r.id) AS v "
             "FROM routes r ORDER BY r.name"
         )
     ).all()
@@ -202,6 +206,7 @@ def list_routes(session: Session) -> RoutePage:
             length_m=round(line_length_m(json.loads(r.gj)["coordinates"]), 2),
             segment_count=r.n,
             truck_ids=_truck_ids(session, r.id),
+            published_version=r.v,
             updated_at=r.updated_at,
         )
         for r in rows

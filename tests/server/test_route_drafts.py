@@ -71,6 +71,15 @@ def test_truck_draft_becomes_a_route_with_auto_curve_and_marks(
     assert abs(stop["end_m"] - stop["start_m"] - 30) < 1  # 30 m before the stop, none after
     bridge = next(s for s in route["segments"] if s["kind"] == "bridge")
     assert abs(bridge["start_m"] - (200 - 30)) < 3 and abs(bridge["end_m"] - (200 + 10)) < 3
+    # a draft arrives for review: unpublished, and not in the truck's package
+    assert route["published"] is None
+    assert [c["change"] for c in route["unpublished_changes"]] == ["unpublished"]
+    pkg = client.get(
+        "/api/v1/routes/packages/mine", headers={"Authorization": f"Bearer {token}"}
+    ).json()
+    assert pkg["routes"] == []
+    listed = client.get("/api/v1/routes", headers=accounts.headers(Role.OPERATOR)).json()
+    assert [r["published_version"] for r in listed["items"]] == [None]
 
 
 def test_only_trucks_send_drafts_and_bad_marks_are_named(

@@ -40,6 +40,7 @@ def _setup(client: TestClient, accounts: Accounts) -> dict:
         RunPlan(datetime.now(UTC) - timedelta(hours=2), [(ICE[0], ICE[1], 0.2)], seed=7),
         "ice",
     )
+    assert client.post(f"/api/v1/routes/{rid}/publish", headers=op).status_code == 200
     return {"route": route, "segments": segs}
 
 
@@ -63,35 +64,78 @@ def test_package_has_enabled_segments_and_the_fleets_spots_on_the_route(
     assert other["routes"] == [] and other["slippery_spots"] == []
 
 
-def test_etag_gives_304_until_an_edit_makes_a_new_version(
+def test_etag_gives_304_until_a_publication_makes_a_new_version(
     client: TestClient, accounts: Accounts
 ) -> None:
     data = _setup(client, accounts)
     truck = accounts.headers(Role.TRUCK, "plow-1")
+    op = accounts.headers(Role.OPERATOR)
     first = client.get(MINE, headers=truck)
     etag = first.headers["etag"]
     again = client.get(MINE, headers={**truck, "If-None-Match": etag})
     assert again.status_code == 304 and again.content == b"" and again.headers["etag"] == etag
-    # an operator edits a segment: the next download is a new version
+    # an operator saves a segment edit: the working copy changes, the package does not
     rid, seg = data["route"]["id"], data["segments"][1]
     r = client.patch(
-        f"/api/v1/routes/{rid}/segments/{seg['id']}",
-        json={"enabled": True},
-        headers=accounts.headers(Role.OPERATOR),
+        f"/api/v1/routes/{rid}/segments/{seg['id']}", json={"enabled": True}, headers=op
     )
     assert r.status_code == 200
+    saved = client.get(MINE, headers={**truck, "If-None-Match": etag})
+    assert saved.status_code == 304
+    route = client.get(f"/api/v1/routes/{rid}", headers=op).json()
+    (change,) = route["unpublished_changes"]
+    assert change["change"] == "changed" and change["kind"] == "bridge"
+    assert change["segment_id"] == seg["id"] and "now used" in change["detail"]
+    # publishing makes the next version, which the truck then gets
+    published = client.post(f"/api/v1/routes/{rid}/publish", headers=op).json()
+    assert published["changed"] is True and published["published"]["version"] == 2
+    assert published["published"]["published_by"] == "operator-user"
+    assert published["version"] == 2
     changed = client.get(MINE, headers={**truck, "If-None-Match": etag})
     assert changed.status_code == 200
     assert changed.json()["version"] == 2 and changed.headers["etag"] != etag
-    assert [s["kind"] for s in changed.json()["routes"][0]["segments"]] == ["stop_sign", "bridge"]
+    (pkg_route,) = changed.json()["routes"]
+    assert pkg_route["version"] == 2
+    assert [s["kind"] for s in pkg_route["segments"]] == ["stop_sign", "bridge"]
     stable = client.get(MINE, headers={**truck, "If-None-Match": changed.headers["etag"]})
     assert stable.status_code == 304
-    published = client.post(
-        f"/api/v1/routes/{rid}/publish", headers=accounts.headers(Role.OPERATOR)
-    )
-    assert published.json()["version"] == 2
-    route = client.get(f"/api/v1/routes/{rid}", headers=accounts.headers(Role.OPERATOR)).json()
-    assert route["package_version"] == 2
+    route = client.get(f"/api/v1/routes/{rid}", headers=op).json()
+    assert route["package_version"] == 2 and route["unpublished_changes"] == []
+    # the truck's request is recorded: the editor can say who has version 2
+    (fetch,) = route["published"]["fetched_by"]
+    assert fetch["truck_name"] == "plow-1" and fetch["truck_id"] == accounts.truck_ids["plow-1"]
+    # publishing an unchanged copy makes no new version
+    again_pub = client.post(f"/api/v1/routes/{rid}/publish", headers=op).json()
+    assert again_pub["changed"] is False and again_pub["published"]["version"] == 2
+
+
+def test_unpublished_changes_name_what_differs(client: TestClient, accounts: Accounts) -> None:
+    data = _setup(client, accounts)
+    rid = data["route"]["id"]
+    op = accounts.headers(Role.OPERATOR)
+    stop, bridge = data["segments"]
+    client.delete(f"/api/v1/routes/{rid}/segments/{stop['id']}", headers=op)
+    added = client.post(
+        f"/api/v1/routes/{rid}/segments",
+        json={"kind": "intersection", "start_m": 300, "end_m": 330},
+        headers=op,
+    ).json()
+    client.patch(f"/api/v1/routes/{rid}/segments/{bridge['id']}", json={"start_m": 590}, headers=op)
+    client.patch(f"/api/v1/routes/{rid}", json={"name": "north (new)"}, headers=op)
+    route = client.get(f"/api/v1/routes/{rid}", headers=op).json()
+    got = {(c["change"], c["segment_id"]) for c in route["unpublished_changes"]}
+    assert got == {
+        ("renamed", None),
+        ("added", added["id"]),
+        ("changed", bridge["id"]),
+        ("removed", stop["id"]),
+    }
+    moved = next(c for c in route["unpublished_changes"] if c["change"] == "changed")
+    assert "moved from 600-680 m" in moved["detail"]
+    # the truck still has the published version: old name, the stop sign
+    pkg = client.get(MINE, headers=accounts.headers(Role.TRUCK, "plow-1")).json()
+    assert pkg["routes"][0]["name"] == "north"
+    assert [s["kind"] for s in pkg["routes"][0]["segments"]] == ["stop_sign"]
 
 
 def test_who_may_read_packages(client: TestClient, accounts: Accounts) -> None:
