@@ -88,6 +88,27 @@ function segLabel(seg) {
   return `${KIND_LABELS[seg.kind] ?? seg.kind}${extra}`;
 }
 
+/** Point marks get an icon at the marked point, readable at whole-route zoom. */
+const POINT_KINDS = new Set(["stop_sign", "traffic_light", "bridge", "intersection"]);
+const MARK_SVG = {
+  stop_sign: '<svg viewBox="0 0 24 24" width="26" height="26"><polygon points="7,1 17,1 23,7 23,17 17,23 7,23 1,17 1,7" fill="#c8102e" stroke="#fff" stroke-width="1.6"/><text x="12" y="15.2" font-size="6.4" font-weight="700" text-anchor="middle" fill="#fff" font-family="sans-serif">STOP</text></svg>',
+  traffic_light: '<svg viewBox="0 0 24 24" width="26" height="26"><rect x="6" y="1" width="12" height="22" rx="3" fill="#222" stroke="#fff" stroke-width="1.4"/><circle cx="12" cy="6" r="2.4" fill="#e53935"/><circle cx="12" cy="12" r="2.4" fill="#fdd835"/><circle cx="12" cy="18" r="2.4" fill="#43a047"/></svg>',
+  bridge: '<svg viewBox="0 0 24 24" width="26" height="26"><rect x="1" y="1" width="22" height="22" rx="4" fill="#1f5fa8" stroke="#fff" stroke-width="1.4"/><path d="M3 11h18M3 11v7M21 11v7M6 18a6 6 0 0 1 12 0" fill="none" stroke="#fff" stroke-width="2"/></svg>',
+  intersection: '<svg viewBox="0 0 24 24" width="26" height="26"><rect x="3.5" y="3.5" width="17" height="17" transform="rotate(45 12 12)" fill="#f2a900" stroke="#222" stroke-width="1.4"/><path d="M12 6v12M6 12h12" stroke="#222" stroke-width="2.6"/></svg>',
+};
+function markAt(seg) {
+  const at = Number(seg.params?.marked_at_m);
+  return Number.isFinite(at) ? at : (seg.start_m + seg.end_m) / 2;
+}
+function drawMark(seg) {
+  const icon = L.divIcon({
+    className: `mark-icon mark-${seg.kind}`, html: MARK_SVG[seg.kind], iconSize: [26, 26], iconAnchor: [13, 13],
+  });
+  const m = L.marker(state.route.line.pointAt(markAt(seg)), { icon, keyboard: false, title: segLabel(seg), opacity: seg.enabled ? 1 : 0.5 });
+  m.on("click", () => { if (!state.tool) select(seg.key); });
+  m.addTo(segLayer);
+}
+
 function drawSegments() {
   segLayer.clearLayers();
   handleLayer.clearLayers();
@@ -102,6 +123,7 @@ function drawSegments() {
     }).bindTooltip(`${segLabel(seg)} (${seg.source})${seg.enabled ? "" : " — not used"}`, { sticky: true });
     line.on("click", (e) => { if (!state.tool) { L.DomEvent.stop(e); select(seg.key); } });
     line.addTo(segLayer);
+    if (POINT_KINDS.has(seg.kind)) drawMark(seg);
     if (selected && canEdit) addHandles(seg);
   }
   // the white casing under everything, the route's centre line over the yellow
@@ -136,7 +158,7 @@ function render() {
   drawSegments();
   renderTable();
   renderEditBox();
-  const dirty = state.segments.some((s) => s.dirty || s.deleted || !s.id);
+  const dirty = isDirty();
   $("dirty").innerHTML = state.route ? (dirty ? '<span class="dirty-flag">Unsaved changes.</span>' : "All changes saved.") : "";
   $("segments-count").textContent = state.route ? `(${state.segments.filter((s) => !s.deleted).length})` : "";
   document.body.dataset.dirty = String(dirty);
@@ -291,13 +313,48 @@ async function openRoute(id) {
   state.segments = listOf(route.segments ?? (await api(paths.segments(id)))).map(segmentFromApi);
   state.selected = null;
   state.packageVersion = route.package_version ?? null;
+  state.published = route.published ?? null;
+  state.changes = route.unpublished_changes ?? [];
   renderTrucks();
+  renderPublication();
   drawRoute();
   render();
   showVersion();
   if (state.route.line.latlngs.length) map.fitBounds(L.latLngBounds(state.route.line.latlngs).pad(0.1));
   history.replaceState(null, "", `/editor?route=${id}`);
   document.body.dataset.routeId = String(id);
+}
+
+const CHANGE_WORDS = { added: "added", changed: "changed", removed: "removed" };
+function changeText(c) {
+  if (c.change === "unpublished") return "Never published: no truck has this route yet.";
+  if (c.change === "renamed") return `Renamed (${c.detail}).`;
+  if (c.change === "line") return "The route line was re-drawn.";
+  const where = `${Math.round(c.start_m)}–${Math.round(c.end_m)} m`;
+  return `${KIND_LABELS[c.kind] ?? c.kind} at ${where} ${CHANGE_WORDS[c.change]}${c.detail ? ` (${c.detail})` : ""}.`;
+}
+
+/** What the trucks have: the published version, when and by whom, who fetched it; and what
+ * publishing now would change. */
+function renderPublication() {
+  const pub = state.published;
+  const box = $("changes-box");
+  document.body.dataset.unpublished = String(Boolean(state.route && state.changes.length));
+  if (!state.route) { $("published-info").textContent = ""; $("fetched-info").textContent = ""; box.hidden = true; return; }
+  $("published-info").textContent = pub
+    ? `Version ${pub.version}, published ${fmtTime(pub.published_at)} by ${pub.published_by}.`
+    : "Not published: trucks do not have this route.";
+  const names = new Map(allTrucks.map((t) => [t.id, t.name]));
+  const fetched = pub?.fetched_by ?? [];
+  const have = new Set(fetched.map((f) => f.truck_id));
+  const waiting = state.route.truck_ids.filter((t) => !have.has(t)).map((t) => names.get(t) ?? `truck ${t}`);
+  $("fetched-info").innerHTML = pub
+    ? (fetched.length ? `Fetched by ${fetched.map((f) => `<strong>${escapeHtml(f.truck_name)}</strong> (${escapeHtml(fmtTime(f.first_fetched_at))})`).join(", ")}.` : "No truck has fetched it yet.") +
+      (waiting.length ? ` Not yet fetched by ${waiting.map(escapeHtml).join(", ")}.` : "")
+    : "";
+  box.hidden = !state.changes.length;
+  $("changes-count").textContent = `(${state.changes.length})`;
+  $("changes").innerHTML = state.changes.map((c) => `<li data-change="${c.change}">${escapeHtml(changeText(c))}</li>`).join("");
 }
 
 function showVersion(v = state.packageVersion) {
@@ -407,12 +464,40 @@ $("finish-draw").addEventListener("click", async () => {
   } catch (err) { say(statusEl, `Could not create the route: ${err.message}`, "error"); }
 });
 
-$("route-select").addEventListener("change", (e) => openRoute(e.target.value).catch((err) => say(statusEl, `Could not open the route: ${err.message}`, "error")));
+function isDirty() { return state.segments.some((s) => s.dirty || s.deleted || !s.id); }
+
+/** What to do with unsaved marks before opening another route: "save", "discard" or "stay". */
+function askUnsaved(nextName) {
+  const dlg = $("unsaved-dialog");
+  const n = state.segments.filter((s) => s.dirty || s.deleted || !s.id).length;
+  $("unsaved-text").textContent = `“${state.route.name}” has ${n} unsaved change${n === 1 ? "" : "s"}. Save ${n === 1 ? "it" : "them"} before opening “${nextName}”?`;
+  return new Promise((resolve) => {
+    const done = (answer) => { dlg.close(); resolve(answer); };
+    $("unsaved-save").onclick = () => done("save");
+    $("unsaved-discard").onclick = () => done("discard");
+    $("unsaved-stay").onclick = () => done("stay");
+    dlg.oncancel = (e) => { e.preventDefault(); done("stay"); };
+    dlg.showModal();
+    $("unsaved-save").focus();
+  });
+}
+
+async function switchRoute(sel) {
+  const id = sel.value;
+  if (state.route && canEdit && isDirty()) {
+    const answer = await askUnsaved(sel.selectedOptions[0]?.textContent ?? "another route");
+    if (answer === "stay") { sel.value = String(state.route.id); return; }
+    if (answer === "save" && !(await save())) { sel.value = String(state.route.id); return; }
+  }
+  await openRoute(id);
+}
+$("route-select").addEventListener("change", (e) => switchRoute(e.target).catch((err) => say(statusEl, `Could not open the route: ${err.message}`, "error")));
 
 // ---- save, publish, delete ----------------------------------------------------------------
 
+/** Save the marks; true when everything was saved. */
 async function save() {
-  if (!state.route) return;
+  if (!state.route) return false;
   const rid = state.route.id;
   const jobs = [];
   for (const seg of state.segments) {
@@ -429,7 +514,7 @@ async function save() {
     if (!failed.length) {
       await openRoute(rid);
       say(statusEl, jobs.length ? `Saved ${jobs.length} change${jobs.length === 1 ? "" : "s"}.` : "Nothing to save.", "ok");
-      return;
+      return true;
     }
     // keep what did not save on the page, so nothing the operator did is lost
     for (const r of results) {
@@ -440,6 +525,7 @@ async function save() {
     }
     render();
     say(statusEl, `${failed.length} of ${jobs.length} changes were not saved. ${failed[0].reason.message}`, "error");
+    return false;
   } finally {
     $("save").disabled = !canEdit;
   }
@@ -453,9 +539,14 @@ $("publish").addEventListener("click", async () => {
   try {
     const res = await api(paths.publish(state.route.id), { method: "POST" }); // PublishOut
     state.packageVersion = res.version ?? state.packageVersion;
+    state.published = res.published;
+    state.changes = [];
     showVersion();
+    renderPublication();
     const n = res.trucks?.length ?? 0;
-    say(statusEl, `Published to trucks (${n}): route package version ${state.packageVersion}.`, "ok");
+    say(statusEl, res.changed
+      ? `Published to trucks (${n}): route version ${res.published.version}, route package version ${state.packageVersion}.`
+      : `Published to trucks (${n}): nothing changed since version ${res.published.version}.`, "ok");
   } catch (err) { say(statusEl, `Could not publish: ${err.message}`, "error"); }
 });
 
