@@ -10,7 +10,7 @@ from __future__ import annotations
 from datetime import UTC, datetime, timedelta
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Depends, Query, Response
+from fastapi import APIRouter, Depends, Path, Query, Response
 from fastapi.responses import JSONResponse
 
 from server.auth import Reader
@@ -23,7 +23,8 @@ from server.schemas.maps import (
     SegmentFeatureCollection,
     SpotCollection,
 )
-from server.services import fleet_figures, friction_map, map_refresh
+from server.schemas.spot_places import SpotAcknowledgement, SpotAcknowledgementIn
+from server.services import fleet_figures, friction_map, map_refresh, spot_places, treated
 from server.services import routes as route_service
 from server.services.friction_map import BBox, Window
 
@@ -204,3 +205,46 @@ def get_fleet_figures(
 )
 def get_segments(_: Reader, session: SessionDep, bbox: BBoxDep) -> Response:
     return geojson_response(route_service.segments_geojson(session, bbox))
+
+
+@router.get(
+    MAPS + "/treated",
+    summary="Where material landed in the window (the landing model, per truck)",
+    description="Each feature is a stretch of road where a truck's material landed: the "
+    "applicator commands placed by the truck's wheel-to-applicator offset and landing "
+    "delay (report §3.3), as the slippery spots' treatment is judged.",
+    responses={200: {"content": {GEOJSON: {}}}, **problem_responses(401, 403, 422)},
+)
+def get_treated(
+    _: Reader, __: Fresh, session: SessionDep, window: WindowDep, bbox: BBoxDep
+) -> Response:
+    return geojson_response(treated.treated_geojson(session, window, bbox))
+
+
+@router.get(
+    MAPS + "/spots/places",
+    summary="Slippery spots grouped by place, with their passes; open or cleared",
+    description="One feature per stretch of road (overlapping spots of several passes), "
+    "located by its latest untreated pass; `status` is `cleared` when a later pass "
+    "treated it. Places whose every pass was treated are left out.",
+    responses={200: {"content": {GEOJSON: {}}}, **problem_responses(401, 403, 422)},
+)
+def get_spot_places(
+    _: Reader, __: Fresh, session: SessionDep, window: WindowDep, bbox: BBoxDep
+) -> Response:
+    return geojson_response(spot_places.places_geojson(session, window, bbox))
+
+
+@router.put(
+    MAPS + "/spots/{spot_id}/acknowledgement",
+    response_model=SpotAcknowledgement,
+    summary="Acknowledge a slippery spot (who, when, a note)",
+    responses=problem_responses(401, 403, 404, 422),
+)
+def acknowledge_spot(
+    spot_id: Annotated[int, Path(ge=1, le=2**63 - 1)],
+    data: SpotAcknowledgementIn,
+    who: Reader,
+    session: SessionDep,
+) -> SpotAcknowledgement:
+    return spot_places.acknowledge(session, spot_id, who.name, data.note)
