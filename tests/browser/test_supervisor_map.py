@@ -45,7 +45,7 @@ def test_map_shows_pieces_trucks_and_the_untreated_spot(
     screenshot(page, "supervisor-map")
 
     zoom_before = page.evaluate("fm.map.getZoom()")
-    spots.first.get_by_role("button").click()
+    spots.first.locator("button.item").click()
     expect(page.locator("body")).to_have_attribute("data-zoomed-spot", "0")
     page.wait_for_function("!fm.map._animatingZoom")
     lat, lon = spot_centre(seeded)

@@ -25,6 +25,7 @@ legendControl().addTo(map);
 const renderer = L.canvas({ padding: 0.3 });
 
 const layers = {
+  treated: L.layerGroup().addTo(map),
   segments: L.layerGroup().addTo(map),
   pieces: L.layerGroup().addTo(map),
   tiles: null,
@@ -34,10 +35,11 @@ const layers = {
   trucks: L.layerGroup().addTo(map),
 };
 L.control.layers(null, {
+  "Where material landed": layers.treated,
   "Treatment segments": layers.segments,
   "Road pieces (μ)": layers.pieces,
   "Observations": layers.observations,
-  "Untreated spots": layers.spots,
+  "Slippery spots": layers.spots,
   "Trucks": layers.trucks,
   "Truck trail": layers.trail,
 }, { collapsed: true }).addTo(map);
@@ -79,15 +81,53 @@ function drawPieces(fc) {
     style: (f) => ({ color: muColor(f.properties.latest_mu ?? f.properties.mu), weight: 5, opacity: 0.95 }),
     onEachFeature: (f, layer) => {
       const p = f.properties;
-      layer.bindTooltip(
-        `μ ${fmt(p.latest_mu)} (lowest ${fmt(p.min_mu)})<br>seen ${age(p.last_observed_at)}` +
-        `${p.last_truck ? ` by ${escapeHtml(p.last_truck)}` : ""}<br>${p.treated ? "treated" : "not treated"}`,
-        { sticky: true },
-      );
+      layer.bindTooltip(() => pieceTooltip(p, layer), { sticky: true });
     },
   }).addTo(layers.pieces);
   return features.length;
 }
+/** A piece's words on treatment agree with the spot list: a piece inside a listed spot says
+ * what the spot says; elsewhere whether material landed on it. */
+function pieceTooltip(p, layer) {
+  const head = `μ ${fmt(p.latest_mu)} (lowest ${fmt(p.min_mu)})<br>seen ${age(p.last_observed_at)}` +
+    `${p.last_truck ? ` by ${escapeHtml(p.last_truck)}` : ""}`;
+  if (!p.observations) return `${head}<br>no data in this window`;
+  const ll = layer.getLatLngs();
+  const mid = ll[Math.floor(ll.length / 2)];
+  const i = mid ? state.spots.findIndex((f) => f.properties.status === "open" && nearLine(mid, spotLatLngs(f), 12)) : -1;
+  if (i >= 0) return `${head}<br>in slippery spot ${i + 1}: ${treatmentWords(state.spots[i].properties)}`;
+  return `${head}<br>${p.treated ? "material landed here" : "no material landed"}`;
+}
+function nearLine(latlng, line, metres) {
+  const p = map.latLngToLayerPoint(latlng);
+  for (let k = 1; k < line.length; k++) {
+    const a = map.latLngToLayerPoint(line[k - 1]);
+    const b = map.latLngToLayerPoint(line[k]);
+    const c = L.LineUtil.closestPointOnSegment(p, a, b);
+    if (map.distance(latlng, map.layerPointToLatLng(c)) <= metres) return true;
+  }
+  return false;
+}
+function treatmentWords(p) {
+  if (p.treatment === "partly") return `partly treated, ${fmtLength(p.untreated_m)} untreated`;
+  if (p.treatment === "fully") return "treated";
+  return "not treated";
+}
+
+function drawTreated(fc) {
+  layers.treated.clearLayers();
+  L.geoJSON(fc, {
+    renderer,
+    style: () => ({ color: TREATED_COLOR, weight: 14, opacity: 0.55, lineCap: "butt" }),
+    onEachFeature: (f, layer) => {
+      const p = f.properties;
+      layer.bindTooltip(`Material landed: ${fmtLength(p.length_m)} by ${escapeHtml(p.truck ?? "?")}, ${fmtTime(p.t_start)}`, { sticky: true });
+    },
+  }).addTo(layers.treated);
+  document.body.dataset.treated = String(fc?.features?.length ?? 0);
+}
+const TREATED_COLOR = "#2b8cbe";
+
 const fmt = (mu) => (mu === null || mu === undefined ? "–" : Number(mu).toFixed(2));
 
 function drawObservations(fc) {
@@ -193,33 +233,65 @@ function spotLatLngs(s) {
   return trackLatLngs({ features: [s] });
 }
 
+/** Slippery places (spots grouped by road stretch), open ones first, with their passes, and
+ * a supervisor's acknowledgement. */
 function drawSpots(fc) {
   layers.spots.clearLayers();
-  const untreated = (fc?.features ?? []).filter((f) => (f.properties.treatment ?? f.properties.treated) !== "fully");
-  state.spots = untreated;
+  const places = fc?.features ?? [];
+  const open = places.filter((f) => f.properties.status === "open");
+  const cleared = places.filter((f) => f.properties.status !== "open");
+  state.spots = [...open, ...cleared];
   const list = $("spots");
   list.innerHTML = "";
-  untreated.forEach((f, i) => {
+  state.spots.forEach((f, i) => {
     const p = f.properties;
+    const isOpen = p.status === "open";
     const line = spotLatLngs(f);
-    L.polyline(line, { color: "#d7191c", weight: 22, opacity: 0.25, renderer, interactive: false }).addTo(layers.spots);
-    const layer = L.polyline(line, { color: "#d7191c", weight: 9, opacity: 0.9, dashArray: "10 6", renderer })
-      .bindTooltip(`Slippery spot ${i + 1}: ${fmtLength(p.length_m)}, lowest μ ${fmt(p.min_mu)}, ${p.treatment === "partly" ? "partly" : "not"} treated`)
-      .addTo(layers.spots);
+    let layer;
+    if (isOpen) {
+      L.polyline(line, { color: "#d7191c", weight: 22, opacity: 0.25, renderer, interactive: false }).addTo(layers.spots);
+      layer = L.polyline(line, { color: "#d7191c", weight: 9, opacity: 0.9, dashArray: "10 6", renderer })
+        .bindTooltip(`Slippery spot ${i + 1}: ${fmtLength(p.length_m)}, lowest μ ${fmt(p.min_mu)}, ${treatmentWords(p)}`)
+        .addTo(layers.spots);
+    } else {
+      layer = L.polyline(line, { color: "#1a9641", weight: 5, opacity: 0.8, dashArray: "2 6", renderer })
+        .bindTooltip(`Slippery spot ${i + 1}: cleared by ${escapeHtml(p.cleared_by?.truck ?? "a later pass")}`)
+        .addTo(layers.spots);
+    }
     const li = document.createElement("li");
-    const cls = p.treatment === "partly" ? "partly" : "untreated";
+    li.className = isOpen ? "place open" : "place cleared";
+    li.dataset.spotId = String(p.spot_id);
+    const cls = !isOpen ? "fully" : (p.treatment === "partly" ? "partly" : "untreated");
+    const passes = (p.passes ?? []).map((x) => `<div class="pass">${escapeHtml(x.truck ?? "?")} ${escapeHtml(fmtTime(x.seen_at))}: ${escapeHtml(treatmentWords(x))}</div>`).join("");
+    const ack = p.acknowledged;
     li.innerHTML = `<button type="button" class="item spot-${cls}" data-spot="${i}">
-      <span class="title">${fmtLength(p.length_m)} · lowest μ ${fmt(p.min_mu)}</span>
-      <span class="muted">seen ${fmtTime(p.seen_at ?? p.last_seen_at)} by ${escapeHtml(p.truck ?? p.truck_name ?? "?")} · ${p.treatment === "partly" ? `partly treated, ${fmtLength(p.untreated_m)} untreated` : "not treated"}</span>
-    </button>`;
-    li.querySelector("button").addEventListener("click", () => zoomToSpot(i, layer));
+      <span class="title">${i + 1}. ${fmtLength(p.length_m)} · lowest μ ${fmt(p.min_mu)}${isOpen ? "" : " · cleared"}</span>
+      <span class="muted">seen ${fmtTime(p.seen_at)} by ${escapeHtml(p.truck ?? "?")} · ${treatmentWords(p)}</span>
+      ${isOpen ? "" : `<span class="muted">cleared: ${escapeHtml(p.cleared_by?.how ?? "")} by ${escapeHtml(p.cleared_by?.truck ?? "?")}, ${escapeHtml(fmtTime(p.cleared_by?.at))}</span>`}
+    </button>
+    <details class="passes"><summary>${(p.passes ?? []).length} pass${(p.passes ?? []).length === 1 ? "" : "es"}</summary>${passes}</details>
+    <div class="ack">${ack
+      ? `<span class="acked">Acknowledged by ${escapeHtml(ack.by)}, ${escapeHtml(fmtTime(ack.at))}${ack.note ? `: “${escapeHtml(ack.note)}”` : ""}</span>`
+      : (isOpen ? `<label class="visually-hidden" for="ack-note-${i}">Note for spot ${i + 1}</label><input type="text" id="ack-note-${i}" class="ack-note" maxlength="500" placeholder="note (optional)">
+         <button type="button" class="ack-button">Acknowledge</button>` : "")}</div>`;
+    li.querySelector("button.item").addEventListener("click", () => zoomToSpot(i, layer));
+    li.querySelector(".ack-button")?.addEventListener("click", () => acknowledge(p, li.querySelector(".ack-note").value));
     list.appendChild(li);
   });
-  $("spots-count").textContent = `(${untreated.length})`;
+  $("spots-count").textContent = `(${open.length} open${cleared.length ? `, ${cleared.length} cleared` : ""})`;
+  state.openSpots = open.length;
+}
+
+async function acknowledge(p, note) {
+  try {
+    await api(paths.spotAck(p.spot_id), { method: "PUT", body: { note } });
+    say(statusEl, "Spot acknowledged.", "ok");
+    loadAll();
+  } catch (err) { say(statusEl, `Could not acknowledge the spot: ${err.message}`, "error"); }
 }
 
 function zoomToSpot(i, layer) {
-  document.querySelectorAll("#spots li").forEach((li, j) => li.classList.toggle("selected", i === j));
+  document.querySelectorAll("#spots > li").forEach((li, j) => li.classList.toggle("selected", i === j));
   map.fitBounds(layer.getBounds().pad(0.5), { maxZoom: 17 });
   layer.openTooltip();
   document.body.dataset.zoomedSpot = String(i);
@@ -240,7 +312,7 @@ function drawFigures(fig) {
   set("km_below", (fig.km_below_threshold ?? fig.km_below)?.toFixed(1) ?? "–");
   const share = fig.share_treated ?? fig.treated_share;
   set("treated_share", share === null || share === undefined ? "–" : `${Math.round(share * 100)} %`);
-  set("untreated_spots", String(fig.untreated_spots ?? "–"));
+  set("untreated_spots", String(state.openSpots ?? fig.untreated_spots ?? "–"));
 }
 
 function drawRuns(runs) {
@@ -293,7 +365,8 @@ async function loadFleet(signal) {
   if (first.aborted) return null;
   const { got, errors, aborted } = await fetchAll({
     trucks: api(paths.trucks, { signal }),
-    spots: api(paths.spots + qs({ ...win, untreated: true }), { signal }),
+    spots: api(paths.spotPlaces + qs(win), { signal }),
+    treated: api(paths.treated + qs(win), { signal }),
     segments: api(paths.routeSegmentsGeojson, { signal }),
     runs: api(paths.runs + qs({ ...win, limit: 20 }), { signal }),
   }, signal);
@@ -302,6 +375,7 @@ async function loadFleet(signal) {
   errors.push(...first.errors);
   if (got.trucks) { state.trucks = (got.trucks.items ?? got.trucks).map(truckView); drawTrucks(state.trucks); }
   if (got.spots) drawSpots(got.spots);
+  if (got.treated) drawTreated(got.treated);
   if (got.figures) drawFigures(got.figures);
   if (got.segments) drawSegments(got.segments);
   if (got.runs) drawRuns(got.runs);
@@ -369,7 +443,7 @@ async function reloadView() {
 
 function fitToData() {
   const bounds = L.latLngBounds([]);
-  for (const g of [layers.spots, layers.trucks, layers.segments]) {
+  for (const g of [layers.spots, layers.trucks, layers.segments, layers.treated]) {
     g.eachLayer((l) => {
       if (l.getBounds) { const b = l.getBounds(); if (b.isValid()) bounds.extend(b); }
       else if (l.getLatLng) bounds.extend(l.getLatLng());
@@ -437,10 +511,17 @@ function summary() {
     observations: leaves(layers.observations).length,
     segments: leaves(layers.segments).length,
     spots: leaves(layers.spots).length,
+    treated: leaves(layers.treated).length,
     trucks: leaves(layers.trucks).length,
     trail: leaves(layers.trail).length,
     tiles: Boolean(layers.tiles),
     zoom: map.getZoom(),
   };
 }
-window.fm = { map, layers, state, reload: loadAll, config, summary };
+/** Each drawn piece's tooltip text and μ, for tests. */
+function pieceTexts() {
+  const out = [];
+  layers.pieces.eachLayer((g) => g.eachLayer((l) => out.push({ mu: l.feature.properties.latest_mu, text: pieceTooltip(l.feature.properties, l) })));
+  return out;
+}
+window.fm = { map, layers, state, reload: loadAll, config, summary, pieceTexts };
