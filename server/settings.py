@@ -8,6 +8,7 @@ from pathlib import Path
 from pydantic import AliasChoices, Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
+from domain.units import UnitSystem
 from domain.vocabulary import MU_THRESHOLD_DEFAULT
 
 
@@ -49,6 +50,10 @@ class Settings(BaseSettings):
     )
     mu_threshold: float = Field(
         default=MU_THRESHOLD_DEFAULT, description="μ below which road counts slippery."
+    )
+    units: UnitSystem = Field(
+        default=UnitSystem.US,
+        description="Units the pages show: us (mi, ft, mph) or metric (km, m, km/h).",
     )
 
     def resolved_database_url(self) -> str:

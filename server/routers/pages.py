@@ -15,6 +15,7 @@ from typing import Any
 from fastapi import APIRouter, Request
 from fastapi.responses import HTMLResponse, RedirectResponse, Response
 
+from domain.display import display_config
 from server.deps import SessionDep
 from server.errors import NotFoundError
 from server.routers.maps import REFRESH_BUDGET_S, BBoxDep, WindowDep
@@ -42,6 +43,7 @@ def _page_config(settings: Settings, user: PageUser | None) -> dict[str, Any]:
         "static": STATIC_PREFIX,
         "tile_url": settings.tile_url,
         "mu_threshold": settings.mu_threshold,
+        "display": display_config(settings.mu_threshold, settings.units),
         "user": None if user is None else {"username": user.username, "role": user.role},
         "can_edit_routes": user is not None and user.can_edit_routes,
     }

@@ -2,10 +2,8 @@
 // tiles far out, trucks, untreated slippery spots, treatment segments, live refresh.
 import { api, qs, config } from "./api.js";
 import { paths } from "./paths.js";
-import {
-  MU_THRESHOLD, SEGMENT_COLOR, age, escapeHtml, fmtLength, fmtTime, legendControl, makeMap,
-  muColor, renderHeader, say,
-} from "./common.js";
+import { SEGMENT_COLOR, age, escapeHtml, fmtTime, makeMap, renderHeader, say } from "./common.js";
+import { LONG_UNIT, MU_CLASSES, MU_THRESHOLD, fmtLength, legendControl, muColor, toLong } from "./display.js";
 import { windowRange, toLocalInput } from "./timewindow.js";
 
 const ZOOM_TILES_BELOW = 12; // vector tiles under this zoom, GeoJSON pieces from it
@@ -17,11 +15,12 @@ renderHeader("map");
 const $ = (id) => document.getElementById(id);
 const statusEl = $("map-status");
 document.querySelectorAll(".thr").forEach((el) => (el.textContent = MU_THRESHOLD.toFixed(2)));
+document.querySelectorAll(".unit-long").forEach((el) => (el.textContent = LONG_UNIT));
 $("live-every").textContent = String(LIVE_EVERY_S);
 
 const map = makeMap("map");
 map.setView([45.0, -93.2], 11);
-legendControl().addTo(map);
+legendControl({ treated: true }).addTo(map);
 const renderer = L.canvas({ padding: 0.3 });
 
 const layers = {
@@ -78,7 +77,7 @@ function drawPieces(fc) {
   const features = fc?.features ?? [];
   L.geoJSON(fc, {
     renderer,
-    style: (f) => ({ color: muColor(f.properties.latest_mu ?? f.properties.mu), weight: 5, opacity: 0.95 }),
+    style: (f) => ({ color: muColor(f.properties.latest_mu ?? f.properties.mu), weight: pieceWeight(f.properties.latest_mu, 5), opacity: ageOpacity(f.properties.last_observed_at) }),
     onEachFeature: (f, layer) => {
       const p = f.properties;
       layer.bindTooltip(() => pieceTooltip(p, layer), { sticky: true });
@@ -128,6 +127,22 @@ function drawTreated(fc) {
 }
 const TREATED_COLOR = "#2b8cbe";
 
+const ICE_KEY = MU_CLASSES.at(-1)?.key;
+/** Ice and slippery road drawn wider, so that they show at fleet zoom over good road. */
+function pieceWeight(mu, base) {
+  const key = MU_CLASSES.find((c) => mu !== null && mu !== undefined && mu >= c.min)?.key;
+  if (key === ICE_KEY) return base * 2.2;
+  if (mu !== null && mu !== undefined && mu < MU_THRESHOLD) return base * 1.6;
+  return base;
+}
+/** Readings fade with age: full strength when fresh, 0.35 from FADE_H hours on. */
+const FADE_H = 6;
+function ageOpacity(ts) {
+  if (!ts) return 0.9;
+  const h = (Date.now() - new Date(ts).getTime()) / 3600e3;
+  return Math.max(0.35, Math.min(0.95, 0.95 - (0.6 * h) / FADE_H));
+}
+
 const fmt = (mu) => (mu === null || mu === undefined ? "–" : Number(mu).toFixed(2));
 
 function drawObservations(fc) {
@@ -148,7 +163,7 @@ function ensureTiles(on) {
       maxNativeZoom: 14,
       vectorTileLayerStyles: {
         observations: (p) => ({ radius: 2, fill: true, fillColor: muColor(p.mu), fillOpacity: 0.9, stroke: false }),
-        pieces: (p) => ({ color: muColor(p.latest_mu ?? p.mu), weight: 3 }),
+        pieces: (p) => ({ color: muColor(p.latest_mu ?? p.mu), weight: pieceWeight(p.latest_mu ?? p.mu, 3), opacity: ageOpacity(p.last_observed_at ?? p.last_t) }),
       },
     }).on("load", () => {
       if (!performance.getEntriesByName("fm-tiles-loaded").length) performance.mark("fm-tiles-loaded");
@@ -308,8 +323,9 @@ function drawSegments(fc) {
 
 function drawFigures(fig) {
   const set = (k, v) => { const el = document.querySelector(`[data-fig="${k}"]`); if (el) el.textContent = v; };
-  set("km_driven", fig.km_driven?.toFixed(1) ?? "–");
-  set("km_below", (fig.km_below_threshold ?? fig.km_below)?.toFixed(1) ?? "–");
+  const long = (km) => (km === null || km === undefined ? "–" : toLong(km * 1000).toFixed(1));
+  set("km_driven", long(fig.km_driven));
+  set("km_below", long(fig.km_below_threshold ?? fig.km_below));
   const share = fig.share_treated ?? fig.treated_share;
   set("treated_share", share === null || share === undefined ? "–" : `${Math.round(share * 100)} %`);
   set("untreated_spots", String(state.openSpots ?? fig.untreated_spots ?? "–"));

@@ -1,0 +1,40 @@
+"""Unit conversions and the display unit systems (US customary by default, metric as a
+setting), defined once for the server, the pages and the cab screen."""
+
+from __future__ import annotations
+
+from enum import StrEnum
+from typing import Any
+
+M_PER_FT = 0.3048
+M_PER_MI = 1609.344
+MPS_PER_MPH = 0.44704
+MPS_PER_KMH = 1 / 3.6
+
+
+class UnitSystem(StrEnum):
+    US = "us"
+    """miles, feet, mph: the default for US agencies"""
+    METRIC = "metric"
+    """kilometres, metres, km/h"""
+
+
+def display_units(system: UnitSystem) -> dict[str, Any]:
+    """What a page needs to show lengths and speeds: unit names and metres (m/s) per unit.
+
+    ``short`` is for lengths under ``long_from`` (in metres), ``long`` above it."""
+    if system is UnitSystem.US:
+        return {
+            "system": system.value,
+            "short": {"unit": "ft", "m_per": M_PER_FT},
+            "long": {"unit": "mi", "m_per": M_PER_MI},
+            "long_from_m": 0.25 * M_PER_MI,
+            "speed": {"unit": "mph", "mps_per": MPS_PER_MPH},
+        }
+    return {
+        "system": system.value,
+        "short": {"unit": "m", "m_per": 1.0},
+        "long": {"unit": "km", "m_per": 1000.0},
+        "long_from_m": 1000.0,
+        "speed": {"unit": "km/h", "mps_per": MPS_PER_KMH},
+    }
