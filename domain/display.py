@@ -47,22 +47,25 @@ def mu_classes(threshold: float) -> list[dict[str, Any]]:
         {
             "key": "good",
             "label": "good grip (bare road, dry or wet)",
+            "short": "good grip",
             "min_mu": GOOD_GRIP_MU,
             "color": "#1a9850",
         },
         {
             "key": "reduced",
             "label": "reduced grip (slush, thin snow)",
+            "short": "reduced grip",
             "min_mu": threshold,
             "color": "#a6d96a",
         },
         {
             "key": "slippery",
             "label": "slippery (packed snow): applicator on",
+            "short": "slippery",
             "min_mu": ICE_MU,
             "color": "#f46d43",
         },
-        {"key": "ice", "label": "ice", "min_mu": None, "color": "#7b0a2a"},
+        {"key": "ice", "label": "ice", "short": "ICE", "min_mu": None, "color": "#7b0a2a"},
     ]
 
 

@@ -76,6 +76,9 @@ def run(
                 cfg.screen.port,
                 route_geojson=lambda: package_geojson(agent.zones.package),
                 save_recording=_saver(agent, cfg),
+                force_on_timeout_s=cfg.screen.force_on_timeout_s,
+                units=cfg.screen.units,
+                mu_threshold=cfg.estimator.mu_threshold,
             )
         except OSError as exc:
             # The screen is an aid to the driver; estimation, applicator control,

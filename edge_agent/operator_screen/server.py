@@ -9,8 +9,10 @@ GET  /                 the page
 GET  /static/...       its script, style and Leaflet
 GET  /api/state        the agent's state (indicator, μ, speed, backlog, warnings, ...)
 GET  /api/route        the route package's routes and treatment segments as GeoJSON
+GET  /api/config       display constants (μ classes, units) and the Force ON timeout
 POST /api/mode         ``{"mode": "auto" | "stopped" | "map"}``
-POST /api/manual       ``{"manual": "auto" | "on" | "off"}`` (override, always wins)
+POST /api/manual       ``{"manual": "auto" | "on" | "off"}`` (override, always wins; Force ON
+                       goes back to auto after ``force_on_timeout_s``)
 POST /api/mark         ``{"kind": "stop_sign" | "bridge" | ...}`` in map-creation mode
 POST /api/map/save     save the recording as a route draft (and send it to the server)
 =====================  =================================================================
@@ -23,17 +25,24 @@ import logging
 import math
 import mimetypes
 import threading
+import time
 from collections.abc import Callable
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 from typing import Any, Protocol
 
+from domain.display import display_config
+from domain.units import UnitSystem
+from domain.vocabulary import MU_THRESHOLD_DEFAULT
 from edge_agent.control import ManualMode
 
 log = logging.getLogger(__name__)
 
 STATIC = Path(__file__).parent / "static"
 MAX_BODY = 16 * 1024
+FORCE_ON_TIMEOUT_S = 120.0
+"""Force ON lasts this long unless the operator renews it (a forgotten override must
+not spread material for the rest of the shift)"""
 
 
 class ScreenAgent(Protocol):
@@ -73,8 +82,20 @@ class OperatorScreen:
         port: int = 8470,
         route_geojson: Callable[[], dict[str, Any]] | None = None,
         save_recording: Callable[[], dict[str, Any]] | None = None,
+        *,
+        force_on_timeout_s: float = FORCE_ON_TIMEOUT_S,
+        units: UnitSystem = UnitSystem.US,
+        mu_threshold: float = MU_THRESHOLD_DEFAULT,
+        clock: Callable[[], float] = time.monotonic,
     ) -> None:
         self.agent = agent
+        self.force_on_timeout_s = force_on_timeout_s
+        self._clock = clock
+        self._forced_until: float | None = None
+        self._config = {
+            **display_config(mu_threshold, units),
+            "force_on_timeout_s": force_on_timeout_s,
+        }
         self._route = route_geojson or (lambda: {"type": "FeatureCollection", "features": []})
         self._save = save_recording
         self.httpd = ThreadingHTTPServer((host, port), self._handler())
@@ -109,6 +130,8 @@ class OperatorScreen:
                     f"manual must be one of {[m.value for m in ManualMode]}"
                 ) from None
             self.agent.set_manual(manual)
+            on = manual is ManualMode.ON
+            self._forced_until = self._clock() + self.force_on_timeout_s if on else None
         elif path == "/api/mark":
             return {"mark": self.agent.mark(str(body.get("kind")))}
         elif path == "/api/map/save":
@@ -117,14 +140,30 @@ class OperatorScreen:
             return self._save()
         else:
             raise FileNotFoundError(path)
-        return self.agent.state_json()
+        return self.state()
+
+    def state(self) -> dict[str, Any]:
+        """The agent's state, with the Force ON countdown; an expired Force ON goes to auto."""
+        st = self.agent.state_json()
+        if self._forced_until is not None and st.get("manual") == ManualMode.ON.value:
+            left = self._forced_until - self._clock()
+            if left <= 0:
+                log.info("Force ON timed out after %.0f s: back to auto", self.force_on_timeout_s)
+                self.agent.set_manual(ManualMode.AUTO)
+                self._forced_until = None
+                st = self.agent.state_json()
+            else:
+                st["force_on_remaining_s"] = round(left, 1)
+        return st
 
     def get(self, path: str) -> tuple[int, Any]:
         """(status, JSON-able object or a static file's path) for a GET."""
         if path == "/api/state":
-            return 200, self.agent.state_json()
+            return 200, self.state()
         if path == "/api/route":
             return 200, self._route()
+        if path == "/api/config":
+            return 200, self._config
         if path in ("/", "/index.html"):
             return 200, STATIC / "index.html"
         if path.startswith("/static/"):

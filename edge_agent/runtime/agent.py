@@ -135,6 +135,8 @@ class AgentState:
     quarantined_batches: int
     dropped_observations: int
     warnings: list[str]
+    alarms: list[str]
+    """the warnings' codes (``sensor_stall``, ``gps_lost``, ``applicator``, ...)"""
     advisory: str | None
     untreated_m: float
     patches: int
@@ -585,6 +587,7 @@ class Agent:
                 quarantined_batches=backlog.quarantined_batches,
                 dropped_observations=backlog.dropped_observations,
                 warnings=list(self._warnings.values()),
+                alarms=sorted(self._warnings),
                 advisory=advisory,
                 untreated_m=self.controller.untreated_m,
                 patches=self.controller.patches,

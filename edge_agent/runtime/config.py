@@ -12,6 +12,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from domain.units import UnitSystem
 from domain.vocabulary import MU_THRESHOLD_DEFAULT, ApplicatorKind
 from edge_agent.control.landing import DROP_HEIGHT_DEFAULT_M
 
@@ -127,6 +128,10 @@ class ScreenSection(_Section):
     enabled: bool = True
     host: str = "127.0.0.1"
     port: int = Field(default=8470, ge=0, le=65535)
+    force_on_timeout_s: float = Field(
+        default=120.0, gt=0, le=3600, description="Force ON goes back to auto after this"
+    )
+    units: UnitSystem = UnitSystem.US
 
 
 class AgentConfig(_Section):

@@ -86,7 +86,7 @@ def test_saving_is_not_publishing_and_the_editor_says_what_differs(
     # the message is in sight, right above the Save button the operator just pressed
     sbox, bbox = status.bounding_box(), page.locator("#save").bounding_box()
     assert sbox is not None and bbox is not None
-    assert 0 <= sbox["y"] and sbox["y"] + sbox["height"] <= 900
+    assert sbox["y"] >= 0 and sbox["y"] + sbox["height"] <= 900
     assert 0 <= bbox["y"] - (sbox["y"] + sbox["height"]) <= 80
     expect(page.locator("body")).to_have_attribute("data-unpublished", "true")
     expect(page.locator("#changes-count")).to_have_text("(1)")
