@@ -44,6 +44,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         description="Road friction maps, treatment segments and truck uploads "
         "for winter road maintenance (after MN/RC 2010-07).",
         lifespan=lifespan,
+        docs_url=None,  # served from vendored Swagger UI by server.routers.pages
+        redoc_url=None,
     )
     app.state.settings = settings
     app.state.engine = engine

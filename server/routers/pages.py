@@ -163,3 +163,9 @@ def map_snapshot(
     )
     name = f"friction-map-{window.until:%Y%m%dT%H%M}Z.html"
     return HTMLResponse(html, headers={"Content-Disposition": f'attachment; filename="{name}"'})
+
+
+@router.get("/docs")
+def api_docs() -> Response:
+    """Swagger UI on /openapi.json, from the vendored copy (works offline)."""
+    return HTMLResponse((WEB_DIR / "docs.html").read_text(encoding="utf-8"))

@@ -14,6 +14,7 @@ from typing import Any
 import folium
 from branca.element import Element, Figure
 
+from server.services.inline_assets import inline_assets
 from server.settings import Settings
 from server.web_assets import offline_folium_map
 
@@ -232,7 +233,7 @@ def snapshot_html(
             _legend_html(threshold, [(SEGMENT_COLOR, "treatment segment"), ("#d7191c", "spot")])
         )
     )
-    return str(_root(m).render())
+    return inline_assets(str(_root(m).render()))  # one file that works with no server
 
 
 def _truck_icon(heading_deg: float | None, applicator_on: bool) -> folium.DivIcon:

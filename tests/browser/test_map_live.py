@@ -82,8 +82,10 @@ def test_snapshot_and_exports_download(
     snapshot = tmp_path / download.value.suggested_filename
     download.value.save_as(snapshot)
     html = snapshot.read_text(encoding="utf-8")
-    urls = re.findall(r'(?:src|href)="([^"]+)"', html)
-    assert urls and all(u.startswith(live_server.base_url + "/static/") for u in urls if "://" in u)
+    # every asset is inside the file: no URL points at our server (or anywhere)
+    assets = re.findall(r'<(?:script[^>]*\ssrc|link[^>]*\shref)="([^"]+)"', html)
+    assert not [u for u in assets if not u.startswith("data:")], assets
+    assert "leaflet" in html and "<style>" in html
 
     with page.expect_download() as download:
         page.locator("#map-exports").get_by_role("link", name="GeoJSON").click()
@@ -91,11 +93,23 @@ def test_snapshot_and_exports_download(
     download.value.save_as(exported)
     assert json.loads(exported.read_text())["features"]
 
-    # the snapshot opened as a file: Leaflet from our server draws the spot (red, dashed)
-    page.goto(snapshot.as_uri())
-    page.wait_for_function("typeof L === 'object'")
-    expect(page.locator('path[stroke="#d7191c"]')).to_have_count(1)
-    expect(page.locator(".leaflet-marker-icon")).to_have_count(2)  # the two trucks
+    # the snapshot opened as a file with no server to reach (every http request fails, as on
+    # another machine or with the server stopped): Leaflet, inlined, draws the spot
+    offline = page.context.browser.new_context()  # type: ignore[union-attr]
+    offline.route(
+        "**/*",
+        lambda r: r.continue_() if r.request.url.startswith(("file:", "data:")) else r.abort(),
+    )
+    view = offline.new_page()
+    errors: list[str] = []
+    view.on("pageerror", lambda e: errors.append(str(e)))
+    view.on("requestfailed", lambda r: errors.append(f"failed {r.url}"))
+    view.goto(snapshot.as_uri())
+    view.wait_for_function("typeof L === 'object'")
+    expect(view.locator('path[stroke="#d7191c"]')).to_have_count(1)
+    expect(view.locator(".leaflet-marker-icon")).to_have_count(2)  # the two trucks
+    assert errors == []
+    offline.close()
 
 
 @pytest.mark.parametrize("path", ["/map", "/editor"])
