@@ -3,7 +3,9 @@
 import { api, qs, config } from "./api.js";
 import { paths } from "./paths.js";
 import { SEGMENT_COLOR, age, escapeHtml, fmtTime, makeMap, renderHeader, say } from "./common.js";
-import { LONG_UNIT, MU_CLASSES, MU_THRESHOLD, fmtLength, legendControl, muColor, toLong } from "./display.js";
+import {
+  LONG_UNIT, MU_CLASSES, MU_THRESHOLD, fmtLength, fmtSpeed, legendControl, muColor, toLong,
+} from "./display.js";
 import { windowRange, toLocalInput } from "./timewindow.js";
 
 const ZOOM_TILES_BELOW = 12; // vector tiles under this zoom, GeoJSON pieces from it
@@ -175,15 +177,28 @@ function ensureTiles(on) {
   }
 }
 
+/** online: reported within ONLINE_S; stale: within OFFLINE_S; offline beyond. */
+const ONLINE_S = 120;
+const OFFLINE_S = 900;
+function liveness(t) {
+  if (t.age_s === null || t.age_s === undefined) return "offline";
+  if (t.age_s <= ONLINE_S) return "online";
+  return t.age_s <= OFFLINE_S ? "stale" : "offline";
+}
 function truckIcon(t) {
-  const stale = t.age_s !== null && t.age_s > 900;
   const heading = t.heading_deg ?? 0;
-  return L.divIcon({
+  const live = liveness(t);
+  const icon = L.divIcon({
     className: "truck-icon",
     iconSize: [30, 30],
     iconAnchor: [15, 15],
-    html: `<div class="body ${t.applicator_on ? "on" : "off"}${stale ? " stale" : ""}" style="transform: rotate(${heading}deg)" aria-hidden="true">▲</div>`,
+    html: `<div class="body ${t.applicator_on ? "on" : "off"}${live === "online" ? "" : " stale"}" aria-hidden="true">▲</div><span class="truck-label">${escapeHtml(t.name)}</span>`,
   });
+  return icon;
+}
+function rotateArrow(marker, heading) {
+  const el = marker.getElement()?.querySelector(".body");
+  if (el) el.style.transform = `rotate(${heading ?? 0}deg)`;
 }
 
 function drawTrucks(trucks) {
@@ -194,19 +209,23 @@ function drawTrucks(trucks) {
   for (const t of trucks) {
     const li = document.createElement("li");
     const where = t.lat !== null ? "" : " · no position yet";
-    li.innerHTML = `<button type="button" class="item" data-truck="${t.id}">
-      <span class="title">${escapeHtml(t.name)}</span>
-      <span class="muted">last report ${age(t.last_time)} · applicator ${t.applicator_on ? "<strong>on</strong>" : "off"}${t.heading_deg !== null ? ` · heading ${Math.round(t.heading_deg)}°` : ""}${where}</span>
+    const live = liveness(t);
+    const route = t.route_id ? (state.routeNames?.get(t.route_id) ?? `route ${t.route_id}`) : "no route";
+    li.innerHTML = `<button type="button" class="item" data-truck="${t.id}" data-live="${live}">
+      <span class="title">${escapeHtml(t.name)} <span class="live live-${live}">${live}</span></span>
+      <span class="muted">${fmtSpeed(t.speed_mps)} · ${escapeHtml(route)} · applicator ${t.applicator_on ? "<strong>on</strong>" : "off"}</span>
+      <span class="muted">last report ${age(t.last_time)}${where}</span>
     </button>`;
     li.querySelector("button").addEventListener("click", () => selectTruck(t));
     if (state.selectedTruck === t.id) li.classList.add("selected");
     list.appendChild(li);
     if (t.lat === null) continue;
     shown += 1;
-    L.marker([t.lat, t.lon], { icon: truckIcon(t), keyboard: true, title: t.name, alt: t.name })
-      .bindTooltip(`${escapeHtml(t.name)} · ${age(t.last_time)} · applicator ${t.applicator_on ? "on" : "off"}`)
+    const marker = L.marker([t.lat, t.lon], { icon: truckIcon(t), keyboard: true, title: t.name, alt: t.name })
+      .bindTooltip(`${escapeHtml(t.name)} · ${fmtSpeed(t.speed_mps)} · ${age(t.last_time)} · applicator ${t.applicator_on ? "on" : "off"}`)
       .on("click", () => selectTruck(t))
       .addTo(layers.trucks);
+    rotateArrow(marker, t.heading_deg);
   }
   $("trucks-count").textContent = `(${shown} on the map)`;
 }
@@ -353,6 +372,8 @@ function truckView(t) {
     lat: st.position?.lat ?? null,
     lon: st.position?.lon ?? null,
     heading_deg: st.heading_deg ?? null,
+    speed_mps: st.speed_mps ?? null,
+    route_id: t.route_id ?? null,
     applicator_on: Boolean(st.applicator_on),
     last_time: st.last_report_at ?? st.position_time ?? null,
     age_s: st.last_report_age_s ?? null,
@@ -385,7 +406,9 @@ async function loadFleet(signal) {
     treated: api(paths.treated + qs(win), { signal }),
     segments: api(paths.routeSegmentsGeojson, { signal }),
     runs: api(paths.runs + qs({ ...win, limit: 20 }), { signal }),
+    ...(state.routeNames ? {} : { routes: api(paths.routes, { signal }) }),
   }, signal);
+  if (got.routes) state.routeNames = new Map((got.routes.items ?? []).map((r) => [r.id, r.name]));
   if (aborted) return null;
   Object.assign(got, first.got);
   errors.push(...first.errors);
@@ -484,10 +507,35 @@ function setLive(on) {
   }, LIVE_EVERY_S * 1000) : null;
 }
 
+/** The storm window as typed, or the one plain reason it cannot be shown. */
+function stormProblem() {
+  const from = $("storm-from").value;
+  const to = $("storm-to").value;
+  if (!from || !to) return "Give the storm's start and its end.";
+  const a = new Date(from);
+  const b = new Date(to);
+  if (Number.isNaN(a.getTime()) || Number.isNaN(b.getTime())) return "Give the storm's start and its end.";
+  if (b <= a) return "The storm must end after it starts.";
+  return null;
+}
+
+/** Before the new window's answers arrive, nothing of the old window stays on show. */
+function clearFigures() {
+  document.querySelectorAll("[data-fig]").forEach((el) => { el.textContent = "…"; });
+  $("spots").innerHTML = '<li class="muted">Loading…</li>';
+  $("spots-count").textContent = "";
+  state.openSpots = undefined;
+}
+
 function applyWindow() {
   const kind = $("window").value;
   $("storm-range").hidden = kind !== "storm";
+  const problem = kind === "storm" ? stormProblem() : null;
+  $("window-error").hidden = !problem;
+  $("window-error").textContent = problem ?? "";
+  if (problem) return; // the map keeps showing the window it had, under its own heading
   state.range = windowRange(kind, $("storm-from").value, $("storm-to").value);
+  clearFigures();
   describeWindow();
   if (layers.tiles) { map.removeLayer(layers.tiles); layers.tiles = null; }
   loadAll();
