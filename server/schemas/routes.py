@@ -169,7 +169,9 @@ class RouteChange(BaseModel):
     kind: SegmentKind | None = None
     start_m: float | None = Field(default=None, description="the segment as it is now")
     end_m: float | None = None
-    detail: str = ""
+    was_start_m: float | None = Field(default=None, description="a changed segment, before")
+    was_end_m: float | None = None
+    detail: str = Field(default="", description="what changed, in words without units")
 
 
 class RouteOut(BaseModel):

@@ -89,13 +89,17 @@ def publish(session: Session, route_id: int, by: str) -> tuple[Any, bool]:
     return latest(session, route_id), True
 
 
-def _seg_change(change: str, seg: dict[str, Any], detail: str = "") -> RouteChange:
+def _seg_change(
+    change: str, seg: dict[str, Any], detail: str = "", was: dict[str, Any] | None = None
+) -> RouteChange:
     return RouteChange(
         change=change,
         segment_id=seg["id"],
         kind=seg["kind"],
         start_m=seg["start_m"],
         end_m=seg["end_m"],
+        was_start_m=None if was is None else was["start_m"],
+        was_end_m=None if was is None else was["end_m"],
         detail=detail,
     )
 
@@ -105,7 +109,7 @@ def _segment_detail(old: dict[str, Any], new: dict[str, Any]) -> str:
     if old["kind"] != new["kind"]:
         parts.append(f"kind was {old['kind']}")
     if (old["start_m"], old["end_m"]) != (new["start_m"], new["end_m"]):
-        parts.append(f"moved from {old['start_m']:.0f}-{old['end_m']:.0f} m")
+        parts.append("moved")
     if old["enabled"] != new["enabled"]:
         parts.append("now used" if new["enabled"] else "now not used")
     if old["params"] != new["params"]:
@@ -128,7 +132,7 @@ def differences(published: dict[str, Any] | None, working: dict[str, Any]) -> li
         if sid not in old:
             out.append(_seg_change("added", seg))
         elif any(old[sid][f] != seg[f] for f in _SEGMENT_FIELDS):
-            out.append(_seg_change("changed", seg, _segment_detail(old[sid], seg)))
+            out.append(_seg_change("changed", seg, _segment_detail(old[sid], seg), old[sid]))
     out.extend(_seg_change("removed", seg) for sid, seg in old.items() if sid not in new)
     return out
 

@@ -3,6 +3,8 @@ point-mark icons (issue 13), in Debian's Chromium at the sizes operators use."""
 
 from __future__ import annotations
 
+import re
+
 import httpx
 import pytest
 from playwright.sync_api import Page, expect
@@ -56,6 +58,7 @@ def test_saving_is_not_publishing_and_the_editor_says_what_differs(
     page.set_viewport_size({"width": 1440, "height": 900})
     log_in(page, live_server, seeded.users["operator"])
     page.goto(live_server.url("/editor"))
+    expect(page.locator("body")).to_have_attribute("data-ready", "true")
     rid = _new_route(page, live_server, seeded, "Publish gate", [])
     _open(page, live_server, rid)
     expect(page.locator("#published-info")).to_have_text(
@@ -90,7 +93,10 @@ def test_saving_is_not_publishing_and_the_editor_says_what_differs(
     assert 0 <= bbox["y"] - (sbox["y"] + sbox["height"]) <= 80
     expect(page.locator("body")).to_have_attribute("data-unpublished", "true")
     expect(page.locator("#changes-count")).to_have_text("(1)")
-    expect(page.locator("#changes li")).to_have_text([r"Stop sign at 85–115 m added."])
+    # 85-115 m along the route, in feet (the default US customary units)
+    expect(page.locator("#changes li")).to_have_text(
+        [re.compile(r"^Stop sign at (27\d|28\d)–(37\d|38\d) ft added\.$")]
+    )
     (route,) = [r for r in _truck_package(live_server, seeded)["routes"] if r["id"] == rid]
     assert route["version"] == 1
     assert "stop_sign" not in [s["kind"] for s in route["segments"]]
@@ -113,6 +119,7 @@ def test_opening_another_route_with_unsaved_marks_asks_first(
     page.set_viewport_size({"width": 1440, "height": 900})
     log_in(page, live_server, seeded.users["operator"])
     page.goto(live_server.url("/editor"))
+    expect(page.locator("body")).to_have_attribute("data-ready", "true")
     first = _new_route(page, live_server, seeded, "Unsaved guard A", [])
     second = _new_route(page, live_server, seeded, "Unsaved guard B", [])
     _open(page, live_server, first)
@@ -152,6 +159,7 @@ def test_segment_table_fits_and_point_marks_have_icons(
 ) -> None:
     log_in(page, live_server, seeded.users["operator"])
     page.goto(live_server.url("/editor"))
+    expect(page.locator("body")).to_have_attribute("data-ready", "true")
     name = f"Marks {width}x{height}"
     marks = [("stop_sign", 90, 120), ("traffic_light", 400, 430), ("bridge", 700, 780)]
     rid = _new_route(page, live_server, seeded, name, [*marks, ("intersection", 1100, 1130)])

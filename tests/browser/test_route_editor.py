@@ -70,7 +70,8 @@ def test_operator_builds_a_route_from_a_run_and_publishes_it(
     page.mouse.up()
     bridge = _rows(page, "bridge")
     expect(bridge).to_have_count(1)
-    start_m, end_m = (float(v) for v in bridge.locator("td").nth(1).inner_text().split("–"))
+    ft = 0.3048  # the pages show US customary units by default
+    start_m, end_m = (float(v) * ft for v in bridge.locator("td").nth(1).inner_text().split("–"))
     assert 410 <= start_m <= 430 and 510 <= end_m <= 530
 
     page.get_by_role("button", name="Save").click()
@@ -154,7 +155,7 @@ def test_operator_draws_a_route_then_adjusts_and_removes_a_segment(
     page.get_by_label("from", exact=True).press("Tab")
     page.get_by_label("to", exact=True).fill("60")
     page.get_by_label("to", exact=True).press("Tab")
-    expect(custom.locator("td").nth(1)).to_have_text("10–60")
+    expect(custom.locator("td").nth(1)).to_have_text("10–60")  # feet, as typed
     page.get_by_role("button", name="Save").click()
     expect(page.get_by_role("status")).to_have_text("Saved 1 change.")
     page.reload()

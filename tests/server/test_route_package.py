@@ -131,7 +131,7 @@ def test_unpublished_changes_name_what_differs(client: TestClient, accounts: Acc
         ("removed", stop["id"]),
     }
     moved = next(c for c in route["unpublished_changes"] if c["change"] == "changed")
-    assert "moved from 600-680 m" in moved["detail"]
+    assert "moved" in moved["detail"] and (moved["was_start_m"], moved["start_m"]) == (600, 590)
     # the truck still has the published version: old name, the stop sign
     pkg = client.get(MINE, headers=accounts.headers(Role.TRUCK, "plow-1")).json()
     assert pkg["routes"][0]["name"] == "north"

@@ -5,16 +5,19 @@ import { api, config } from "./api.js";
 import { paths } from "./paths.js";
 import { SEGMENT_COLOR, escapeHtml, fmtTime, makeMap, renderHeader, say } from "./common.js";
 import { RouteLine } from "./geom.js";
+import { POINT_KINDS, SEGMENT_LABELS, SHORT_UNIT, fromShort, toShort } from "./display.js";
 
 renderHeader("editor");
 const $ = (id) => document.getElementById(id);
 const statusEl = $("editor-status");
 const canEdit = Boolean(config.can_edit_routes);
 
-export const KIND_LABELS = {
-  curve: "Curve", grade: "Grade", stop_sign: "Stop sign", traffic_light: "Traffic light",
-  bridge: "Bridge", intersection: "Intersection", wind_drift: "Wind drift", custom: "Custom",
-};
+/** Segment kind labels, from the server's page config (domain/display.py). */
+export const KIND_LABELS = SEGMENT_LABELS;
+/** A distance along the route in the page's short unit (ft, or m with metric units). */
+const d = (m) => Math.round(toShort(m));
+const U = SHORT_UNIT;
+document.querySelectorAll(".unit-len").forEach((el) => { el.textContent = U; });
 /** Half-length of a segment marked with a single click, metres (the approach and the exit). */
 const POINT_HALF_M = 15;
 const SNAP_PX = 18;
@@ -83,13 +86,12 @@ function drawRoute() {
 function segLabel(seg) {
   const p = seg.params || {};
   let extra = "";
-  if (seg.kind === "curve" && p.radius_m) extra = ` r ${Math.round(p.radius_m)} m`;
+  if (seg.kind === "curve" && p.radius_m) extra = ` r ${d(p.radius_m)} ${U}`;
   if (seg.kind === "grade" && p.grade_pct !== undefined) extra = ` ${Number(p.grade_pct).toFixed(1)} %`;
   return `${KIND_LABELS[seg.kind] ?? seg.kind}${extra}`;
 }
 
 /** Point marks get an icon at the marked point, readable at whole-route zoom. */
-const POINT_KINDS = new Set(["stop_sign", "traffic_light", "bridge", "intersection"]);
 const MARK_SVG = {
   stop_sign: '<svg viewBox="0 0 24 24" width="26" height="26"><polygon points="7,1 17,1 23,7 23,17 17,23 7,23 1,17 1,7" fill="#c8102e" stroke="#fff" stroke-width="1.6"/><text x="12" y="15.2" font-size="6.4" font-weight="700" text-anchor="middle" fill="#fff" font-family="sans-serif">STOP</text></svg>',
   traffic_light: '<svg viewBox="0 0 24 24" width="26" height="26"><rect x="6" y="1" width="12" height="22" rx="3" fill="#222" stroke="#fff" stroke-width="1.4"/><circle cx="12" cy="6" r="2.4" fill="#e53935"/><circle cx="12" cy="12" r="2.4" fill="#fdd835"/><circle cx="12" cy="18" r="2.4" fill="#43a047"/></svg>',
@@ -177,10 +179,10 @@ function renderTable() {
     const dis = canEdit ? "" : " disabled";
     tr.innerHTML = `
       <td><span class="kind-chip ${seg.source}">${escapeHtml(segLabel(seg))}</span>${seg.source === "auto" ? '<br><span class="muted">automatic</span>' : ""}</td>
-      <td>${Math.round(seg.start_m)}–${Math.round(seg.end_m)}</td>
+      <td>${d(seg.start_m)}–${d(seg.end_m)}</td>
       <td><input type="checkbox" class="seg-enabled" aria-label="Use this ${escapeHtml(segLabel(seg))} segment"${seg.enabled ? " checked" : ""}${dis}></td>
-      <td class="actions"><button type="button" class="seg-select" aria-label="Adjust ${escapeHtml(segLabel(seg))} at ${Math.round(seg.start_m)} m">Adjust</button>
-          <button type="button" class="seg-delete danger" aria-label="Remove ${escapeHtml(segLabel(seg))} at ${Math.round(seg.start_m)} m"${dis}>Remove</button></td>`;
+      <td class="actions"><button type="button" class="seg-select" aria-label="Adjust ${escapeHtml(segLabel(seg))} at ${d(seg.start_m)} ${U}">Adjust</button>
+          <button type="button" class="seg-delete danger" aria-label="Remove ${escapeHtml(segLabel(seg))} at ${d(seg.start_m)} ${U}"${dis}>Remove</button></td>`;
     tr.querySelector(".seg-enabled").addEventListener("change", (e) => { seg.enabled = e.target.checked; markDirty(seg); render(); });
     tr.querySelector(".seg-select").addEventListener("click", () => select(seg.key, true));
     tr.querySelector(".seg-delete").addEventListener("click", () => {
@@ -197,8 +199,8 @@ function renderEditBox() {
   const seg = state.segments.find((s) => s.key === state.selected && !s.deleted);
   $("segment-edit").hidden = !seg;
   if (!seg) return;
-  $("seg-start").value = Math.round(seg.start_m);
-  $("seg-end").value = Math.round(seg.end_m);
+  $("seg-start").value = d(seg.start_m);
+  $("seg-end").value = d(seg.end_m);
   $("seg-note").value = seg.params?.note ?? "";
   for (const id of ["seg-start", "seg-end", "seg-note"]) $(id).disabled = !canEdit;
 }
@@ -216,13 +218,13 @@ for (const [id, end] of [["seg-start", "start_m"], ["seg-end", "end_m"]]) {
   $(id).addEventListener("change", (e) => {
     const seg = state.segments.find((s) => s.key === state.selected);
     if (!seg) return;
-    const v = Number(e.target.value);
-    if (!Number.isFinite(v) || v < 0 || v > state.route.line.length_m) {
-      say(statusEl, `Enter a distance between 0 and ${Math.round(state.route.line.length_m)} m.`, "error");
+    const v = fromShort(Number(e.target.value));
+    if (!Number.isFinite(v) || v < 0 || v > state.route.line.length_m + 0.5) {
+      say(statusEl, `Enter a distance between 0 and ${d(state.route.line.length_m)} ${U}.`, "error");
       renderEditBox();
       return;
     }
-    seg[end] = v;
+    seg[end] = Math.min(v, state.route.line.length_m);
     if (seg.start_m > seg.end_m) [seg.start_m, seg.end_m] = [seg.end_m, seg.start_m];
     markDirty(seg);
     render();
@@ -291,7 +293,7 @@ function addSegment(kind, start_m, end_m) {
   state.segments.push(seg);
   state.selected = seg.key;
   render();
-  say(statusEl, `${KIND_LABELS[kind]} marked from ${Math.round(start_m)} to ${Math.round(end_m)} m. Save to keep it.`, "ok");
+  say(statusEl, `${KIND_LABELS[kind]} marked from ${d(start_m)} to ${d(end_m)} ${U}. Save to keep it.`, "ok");
   return seg;
 }
 
@@ -330,8 +332,9 @@ function changeText(c) {
   if (c.change === "unpublished") return "Never published: no truck has this route yet.";
   if (c.change === "renamed") return `Renamed (${c.detail}).`;
   if (c.change === "line") return "The route line was re-drawn.";
-  const where = `${Math.round(c.start_m)}–${Math.round(c.end_m)} m`;
-  return `${KIND_LABELS[c.kind] ?? c.kind} at ${where} ${CHANGE_WORDS[c.change]}${c.detail ? ` (${c.detail})` : ""}.`;
+  const where = `${d(c.start_m)}–${d(c.end_m)} ${U}`;
+  const detail = (c.detail || "").replace("moved", c.was_start_m !== null && c.was_start_m !== undefined ? `moved from ${d(c.was_start_m)}–${d(c.was_end_m)} ${U}` : "moved");
+  return `${KIND_LABELS[c.kind] ?? c.kind} at ${where} ${CHANGE_WORDS[c.change]}${detail ? ` (${detail})` : ""}.`;
 }
 
 /** What the trucks have: the published version, when and by whom, who fetched it; and what
