@@ -56,7 +56,9 @@ class PackageRoute(BaseModel):
     id: int
     name: str
     length_m: float
-    updated_at: datetime
+    updated_at: datetime = Field(description="when this version was published")
+    version: int = Field(default=1, description="the route's published version")
+    published_by: str = ""
     geometry: LineString = Field(description="the route line (z = altitude, 0 when unknown)")
     segments: list[PackageSegment] = Field(description="enabled treatment segments only")
 

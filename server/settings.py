@@ -8,6 +8,7 @@ from pathlib import Path
 from pydantic import AliasChoices, Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
+from domain.units import UnitSystem
 from domain.vocabulary import MU_THRESHOLD_DEFAULT
 
 
@@ -94,6 +95,10 @@ class Settings(BaseSettings):
         default=1800.0,
         ge=0,
         description="The feed shows only data older than now minus this many seconds.",
+    )
+    units: UnitSystem = Field(
+        default=UnitSystem.US,
+        description="Units the pages show: us (mi, ft, mph) or metric (km, m, km/h).",
     )
 
     def resolved_database_url(self) -> str:

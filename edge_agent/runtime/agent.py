@@ -80,6 +80,8 @@ class AgentState:
     quarantined_batches: int
     dropped_observations: int
     warnings: list[str]
+    alarms: list[str]
+    """the warnings' codes (``sensor_stall``, ``gps_lost``, ``applicator``, ...)"""
     advisory: str | None
     untreated_m: float
     patches: int
@@ -304,6 +306,7 @@ class Agent:
                 quarantined_batches=backlog.quarantined_batches,
                 dropped_observations=backlog.dropped_observations,
                 warnings=list(self.watch.warnings.values()),
+                alarms=sorted(self.watch.warnings),
                 advisory=self.operator.advisory,
                 untreated_m=self.controller.untreated_m,
                 patches=self.controller.patches,

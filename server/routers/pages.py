@@ -15,6 +15,7 @@ from typing import Any
 from fastapi import APIRouter, Request
 from fastapi.responses import HTMLResponse, RedirectResponse, Response
 
+from domain.display import display_config
 from server.deps import SessionDep
 from server.errors import NotFoundError
 from server.routers.maps import REFRESH_BUDGET_S, BBoxDep, WindowDep
@@ -43,6 +44,7 @@ def _page_config(settings: Settings, user: PageUser | None) -> dict[str, Any]:
         "static": STATIC_PREFIX,
         "tile_url": settings.tile_url,
         "mu_threshold": settings.mu_threshold,
+        "display": display_config(settings.mu_threshold, settings.units),
         "user": None if user is None else {"username": user.username, "role": user.role},
         "can_edit_routes": user is not None and user.can_edit_routes,
     }
@@ -165,3 +167,9 @@ def map_snapshot(
     )
     name = f"friction-map-{window.until:%Y%m%dT%H%M}Z.html"
     return HTMLResponse(html, headers={"Content-Disposition": f'attachment; filename="{name}"'})
+
+
+@router.get("/docs")
+def api_docs() -> Response:
+    """Swagger UI on /openapi.json, from the vendored copy (works offline)."""
+    return HTMLResponse((WEB_DIR / "docs.html").read_text(encoding="utf-8"))

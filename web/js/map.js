@@ -2,10 +2,10 @@
 // tiles far out, trucks, untreated slippery spots, treatment segments, live refresh.
 import { api, qs, config } from "./api.js";
 import { paths } from "./paths.js";
+import { SEGMENT_COLOR, age, escapeHtml, fmtTime, makeMap, renderHeader, say } from "./common.js";
 import {
-  MU_THRESHOLD, SEGMENT_COLOR, age, escapeHtml, fmtLength, fmtTime, legendControl, makeMap,
-  muColor, renderHeader, say,
-} from "./common.js";
+  LONG_UNIT, MU_CLASSES, MU_THRESHOLD, fmtLength, fmtSpeed, legendControl, muColor, toLong,
+} from "./display.js";
 import { windowRange, toLocalInput } from "./timewindow.js";
 
 const ZOOM_TILES_BELOW = 12; // vector tiles under this zoom, GeoJSON pieces from it
@@ -17,14 +17,16 @@ renderHeader("map");
 const $ = (id) => document.getElementById(id);
 const statusEl = $("map-status");
 document.querySelectorAll(".thr").forEach((el) => (el.textContent = MU_THRESHOLD.toFixed(2)));
+document.querySelectorAll(".unit-long").forEach((el) => (el.textContent = LONG_UNIT));
 $("live-every").textContent = String(LIVE_EVERY_S);
 
 const map = makeMap("map");
 map.setView([45.0, -93.2], 11);
-legendControl().addTo(map);
+legendControl({ treated: true }).addTo(map);
 const renderer = L.canvas({ padding: 0.3 });
 
 const layers = {
+  treated: L.layerGroup().addTo(map),
   segments: L.layerGroup().addTo(map),
   pieces: L.layerGroup().addTo(map),
   tiles: null,
@@ -34,10 +36,11 @@ const layers = {
   trucks: L.layerGroup().addTo(map),
 };
 L.control.layers(null, {
+  "Where material landed": layers.treated,
   "Treatment segments": layers.segments,
   "Road pieces (μ)": layers.pieces,
   "Observations": layers.observations,
-  "Untreated spots": layers.spots,
+  "Slippery spots": layers.spots,
   "Trucks": layers.trucks,
   "Truck trail": layers.trail,
 }, { collapsed: true }).addTo(map);
@@ -76,18 +79,72 @@ function drawPieces(fc) {
   const features = fc?.features ?? [];
   L.geoJSON(fc, {
     renderer,
-    style: (f) => ({ color: muColor(f.properties.latest_mu ?? f.properties.mu), weight: 5, opacity: 0.95 }),
+    style: (f) => ({ color: muColor(f.properties.latest_mu ?? f.properties.mu), weight: pieceWeight(f.properties.latest_mu, 5), opacity: ageOpacity(f.properties.last_observed_at) }),
     onEachFeature: (f, layer) => {
       const p = f.properties;
-      layer.bindTooltip(
-        `μ ${fmt(p.latest_mu)} (lowest ${fmt(p.min_mu)})<br>seen ${age(p.last_observed_at)}` +
-        `${p.last_truck ? ` by ${escapeHtml(p.last_truck)}` : ""}<br>${p.treated ? "treated" : "not treated"}`,
-        { sticky: true },
-      );
+      layer.bindTooltip(() => pieceTooltip(p, layer), { sticky: true });
     },
   }).addTo(layers.pieces);
   return features.length;
 }
+/** A piece's words on treatment agree with the spot list: a piece inside a listed spot says
+ * what the spot says; elsewhere whether material landed on it. */
+function pieceTooltip(p, layer) {
+  const head = `μ ${fmt(p.latest_mu)} (lowest ${fmt(p.min_mu)})<br>seen ${age(p.last_observed_at)}` +
+    `${p.last_truck ? ` by ${escapeHtml(p.last_truck)}` : ""}`;
+  if (!p.observations) return `${head}<br>no data in this window`;
+  const ll = layer.getLatLngs();
+  const mid = ll[Math.floor(ll.length / 2)];
+  const i = mid ? state.spots.findIndex((f) => f.properties.status === "open" && nearLine(mid, spotLatLngs(f), 12)) : -1;
+  if (i >= 0) return `${head}<br>in slippery spot ${i + 1}: ${treatmentWords(state.spots[i].properties)}`;
+  return `${head}<br>${p.treated ? "material landed here" : "no material landed"}`;
+}
+function nearLine(latlng, line, metres) {
+  const p = map.latLngToLayerPoint(latlng);
+  for (let k = 1; k < line.length; k++) {
+    const a = map.latLngToLayerPoint(line[k - 1]);
+    const b = map.latLngToLayerPoint(line[k]);
+    const c = L.LineUtil.closestPointOnSegment(p, a, b);
+    if (map.distance(latlng, map.layerPointToLatLng(c)) <= metres) return true;
+  }
+  return false;
+}
+function treatmentWords(p) {
+  if (p.treatment === "partly") return `partly treated, ${fmtLength(p.untreated_m)} untreated`;
+  if (p.treatment === "fully") return "treated";
+  return "not treated";
+}
+
+function drawTreated(fc) {
+  layers.treated.clearLayers();
+  L.geoJSON(fc, {
+    renderer,
+    style: () => ({ color: TREATED_COLOR, weight: 14, opacity: 0.55, lineCap: "butt" }),
+    onEachFeature: (f, layer) => {
+      const p = f.properties;
+      layer.bindTooltip(`Material landed: ${fmtLength(p.length_m)} by ${escapeHtml(p.truck ?? "?")}, ${fmtTime(p.t_start)}`, { sticky: true });
+    },
+  }).addTo(layers.treated);
+  document.body.dataset.treated = String(fc?.features?.length ?? 0);
+}
+const TREATED_COLOR = "#2b8cbe";
+
+const ICE_KEY = MU_CLASSES.at(-1)?.key;
+/** Ice and slippery road drawn wider, so that they show at fleet zoom over good road. */
+function pieceWeight(mu, base) {
+  const key = MU_CLASSES.find((c) => mu !== null && mu !== undefined && mu >= c.min)?.key;
+  if (key === ICE_KEY) return base * 2.2;
+  if (mu !== null && mu !== undefined && mu < MU_THRESHOLD) return base * 1.6;
+  return base;
+}
+/** Readings fade with age: full strength when fresh, 0.35 from FADE_H hours on. */
+const FADE_H = 6;
+function ageOpacity(ts) {
+  if (!ts) return 0.9;
+  const h = (Date.now() - new Date(ts).getTime()) / 3600e3;
+  return Math.max(0.35, Math.min(0.95, 0.95 - (0.6 * h) / FADE_H));
+}
+
 const fmt = (mu) => (mu === null || mu === undefined ? "–" : Number(mu).toFixed(2));
 
 function drawObservations(fc) {
@@ -108,7 +165,7 @@ function ensureTiles(on) {
       maxNativeZoom: 14,
       vectorTileLayerStyles: {
         observations: (p) => ({ radius: 2, fill: true, fillColor: muColor(p.mu), fillOpacity: 0.9, stroke: false }),
-        pieces: (p) => ({ color: muColor(p.latest_mu ?? p.mu), weight: 3 }),
+        pieces: (p) => ({ color: muColor(p.latest_mu ?? p.mu), weight: pieceWeight(p.latest_mu ?? p.mu, 3), opacity: ageOpacity(p.last_observed_at ?? p.last_t) }),
       },
     }).on("load", () => {
       if (!performance.getEntriesByName("fm-tiles-loaded").length) performance.mark("fm-tiles-loaded");
@@ -120,15 +177,28 @@ function ensureTiles(on) {
   }
 }
 
+/** online: reported within ONLINE_S; stale: within OFFLINE_S; offline beyond. */
+const ONLINE_S = 120;
+const OFFLINE_S = 900;
+function liveness(t) {
+  if (t.age_s === null || t.age_s === undefined) return "offline";
+  if (t.age_s <= ONLINE_S) return "online";
+  return t.age_s <= OFFLINE_S ? "stale" : "offline";
+}
 function truckIcon(t) {
-  const stale = t.age_s !== null && t.age_s > 900;
   const heading = t.heading_deg ?? 0;
-  return L.divIcon({
+  const live = liveness(t);
+  const icon = L.divIcon({
     className: "truck-icon",
     iconSize: [30, 30],
     iconAnchor: [15, 15],
-    html: `<div class="body ${t.applicator_on ? "on" : "off"}${stale ? " stale" : ""}" style="transform: rotate(${heading}deg)" aria-hidden="true">▲</div>`,
+    html: `<div class="body ${t.applicator_on ? "on" : "off"}${live === "online" ? "" : " stale"}" aria-hidden="true">▲</div><span class="truck-label">${escapeHtml(t.name)}</span>`,
   });
+  return icon;
+}
+function rotateArrow(marker, heading) {
+  const el = marker.getElement()?.querySelector(".body");
+  if (el) el.style.transform = `rotate(${heading ?? 0}deg)`;
 }
 
 function drawTrucks(trucks) {
@@ -139,19 +209,23 @@ function drawTrucks(trucks) {
   for (const t of trucks) {
     const li = document.createElement("li");
     const where = t.lat !== null ? "" : " · no position yet";
-    li.innerHTML = `<button type="button" class="item" data-truck="${t.id}">
-      <span class="title">${escapeHtml(t.name)}</span>
-      <span class="muted">last report ${age(t.last_time)} · applicator ${t.applicator_on ? "<strong>on</strong>" : "off"}${t.heading_deg !== null ? ` · heading ${Math.round(t.heading_deg)}°` : ""}${where}</span>
+    const live = liveness(t);
+    const route = t.route_id ? (state.routeNames?.get(t.route_id) ?? `route ${t.route_id}`) : "no route";
+    li.innerHTML = `<button type="button" class="item" data-truck="${t.id}" data-live="${live}">
+      <span class="title">${escapeHtml(t.name)} <span class="live live-${live}">${live}</span></span>
+      <span class="muted">${fmtSpeed(t.speed_mps)} · ${escapeHtml(route)} · applicator ${t.applicator_on ? "<strong>on</strong>" : "off"}</span>
+      <span class="muted">last report ${age(t.last_time)}${where}</span>
     </button>`;
     li.querySelector("button").addEventListener("click", () => selectTruck(t));
     if (state.selectedTruck === t.id) li.classList.add("selected");
     list.appendChild(li);
     if (t.lat === null) continue;
     shown += 1;
-    L.marker([t.lat, t.lon], { icon: truckIcon(t), keyboard: true, title: t.name, alt: t.name })
-      .bindTooltip(`${escapeHtml(t.name)} · ${age(t.last_time)} · applicator ${t.applicator_on ? "on" : "off"}`)
+    const marker = L.marker([t.lat, t.lon], { icon: truckIcon(t), keyboard: true, title: t.name, alt: t.name })
+      .bindTooltip(`${escapeHtml(t.name)} · ${fmtSpeed(t.speed_mps)} · ${age(t.last_time)} · applicator ${t.applicator_on ? "on" : "off"}`)
       .on("click", () => selectTruck(t))
       .addTo(layers.trucks);
+    rotateArrow(marker, t.heading_deg);
   }
   $("trucks-count").textContent = `(${shown} on the map)`;
 }
@@ -193,33 +267,65 @@ function spotLatLngs(s) {
   return trackLatLngs({ features: [s] });
 }
 
+/** Slippery places (spots grouped by road stretch), open ones first, with their passes, and
+ * a supervisor's acknowledgement. */
 function drawSpots(fc) {
   layers.spots.clearLayers();
-  const untreated = (fc?.features ?? []).filter((f) => (f.properties.treatment ?? f.properties.treated) !== "fully");
-  state.spots = untreated;
+  const places = fc?.features ?? [];
+  const open = places.filter((f) => f.properties.status === "open");
+  const cleared = places.filter((f) => f.properties.status !== "open");
+  state.spots = [...open, ...cleared];
   const list = $("spots");
   list.innerHTML = "";
-  untreated.forEach((f, i) => {
+  state.spots.forEach((f, i) => {
     const p = f.properties;
+    const isOpen = p.status === "open";
     const line = spotLatLngs(f);
-    L.polyline(line, { color: "#d7191c", weight: 22, opacity: 0.25, renderer, interactive: false }).addTo(layers.spots);
-    const layer = L.polyline(line, { color: "#d7191c", weight: 9, opacity: 0.9, dashArray: "10 6", renderer })
-      .bindTooltip(`Slippery spot ${i + 1}: ${fmtLength(p.length_m)}, lowest μ ${fmt(p.min_mu)}, ${p.treatment === "partly" ? "partly" : "not"} treated`)
-      .addTo(layers.spots);
+    let layer;
+    if (isOpen) {
+      L.polyline(line, { color: "#d7191c", weight: 22, opacity: 0.25, renderer, interactive: false }).addTo(layers.spots);
+      layer = L.polyline(line, { color: "#d7191c", weight: 9, opacity: 0.9, dashArray: "10 6", renderer })
+        .bindTooltip(`Slippery spot ${i + 1}: ${fmtLength(p.length_m)}, lowest μ ${fmt(p.min_mu)}, ${treatmentWords(p)}`)
+        .addTo(layers.spots);
+    } else {
+      layer = L.polyline(line, { color: "#1a9641", weight: 5, opacity: 0.8, dashArray: "2 6", renderer })
+        .bindTooltip(`Slippery spot ${i + 1}: cleared by ${escapeHtml(p.cleared_by?.truck ?? "a later pass")}`)
+        .addTo(layers.spots);
+    }
     const li = document.createElement("li");
-    const cls = p.treatment === "partly" ? "partly" : "untreated";
+    li.className = isOpen ? "place open" : "place cleared";
+    li.dataset.spotId = String(p.spot_id);
+    const cls = !isOpen ? "fully" : (p.treatment === "partly" ? "partly" : "untreated");
+    const passes = (p.passes ?? []).map((x) => `<div class="pass">${escapeHtml(x.truck ?? "?")} ${escapeHtml(fmtTime(x.seen_at))}: ${escapeHtml(treatmentWords(x))}</div>`).join("");
+    const ack = p.acknowledged;
     li.innerHTML = `<button type="button" class="item spot-${cls}" data-spot="${i}">
-      <span class="title">${fmtLength(p.length_m)} · lowest μ ${fmt(p.min_mu)}</span>
-      <span class="muted">seen ${fmtTime(p.seen_at ?? p.last_seen_at)} by ${escapeHtml(p.truck ?? p.truck_name ?? "?")} · ${p.treatment === "partly" ? `partly treated, ${fmtLength(p.untreated_m)} untreated` : "not treated"}</span>
-    </button>`;
-    li.querySelector("button").addEventListener("click", () => zoomToSpot(i, layer));
+      <span class="title">${i + 1}. ${fmtLength(p.length_m)} · lowest μ ${fmt(p.min_mu)}${isOpen ? "" : " · cleared"}</span>
+      <span class="muted">seen ${fmtTime(p.seen_at)} by ${escapeHtml(p.truck ?? "?")} · ${treatmentWords(p)}</span>
+      ${isOpen ? "" : `<span class="muted">cleared: ${escapeHtml(p.cleared_by?.how ?? "")} by ${escapeHtml(p.cleared_by?.truck ?? "?")}, ${escapeHtml(fmtTime(p.cleared_by?.at))}</span>`}
+    </button>
+    <details class="passes"><summary>${(p.passes ?? []).length} pass${(p.passes ?? []).length === 1 ? "" : "es"}</summary>${passes}</details>
+    <div class="ack">${ack
+      ? `<span class="acked">Acknowledged by ${escapeHtml(ack.by)}, ${escapeHtml(fmtTime(ack.at))}${ack.note ? `: “${escapeHtml(ack.note)}”` : ""}</span>`
+      : (isOpen ? `<label class="visually-hidden" for="ack-note-${i}">Note for spot ${i + 1}</label><input type="text" id="ack-note-${i}" class="ack-note" maxlength="500" placeholder="note (optional)">
+         <button type="button" class="ack-button">Acknowledge</button>` : "")}</div>`;
+    li.querySelector("button.item").addEventListener("click", () => zoomToSpot(i, layer));
+    li.querySelector(".ack-button")?.addEventListener("click", () => acknowledge(p, li.querySelector(".ack-note").value));
     list.appendChild(li);
   });
-  $("spots-count").textContent = `(${untreated.length})`;
+  $("spots-count").textContent = `(${open.length} open${cleared.length ? `, ${cleared.length} cleared` : ""})`;
+  state.openSpots = open.length;
+}
+
+async function acknowledge(p, note) {
+  try {
+    await api(paths.spotAck(p.spot_id), { method: "PUT", body: { note } });
+    say(statusEl, "Spot acknowledged.", "ok");
+    loadAll();
+  } catch (err) { say(statusEl, `Could not acknowledge the spot: ${err.message}`, "error"); }
 }
 
 function zoomToSpot(i, layer) {
-  document.querySelectorAll("#spots li").forEach((li, j) => li.classList.toggle("selected", i === j));
+  document.querySelectorAll("#spots > li").forEach((li, j) => li.classList.toggle("selected", i === j));
   map.fitBounds(layer.getBounds().pad(0.5), { maxZoom: 17 });
   layer.openTooltip();
   document.body.dataset.zoomedSpot = String(i);
@@ -236,11 +342,12 @@ function drawSegments(fc) {
 
 function drawFigures(fig) {
   const set = (k, v) => { const el = document.querySelector(`[data-fig="${k}"]`); if (el) el.textContent = v; };
-  set("km_driven", fig.km_driven?.toFixed(1) ?? "–");
-  set("km_below", (fig.km_below_threshold ?? fig.km_below)?.toFixed(1) ?? "–");
+  const long = (km) => (km === null || km === undefined ? "–" : toLong(km * 1000).toFixed(1));
+  set("km_driven", long(fig.km_driven));
+  set("km_below", long(fig.km_below_threshold ?? fig.km_below));
   const share = fig.share_treated ?? fig.treated_share;
   set("treated_share", share === null || share === undefined ? "–" : `${Math.round(share * 100)} %`);
-  set("untreated_spots", String(fig.untreated_spots ?? "–"));
+  set("untreated_spots", String(state.openSpots ?? fig.untreated_spots ?? "–"));
 }
 
 function drawRuns(runs) {
@@ -265,6 +372,8 @@ function truckView(t) {
     lat: st.position?.lat ?? null,
     lon: st.position?.lon ?? null,
     heading_deg: st.heading_deg ?? null,
+    speed_mps: st.speed_mps ?? null,
+    route_id: t.route_id ?? null,
     applicator_on: Boolean(st.applicator_on),
     last_time: st.last_report_at ?? st.position_time ?? null,
     age_s: st.last_report_age_s ?? null,
@@ -293,15 +402,19 @@ async function loadFleet(signal) {
   if (first.aborted) return null;
   const { got, errors, aborted } = await fetchAll({
     trucks: api(paths.trucks, { signal }),
-    spots: api(paths.spots + qs({ ...win, untreated: true }), { signal }),
+    spots: api(paths.spotPlaces + qs(win), { signal }),
+    treated: api(paths.treated + qs(win), { signal }),
     segments: api(paths.routeSegmentsGeojson, { signal }),
     runs: api(paths.runs + qs({ ...win, limit: 20 }), { signal }),
+    ...(state.routeNames ? {} : { routes: api(paths.routes, { signal }) }),
   }, signal);
+  if (got.routes) state.routeNames = new Map((got.routes.items ?? []).map((r) => [r.id, r.name]));
   if (aborted) return null;
   Object.assign(got, first.got);
   errors.push(...first.errors);
   if (got.trucks) { state.trucks = (got.trucks.items ?? got.trucks).map(truckView); drawTrucks(state.trucks); }
   if (got.spots) drawSpots(got.spots);
+  if (got.treated) drawTreated(got.treated);
   if (got.figures) drawFigures(got.figures);
   if (got.segments) drawSegments(got.segments);
   if (got.runs) drawRuns(got.runs);
@@ -369,7 +482,7 @@ async function reloadView() {
 
 function fitToData() {
   const bounds = L.latLngBounds([]);
-  for (const g of [layers.spots, layers.trucks, layers.segments]) {
+  for (const g of [layers.spots, layers.trucks, layers.segments, layers.treated]) {
     g.eachLayer((l) => {
       if (l.getBounds) { const b = l.getBounds(); if (b.isValid()) bounds.extend(b); }
       else if (l.getLatLng) bounds.extend(l.getLatLng());
@@ -394,10 +507,35 @@ function setLive(on) {
   }, LIVE_EVERY_S * 1000) : null;
 }
 
+/** The storm window as typed, or the one plain reason it cannot be shown. */
+function stormProblem() {
+  const from = $("storm-from").value;
+  const to = $("storm-to").value;
+  if (!from || !to) return "Give the storm's start and its end.";
+  const a = new Date(from);
+  const b = new Date(to);
+  if (Number.isNaN(a.getTime()) || Number.isNaN(b.getTime())) return "Give the storm's start and its end.";
+  if (b <= a) return "The storm must end after it starts.";
+  return null;
+}
+
+/** Before the new window's answers arrive, nothing of the old window stays on show. */
+function clearFigures() {
+  document.querySelectorAll("[data-fig]").forEach((el) => { el.textContent = "…"; });
+  $("spots").innerHTML = '<li class="muted">Loading…</li>';
+  $("spots-count").textContent = "";
+  state.openSpots = undefined;
+}
+
 function applyWindow() {
   const kind = $("window").value;
   $("storm-range").hidden = kind !== "storm";
+  const problem = kind === "storm" ? stormProblem() : null;
+  $("window-error").hidden = !problem;
+  $("window-error").textContent = problem ?? "";
+  if (problem) return; // the map keeps showing the window it had, under its own heading
   state.range = windowRange(kind, $("storm-from").value, $("storm-to").value);
+  clearFigures();
   describeWindow();
   if (layers.tiles) { map.removeLayer(layers.tiles); layers.tiles = null; }
   loadAll();
@@ -437,10 +575,17 @@ function summary() {
     observations: leaves(layers.observations).length,
     segments: leaves(layers.segments).length,
     spots: leaves(layers.spots).length,
+    treated: leaves(layers.treated).length,
     trucks: leaves(layers.trucks).length,
     trail: leaves(layers.trail).length,
     tiles: Boolean(layers.tiles),
     zoom: map.getZoom(),
   };
 }
-window.fm = { map, layers, state, reload: loadAll, config, summary };
+/** Each drawn piece's tooltip text and μ, for tests. */
+function pieceTexts() {
+  const out = [];
+  layers.pieces.eachLayer((g) => g.eachLayer((l) => out.push({ mu: l.feature.properties.latest_mu, text: pieceTooltip(l.feature.properties, l) })));
+  return out;
+}
+window.fm = { map, layers, state, reload: loadAll, config, summary, pieceTexts };
