@@ -121,8 +121,12 @@ def fit_calibration(
     meta: TruckFactsLike,
     truck_id: str = "",
     config: EstimatorConfig | None = None,
+    methods: tuple[str, ...] = METHODS,
 ) -> Calibration:
     """Fit the truck's calibration from one labelled run (pure; see module docstring).
+
+    ``methods``: the chains to fit step 5 for (all by default; the randomized validation
+    fits only the one it replays, plus the fallback).
 
     1. Force, vertical and lateral acceleration through the chain's 5 Hz low-pass.
     2. Least squares on the labelled samples: ``f = alpha mu + beta + k x +
@@ -207,10 +211,10 @@ def fit_calibration(
     raw_u = np.where(np.isfinite(sig.acc_vert_ms2), sig.acc_vert_ms2, 0.0)
     vibration_rms = float(np.mean(vib.run(raw_u)[0][use]))
     windows = [max(2, int(round(w * rate))) for w in cfg.detector_windows_s]
-    methods: dict[str, MethodCalibration] = {}
+    fitted: dict[str, MethodCalibration] = {}
     fits: dict[str, Any] = {}
     fb_cfg = replace(cfg, bqmf_window_s=cfg.fallback_window_s)
-    for m in (*METHODS, FALLBACK):
+    for m in (*methods, FALLBACK):
         if m == FALLBACK:
             est = make_estimator("bqmf", meta, base, fb_cfg)
             fast = est.run(
@@ -221,7 +225,7 @@ def fit_calibration(
         gain, offset, sigma = _affine(fast[use], target[use])
         corrected = gain * np.where(np.isfinite(fast), fast, 0.0) + offset
         rel = _window_noise(corrected, target, use, windows, cfg.threshold_mu)
-        methods[m] = MethodCalibration(
+        fitted[m] = MethodCalibration(
             gain=gain,
             offset=offset,
             sigma=max(sigma, 0.005),
@@ -235,7 +239,7 @@ def fit_calibration(
         xcorr_scale=scale,
         bqmf_k=bqmf_k,
         vibration_rms_ms2=vibration_rms,
-        methods=methods,
+        methods=fitted,
         truck_id=truck_id,
         source={
             "labelled_s": float(np.count_nonzero(use) / rate),

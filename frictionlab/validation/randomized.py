@@ -1,0 +1,437 @@
+"""Randomized validation: a seeded set of trucks and roads no tuning has seen.
+
+For each run of :func:`frictionlab.sim.randomize.random_run` the simulator makes the run
+and the same truck's labelled calibration drive; the calibration is fitted from the
+labelled drive only (as for any new truck), then the estimator replays the run causally
+(its batch path, bit-equal to the truck's ``step()``). Everything stays in memory.
+
+Scored against the simulator's truth (:mod:`frictionlab.validation.metrics`):
+
+* latency per onset (a patch of true mu < 0.4), by surface class (ice < 0.25 <= snow)
+  and speed band at the onset; misses;
+* false alarms (an ``applicator_on`` that belongs to no patch) by the road under the
+  wheel at that moment: dry, wet, slush >= 0.45, or the grey zone 0.40-0.45 (not a
+  target), per 100 km of that road;
+* steady-stretch mu MAE;
+* untreated metres of the patches against a zero-latency oracle on the same runs, by
+  the controller's rule (:mod:`edge_agent.control`): a decision at ``t_on`` opens a
+  demand at the wheel's position ``detection_delay_s`` earlier (the agent's 0.15 s),
+  material lands from ``landing_m(s(t_on), v)`` (zero-velocity applicator,
+  ``x = s - L + v delay``) or from the demand's start if that is still ahead, and until
+  ``post_m`` past where the decision clears. The oracle decides at the true crossings.
+
+``python -m frictionlab.validation.randomized --runs N --seed S`` or
+``edge-agent validate --randomized N --seed S --out DIR`` print and write the table.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from domain.vocabulary import ApplicatorKind
+from edge_agent.control.landing import LandingModel
+from edge_agent.estimator import Decision, EstimatorConfig, make_estimator
+from frictionlab.validation.metrics import Patch, Truth, score
+
+MPH = 0.44704
+THRESHOLD_MU = 0.4
+GREY_MU = 0.45
+"""False alarms between the threshold and this are the grey zone: reported, not a target."""
+SPEED_BANDS_MPH = ((0.0, 30.0), (30.0, 40.0), (40.0, 99.0))
+BAND_NAMES = ("20-30 mph", "30-40 mph", "40-55 mph")
+ROAD_CLASSES = ("dry", "wet", "slush>=0.45", "grey 0.40-0.45")
+AFTER_FAULT_S = 3.0
+"""An onset this soon after an accelerometer burst ends (or during one) is 'after a fault'."""
+BACKDATE_S = 0.15
+"""The agent's controller back-dates a wheel decision by this (runtime config default)."""
+PRE_M = POST_M = 0.5
+"""The controller's default margins (ControllerConfig)."""
+HELDOUT_SEED = 15
+"""The held-out set reported in docs/validation (tuning used other seeds)."""
+DEV_SEED = 1
+
+
+@dataclass
+class Onset:
+    """One patch: its class, speed band, latency (s, None = missed), untreated metres."""
+
+    run: int
+    cls: str
+    band: str
+    mu_min: float
+    speed_mph: float
+    transition_m: float
+    latency_s: float | None
+    untreated_m: float
+    oracle_untreated_m: float
+    after_fault: bool
+
+
+@dataclass
+class FalseAlarm:
+    run: int
+    t_s: float
+    """Seconds from the run's start."""
+    road: str
+    mu_true: float
+
+
+@dataclass
+class RunScore:
+    """One run: its onsets, false alarms, km per road class, steady error."""
+
+    index: int
+    roughness: str
+    onsets: list[Onset] = field(default_factory=list)
+    false_alarms: list[FalseAlarm] = field(default_factory=list)
+    km: dict[str, float] = field(default_factory=dict)
+    mae_sum: float = 0.0
+    mae_n: int = 0
+    duration_s: float = 0.0
+
+
+@dataclass
+class PreparedRun:
+    """A simulated run with its bursts applied and its fitted calibration."""
+
+    index: int
+    roughness: str
+    meta: object
+    sensors: object
+    truth: Truth
+    distance_m: np.ndarray
+    landing: LandingModel
+    bursts: list[tuple[float, float]]
+    transitions: list[tuple[float, float]]
+    calibration: object
+
+
+def road_class(mu: float, surface: str) -> str:
+    """The false-alarm class of the road under the wheel."""
+    if mu < THRESHOLD_MU:
+        return "low"
+    if mu < GREY_MU:
+        return "grey 0.40-0.45"
+    if surface == "slush" or mu < 0.55:
+        return "slush>=0.45"
+    if surface == "wet_asphalt" or mu < 0.78:
+        return "wet"
+    return "dry"
+
+
+def prepare(seed: int, index: int, config: EstimatorConfig | None = None) -> PreparedRun:
+    """Simulate run ``index`` of ``seed`` and its calibration drive; fit the calibration."""
+    from edge_agent.runlog.labels import Label
+    from frictionlab.fitting import CalibrationSignals, fit_calibration
+    from frictionlab.sim import simulate, simulate_calibration
+    from frictionlab.sim.randomize import apply_accel_bursts, random_run, with_bursts
+
+    rr = random_run(seed, index)
+    sim = simulate(rr.scenario)
+    tr = sim.truth
+    t0 = float(tr.t[0])
+    truth = Truth(t=tr.t, mu=tr.mu_true, speed_mps=tr.speed_mps, surface=tuple(tr.surface))
+    low = tr.mu_true < THRESHOLD_MU
+    onsets = np.flatnonzero(np.diff(low.astype(np.int8)) == 1) + 1
+    duration = float(tr.t[-1] - t0)
+    rr = with_bursts(rr, [float(tr.t[k] - t0) for k in onsets], duration)
+    apply_accel_bursts(sim.sensors, rr.bursts)
+    cal_sim = simulate_calibration(rr.scenario)
+    b = cal_sim.sensors
+    sig = CalibrationSignals(b.t, b.force_lat_n, b.acc_vert_ms2, b.acc_lat_ms2, b.acc_long_ms2)
+    cal = fit_calibration(
+        sig,
+        [Label(*lab) for lab in cal_sim.labels],
+        cal_sim.meta,
+        config=config,
+        methods=("lms",),
+    )
+    truck = rr.scenario.truck
+    landing = LandingModel(
+        truck.wheel_to_applicator_m, ApplicatorKind.ZERO_VELOCITY, truck.applicator_delay_s
+    )
+    return PreparedRun(
+        index=index,
+        roughness=rr.roughness_class,
+        meta=sim.meta,
+        sensors=sim.sensors,
+        truth=truth,
+        distance_m=tr.distance_m,
+        landing=landing,
+        bursts=[(t0 + x.start_s, t0 + x.end_s) for x in rr.bursts],
+        transitions=[(st.start_m, st.transition_m) for st in rr.scenario.road.surfaces],
+        calibration=cal,
+    )
+
+
+def _covered(
+    prep: PreparedRun, demands: list[tuple[float, float, float]]
+) -> list[tuple[float, float]]:
+    """Landed stretches for demands ``(t_on, s_start, s_end)`` by the controller's rule."""
+    out = []
+    for t_on, a, b in demands:
+        s_on = float(np.interp(t_on, prep.truth.t, prep.distance_m))
+        v_on = float(np.interp(t_on, prep.truth.t, prep.truth.speed_mps))
+        x_on = prep.landing.landing_m(s_on, v_on)
+        out.append((max(x_on, a - PRE_M), b + POST_M))
+    return out
+
+
+def _untreated(a: float, b: float, covered: list[tuple[float, float]]) -> float:
+    got = sum(max(0.0, min(b, hi) - max(a, lo)) for lo, hi in covered)
+    return max(0.0, (b - a) - got)
+
+
+def _estimator_demands(
+    prep: PreparedRun, decisions: list[Decision]
+) -> list[tuple[float, float, float]]:
+    t, s = prep.truth.t, prep.distance_m
+    out, t_on = [], None
+    for d in decisions:
+        if d.on:
+            t_on = d.t
+        elif t_on is not None:
+            out.append(
+                (t_on, float(np.interp(t_on - BACKDATE_S, t, s)), float(np.interp(d.t, t, s)))
+            )
+            t_on = None
+    if t_on is not None:
+        out.append((t_on, float(np.interp(t_on - BACKDATE_S, t, s)), float(s[-1])))
+    return out
+
+
+def evaluate(prep: PreparedRun, config: EstimatorConfig | None = None) -> RunScore:
+    """Replay the prepared run through the ``lms`` chain and score it."""
+    blk = prep.sensors
+    est = make_estimator("lms", prep.meta, prep.calibration, config)  # type: ignore[arg-type]
+    out = est.run(blk.t, blk.force_lat_n, blk.acc_vert_ms2, blk.acc_lat_ms2)  # type: ignore[attr-defined]
+    keep = np.arange(0, out.t.size, 5)  # the 50 Hz rows of mu.csv
+    sc = score(prep.truth, out.t[keep], out.mu[keep], out.decisions, THRESHOLD_MU)
+    tr = prep.truth
+    t0 = float(tr.t[0])
+    res = RunScore(prep.index, prep.roughness, duration_s=float(tr.t[-1] - t0))
+    covered = _covered(prep, _estimator_demands(prep, out.decisions))
+    for p, lat in zip(sc.patches, sc.latencies_s, strict=True):
+        a = float(np.interp(p.t_start, tr.t, prep.distance_m))
+        b = float(np.interp(p.t_end, tr.t, prep.distance_m))
+        oracle = _covered(prep, [(p.t_start, a, b)])
+        res.onsets.append(_onset(prep, p, lat, _untreated(a, b, covered), _untreated(a, b, oracle)))
+    for t_fa in sc.false_alarm_times:
+        k = min(int(np.searchsorted(tr.t, t_fa)), tr.t.size - 1)
+        res.false_alarms.append(
+            FalseAlarm(
+                prep.index, t_fa - t0, road_class(float(tr.mu[k]), tr.surface[k]), float(tr.mu[k])
+            )
+        )
+    ds = np.concatenate([[0.0], np.diff(prep.distance_m)])
+    classes = np.array([road_class(m, s) for m, s in zip(tr.mu.tolist(), tr.surface, strict=True)])
+    for c in ROAD_CLASSES:
+        res.km[c] = float(ds[classes == c].sum() / 1000.0)
+    if sc.steady_samples:
+        res.mae_sum, res.mae_n = sc.steady_mae * sc.steady_samples, sc.steady_samples
+    return res
+
+
+def _onset(
+    prep: PreparedRun, p: Patch, lat: float | None, untreated: float, oracle: float
+) -> Onset:
+    mph = p.speed_mps / MPH
+    band = next(
+        n for n, (lo, hi) in zip(BAND_NAMES, SPEED_BANDS_MPH, strict=True) if lo <= mph < hi
+    )
+    s0 = float(np.interp(p.t_start, prep.truth.t, prep.distance_m))
+    trans = min(prep.transitions, key=lambda st: abs(st[0] + 0.5 * st[1] - s0), default=(0.0, 0.0))
+    after = any(a - 0.1 <= p.t_start <= b + AFTER_FAULT_S for a, b in prep.bursts)
+    return Onset(
+        run=prep.index,
+        cls="ice" if p.mu_min < 0.25 else "snow",
+        band=band,
+        mu_min=p.mu_min,
+        speed_mph=mph,
+        transition_m=trans[1],
+        latency_s=lat,
+        untreated_m=untreated,
+        oracle_untreated_m=oracle,
+        after_fault=after,
+    )
+
+
+# -- the table ---------------------------------------------------------------------------
+
+
+@dataclass
+class Summary:
+    """The set's figures (JSON-able, so an earlier build's can sit beside them)."""
+
+    label: str
+    seed: int
+    runs: int
+    onsets: int
+    missed: int
+    latency_ms: dict[str, list[float | None]]
+    """Row name -> [n, median, p90, p99, max] in ms (n as a float)."""
+    false_alarms: dict[str, int]
+    km: dict[str, float]
+    fa_per_100km: dict[str, float]
+    mae: float
+    untreated_m: float
+    oracle_untreated_m: float
+    startup_false_alarms: int
+    false_alarm_list: list[tuple[int, float, str, float]] = field(default_factory=list)
+    worst_onsets: list[tuple[int, str, float, float, float, float | None]] = field(
+        default_factory=list
+    )
+
+
+def _stats(lat_s: list[float]) -> list[float | None]:
+    if not lat_s:
+        return [0.0, None, None, None, None]
+    ms = np.asarray(lat_s) * 1000.0
+    return [float(ms.size), *(float(np.percentile(ms, q)) for q in (50, 90, 99)), float(ms.max())]
+
+
+def summarise(scores: Sequence[RunScore], seed: int, label: str) -> Summary:
+    onsets = [o for s in scores for o in s.onsets]
+    hit = [o for o in onsets if o.latency_s is not None]
+    rows: dict[str, list[float | None]] = {"all": _stats([o.latency_s for o in hit])}  # type: ignore[misc]
+    for cls in ("ice", "snow"):
+        rows[cls] = _stats([o.latency_s for o in hit if o.cls == cls])  # type: ignore[misc]
+        for band in BAND_NAMES:
+            rows[f"{cls} {band}"] = _stats(
+                [o.latency_s for o in hit if o.cls == cls and o.band == band]  # type: ignore[misc]
+            )
+    rows["after an accel fault"] = _stats([o.latency_s for o in hit if o.after_fault])  # type: ignore[misc]
+    fas = [f for s in scores for f in s.false_alarms]
+    km = {c: sum(s.km.get(c, 0.0) for s in scores) for c in ROAD_CLASSES}
+    fa = {c: sum(1 for f in fas if f.road == c) for c in ROAD_CLASSES}
+    mae_n = sum(s.mae_n for s in scores)
+    worst = sorted(hit, key=lambda o: -(o.latency_s or 0.0))[:8]
+    return Summary(
+        label=label,
+        seed=seed,
+        runs=len(scores),
+        onsets=len(onsets),
+        missed=len(onsets) - len(hit),
+        latency_ms=rows,
+        false_alarms=fa,
+        km=km,
+        fa_per_100km={c: 100.0 * fa[c] / km[c] if km[c] > 0 else math.nan for c in ROAD_CLASSES},
+        mae=sum(s.mae_sum for s in scores) / mae_n if mae_n else math.nan,
+        untreated_m=sum(o.untreated_m for o in onsets),
+        oracle_untreated_m=sum(o.oracle_untreated_m for o in onsets),
+        startup_false_alarms=sum(1 for f in fas if f.t_s < 5.0),
+        false_alarm_list=[(f.run, round(f.t_s, 2), f.road, round(f.mu_true, 3)) for f in fas],
+        worst_onsets=[
+            (
+                o.run,
+                o.cls,
+                round(o.mu_min, 3),
+                round(o.speed_mph, 1),
+                round(o.transition_m, 1),
+                None if o.latency_s is None else round(1000 * o.latency_s),
+            )
+            for o in worst
+        ],
+    )
+
+
+def _ms(x: float | None) -> str:
+    return "–" if x is None or not math.isfinite(x) else f"{x:.0f}"
+
+
+def render(summaries: Sequence[Summary]) -> str:
+    """Markdown: one column per summary (e.g. the old and the new detector)."""
+    head = "| | " + " | ".join(s.label for s in summaries) + " |"
+    sep = "| --- |" + " ---: |" * len(summaries)
+    first = summaries[0]
+    lines = [
+        f"Seed {first.seed}: {first.runs} runs, {first.onsets} onsets (patches of true "
+        f"mu < 0.4), {sum(first.km.values()):.0f} km of dry, wet and slush road.",
+        "",
+        "### Latency [ms]: n / median / p90 / p99 / max",
+        "",
+        head,
+        sep,
+    ]
+    for row in first.latency_ms:
+        cells = []
+        for s in summaries:
+            n, med, p90, p99, mx = s.latency_ms.get(row, [0.0, None, None, None, None])
+            cells.append(f"{int(n or 0)} / {_ms(med)} / {_ms(p90)} / {_ms(p99)} / {_ms(mx)}")
+        lines.append(f"| {row} | " + " | ".join(cells) + " |")
+    lines += ["", "### Misses, false alarms, error, untreated metres", "", head, sep]
+    lines.append("| missed onsets | " + " | ".join(str(s.missed) for s in summaries) + " |")
+    for c in ROAD_CLASSES:
+        lines.append(
+            f"| false alarms on {c} ({first.km[c]:.0f} km) | "
+            + " | ".join(
+                f"{s.false_alarms[c]} ({s.fa_per_100km[c]:.1f} per 100 km)" for s in summaries
+            )
+            + " |"
+        )
+    lines.append(
+        "| ... of them in the first 5 s | "
+        + " | ".join(str(s.startup_false_alarms) for s in summaries)
+        + " |"
+    )
+    lines.append("| steady mu MAE | " + " | ".join(f"{s.mae:.3f}" for s in summaries) + " |")
+    lines.append(
+        "| untreated m (oracle) | "
+        + " | ".join(
+            f"{s.untreated_m:.0f} ({s.oracle_untreated_m:.0f}; "
+            f"{s.untreated_m / max(s.oracle_untreated_m, 1e-9):.2f}x)"
+            for s in summaries
+        )
+        + " |"
+    )
+    return "\n".join(lines) + "\n"
+
+
+def run_set(
+    runs: int,
+    seed: int,
+    config: EstimatorConfig | None = None,
+    progress: Callable[[int], object] | None = None,
+) -> list[RunScore]:
+    """Prepare and evaluate runs 0..runs-1 of ``seed``."""
+    out = []
+    for i in range(runs):
+        if progress is not None:
+            progress(i)
+        out.append(evaluate(prepare(seed, i, config), config))
+    return out
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """``python -m frictionlab.validation.randomized --runs N --seed S [--out DIR]``."""
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=40)
+    ap.add_argument("--seed", type=int, default=HELDOUT_SEED)
+    ap.add_argument("--label", default="this build")
+    ap.add_argument("--out", type=Path, default=None, help="write randomized.md and .json here")
+    ap.add_argument("--baseline", type=Path, default=None, help="a summary JSON to compare")
+    args = ap.parse_args(argv)
+    s = summarise(run_set(args.runs, args.seed), args.seed, args.label)
+    summaries = [s]
+    if args.baseline is not None:
+        summaries.insert(0, Summary(**json.loads(args.baseline.read_text(encoding="utf-8"))))
+    text = render(summaries)
+    print(text)
+    if args.out is not None:
+        args.out.mkdir(parents=True, exist_ok=True)
+        (args.out / "randomized.md").write_text(text, encoding="utf-8")
+        (args.out / f"randomized-seed{args.seed}.json").write_text(
+            json.dumps(asdict(s), indent=1), encoding="utf-8"
+        )
+
+
+if __name__ == "__main__":
+    main()
