@@ -24,6 +24,7 @@ import math
 
 import numpy as np
 
+from edge_agent.estimator.noise import OnlineNoise
 from edge_agent.estimator.window import MovingWeightedSum
 
 LOW = -1
@@ -78,6 +79,15 @@ class LikelihoodRatioDetector:
             return (HIGH if lam > self.lambda_threshold else UNDECIDED), lam
         return UNDECIDED, 0.0
 
+    def means_step(self, y: float) -> tuple[float, float]:
+        """One estimate in; the window's mean and mean square."""
+        return self._mean.step(y), self._mean_sq.step(y * y)
+
+    def means_run(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """An array in; the window's mean and mean square per sample, as :meth:`means_step`."""
+        y = np.asarray(y, dtype=float)
+        return self._mean.run(y), self._mean_sq.run(y * y)
+
     def step(self, y: float, noise_var: float = 0.0) -> int:
         """One estimate in; LOW, UNDECIDED or HIGH out.
 
@@ -85,22 +95,26 @@ class LikelihoodRatioDetector:
         the road's vibration); the larger of it, the floor and the window's own
         variance is used.
         """
-        return self._decide(self._mean.step(y), self._mean_sq.step(y * y), noise_var)[0]
+        return self._decide(*self.means_step(y), noise_var)[0]
 
-    def run(self, y: np.ndarray, noise_var: np.ndarray | None = None) -> np.ndarray:
-        """An array of estimates in; one state per sample (int8), same as :meth:`step`."""
-        y = np.asarray(y, dtype=float)
-        ybar = self._mean.run(y)
-        var = np.maximum(self._mean_sq.run(y * y) - ybar * ybar, self.var_floor)
+    def decide_run(
+        self, ybar: np.ndarray, ysq: np.ndarray, noise_var: np.ndarray | None
+    ) -> np.ndarray:
+        """Window means and model variances in; one state per sample (int8)."""
+        var = np.maximum(ysq - ybar * ybar, self.var_floor)
         if noise_var is not None:
             var = np.maximum(var, noise_var)
         n = self.window_n
         lam_low = likelihood_ratio(ybar, var, self.mu_low, n)
         lam_high = likelihood_ratio(ybar, var, self.mu_high, n)
-        out = np.zeros(y.size, dtype=np.int8)
+        out = np.zeros(ybar.size, dtype=np.int8)
         out[(ybar < self.mu_low) & (lam_low > self.lambda_threshold)] = LOW
         out[(ybar > self.mu_high) & (lam_high > self.lambda_threshold)] = HIGH
         return out
+
+    def run(self, y: np.ndarray, noise_var: np.ndarray | None = None) -> np.ndarray:
+        """An array of estimates in; one state per sample (int8), same as :meth:`step`."""
+        return self.decide_run(*self.means_run(y), noise_var)
 
 
 def threshold_for(window_n: int, z: float) -> float:
@@ -135,6 +149,8 @@ class DetectorBank:
         z: float,
         sigma_floor: float = 0.005,
         fallback_rel_noise: tuple[float, ...] | None = None,
+        online: OnlineNoise | None = None,
+        online_gain: float = 1.0,
     ) -> None:
         if len(windows_n) != len(rel_noise) or not windows_n:
             raise ValueError(
@@ -156,18 +172,28 @@ class DetectorBank:
             LikelihoodRatioDetector(n, mu_low, mu_high, threshold_for(n, z), sigma_floor)
             for n in windows_n
         ]
+        self.online = online
+        self.online_gain = float(online_gain)
 
     def reset(self) -> None:
-        """Forget all windows."""
+        """Forget all windows (after a gap: the online noise keeps its estimate)."""
         for d in self.detectors:
             d.reset()
+        if self.online is not None:
+            self.online.restart_reference()
 
     def step(self, y: float, vibration: float = 1.0, fallback: bool = False) -> int:
         """One estimate and the vibration level in; LOW, UNDECIDED or HIGH out."""
         rel = self.fallback_rel_noise if fallback else self.rel_noise
+        means = [d.means_step(y) for d in self.detectors]
+        model = [(r * self.mu_low * vibration) ** 2 for r in rel]
+        if self.online is not None:
+            measured = self.online.step(y, np.array([m for m, _ in means]))
+            g = self.online_gain
+            model = [max(a, g * float(b)) for a, b in zip(model, measured, strict=True)]
         states = [
-            d.step(y, (r * self.mu_low * vibration) ** 2)
-            for d, r in zip(self.detectors, rel, strict=True)
+            d._decide(m, sq, v)[0]
+            for d, (m, sq), v in zip(self.detectors, means, model, strict=True)
         ]
         if LOW in states:
             return LOW
@@ -185,12 +211,20 @@ class DetectorBank:
         fb = None if fallback is None else np.asarray(fallback, dtype=bool)
         if fb is not None and not fb.any():
             fb = None
+        means = [d.means_run(y) for d in self.detectors]
+        model = np.stack(
+            [
+                ((r if fb is None else np.where(fb, rf, r)) * self.mu_low * v) ** 2
+                for r, rf in zip(self.rel_noise, self.fallback_rel_noise, strict=True)
+            ]
+        )
+        if self.online is not None:
+            measured = self.online.run(y, np.stack([m for m, _ in means]))
+            model = np.maximum(model, self.online_gain * measured)
         states = np.stack(
             [
-                d.run(y, ((r if fb is None else np.where(fb, rf, r)) * self.mu_low * v) ** 2)
-                for d, r, rf in zip(
-                    self.detectors, self.rel_noise, self.fallback_rel_noise, strict=True
-                )
+                d.decide_run(m, sq, var)
+                for d, (m, sq), var in zip(self.detectors, means, model, strict=True)
             ]
         )
         out = np.where(states[-1] == HIGH, HIGH, UNDECIDED).astype(np.int8)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Protocol
 
+import numpy as np
+
 from edge_agent.estimator.chains import (
     BqmfCore,
     Core,
@@ -14,6 +16,7 @@ from edge_agent.estimator.chains import (
 )
 from edge_agent.estimator.config import METHODS, EstimatorConfig
 from edge_agent.estimator.detector import DetectorBank
+from edge_agent.estimator.noise import OnlineNoise
 from edge_agent.estimator.scaling import CalibratedScaling, MetaScaling
 from edge_agent.estimator.vibration import VibrationLevel
 
@@ -99,6 +102,10 @@ def make_estimator(
         rel_fb = fitted_fb if len(fitted_fb) == len(windows) else rel
         if calibration.vibration_rms_ms2 > 0:
             vib_ref = calibration.vibration_rms_ms2
+    online = None
+    if cfg.noise_online and method != "lowpass":  # the naive baseline stays as the report's
+        prior = np.array([(cfg.noise_prior_factor * r * cfg.threshold_mu) ** 2 for r in rel])
+        online = OnlineNoise(rate, cfg.noise_ref_tau_s, cfg.noise_tau_s, prior, cfg.noise_delay_s)
     detector = DetectorBank(
         windows_n=windows,
         rel_noise=rel,
@@ -107,6 +114,8 @@ def make_estimator(
         z=cfg.detector_z,
         sigma_floor=max(corr[method][2] * 0.1, 1e-3),
         fallback_rel_noise=rel_fb,
+        online=online,
+        online_gain=cfg.noise_online_gain,
     )
     vibration = VibrationLevel(
         rate, vib_ref, window_s=cfg.vibration_window_s, rolling_floor_ms2=cfg.rolling_floor_ms2

@@ -1,0 +1,73 @@
+"""The online noise stage and the detector bank that uses it: streaming equals batch."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from edge_agent.estimator import EstimatorConfig, make_estimator
+from edge_agent.estimator.noise import OnlineNoise
+from tests.edge_agent.test_estimator_chain import Facts, _calibration, _with_trouble, synthetic_run
+
+RATE_HZ = 250.0
+
+
+def _means(y: np.ndarray) -> np.ndarray:
+    return np.stack([y, 0.5 * (y + np.roll(y, 1))])
+
+
+def test_online_noise_step_equals_run_in_chunks() -> None:
+    rng = np.random.default_rng(3)
+    y = 0.8 + 0.05 * rng.normal(size=1500)
+    ybar = _means(y)
+    prior = np.array([0.01, 0.004])
+    batch = OnlineNoise(RATE_HZ, 1.0, 2.0, prior, delay_s=0.2).run(y, ybar)
+    stepper = OnlineNoise(RATE_HZ, 1.0, 2.0, prior, delay_s=0.2)
+    stepped = np.stack([stepper.step(float(y[k]), ybar[:, k]) for k in range(y.size)], axis=1)
+    np.testing.assert_allclose(stepped, batch, rtol=1e-12, atol=1e-15)
+    chunked = OnlineNoise(RATE_HZ, 1.0, 2.0, prior, delay_s=0.2)
+    parts = [
+        chunked.run(y[a:b], ybar[:, a:b]) for a, b in ((0, 1), (1, 40), (40, 700), (700, 1500))
+    ]
+    np.testing.assert_allclose(np.concatenate(parts, axis=1), batch, rtol=1e-12, atol=1e-15)
+
+
+def test_online_noise_starts_at_the_prior_and_learns_the_road() -> None:
+    rng = np.random.default_rng(4)
+    prior = np.array([0.05**2, 0.05**2])
+    quiet = 0.8 + 0.005 * rng.normal(size=int(20 * RATE_HZ))
+    v = OnlineNoise(RATE_HZ, 1.0, 2.0, prior, delay_s=0.5).run(quiet, _means(quiet))
+    # nothing measured for the delay: the prior holds, then it relaxes to the road's noise
+    np.testing.assert_allclose(v[:, : int(0.5 * RATE_HZ)], np.repeat(prior[:, None], 125, axis=1))
+    assert v[0, -1] < 0.01**2 < prior[0]
+    rough = 0.8 + 0.1 * rng.normal(size=int(20 * RATE_HZ))
+    v = OnlineNoise(RATE_HZ, 1.0, 2.0, prior, delay_s=0.5).run(rough, _means(rough))
+    assert v[0, -1] > 0.08**2 > prior[0]
+
+
+@pytest.mark.parametrize("method", ["lms", "bqmf"])
+def test_chain_with_online_noise_streams_like_the_batch(method: str) -> None:
+    cfg = replace(EstimatorConfig(), noise_online=True)
+    r = _with_trouble(synthetic_run(1, seconds=10.0))
+    batch = make_estimator(method, Facts(), _calibration(), cfg).run(
+        r["t"], r["force"], r["acc_vert"], r["acc_lat"], r["acc_long"]
+    )
+    est = make_estimator(method, Facts(), _calibration(), cfg)
+    stepped = [
+        est.step(*vals)
+        for vals in zip(r["t"], r["force"], r["acc_vert"], r["acc_lat"], r["acc_long"], strict=True)
+    ]
+    np.testing.assert_allclose([e.mu for e in stepped], batch.mu, rtol=1e-9, atol=1e-9)
+    np.testing.assert_array_equal([e.low_friction for e in stepped], batch.low_friction)
+
+
+def test_online_noise_still_finds_the_ice_patch() -> None:
+    cfg = replace(EstimatorConfig(), noise_online=True)
+    r = synthetic_run(5, seconds=14.0)
+    out = make_estimator("lms", Facts(), _calibration(), cfg).run(
+        r["t"], r["force"], r["acc_vert"], r["acc_lat"], r["acc_long"]
+    )
+    ons = [d.t - r["t"][0] for d in out.decisions if d.on]
+    assert len(ons) == 1 and 6.0 <= ons[0] < 6.3, ons
