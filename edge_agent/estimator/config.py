@@ -35,10 +35,10 @@ class EstimatorConfig:
     bqmf_window_s: float = 0.1
     fallback_window_s: float = 0.05  # the BQMF that stands in while the accelerometer fails
     detector_windows_s: tuple[float, ...] = (0.02, 0.05, 0.1, 0.2, 0.4)
-    detector_z: float = 1.7  # deviation in noise sigmas that eq. 2.17's threshold stands for
-    noise_online: bool = False  # measure the window means' noise on the road (noise.py)
-    noise_ref_tau_s: float = 1.0  # the slow reference the window means deviate from
-    noise_tau_s: float = 2.0  # averaging of the squared deviation
+    detector_z: float = 1.6  # deviation in noise sigmas that eq. 2.17's threshold stands for
+    noise_online: bool = True  # measure the window means' noise on the road (noise.py)
+    noise_tau_s: float = 5.0  # averaging of the squared difference of window means
+    noise_clip: float = 4.0  # a difference counts at most this many model sigmas
     noise_prior_factor: float = 2.0  # start-up: the model's sigma times this, relaxing
     noise_online_gain: float = 1.0  # the measured variance's weight against the model's
     noise_delay_s: float = 0.5  # the squared deviation enters this late (not the change itself)
@@ -54,6 +54,6 @@ class EstimatorConfig:
     min_on_s: float = 0.5
     gap_s: float = 0.1  # a larger jump in sample time restarts the filters
     warmup_s: float = 0.4  # no decision after a gap until the windows are full again
-    startup_s: float = 1.0  # no decision at start: the LMS taps converge from zero (~1/rho)
+    startup_s: float = 0.0  # no dead time at start: the online noise starts from a prior
     health_stuck_s: float = 0.5
-    health_recover_s: float = 1.0
+    health_recover_s: float = 0.1

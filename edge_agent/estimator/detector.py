@@ -188,7 +188,7 @@ class DetectorBank:
         means = [d.means_step(y) for d in self.detectors]
         model = [(r * self.mu_low * vibration) ** 2 for r in rel]
         if self.online is not None:
-            measured = self.online.step(y, np.array([m for m, _ in means]))
+            measured = self.online.step(np.array([m for m, _ in means]), np.array(model))
             g = self.online_gain
             model = [max(a, g * float(b)) for a, b in zip(model, measured, strict=True)]
         states = [
@@ -219,7 +219,7 @@ class DetectorBank:
             ]
         )
         if self.online is not None:
-            measured = self.online.run(y, np.stack([m for m, _ in means]))
+            measured = self.online.run(np.stack([m for m, _ in means]), model)
             model = np.maximum(model, self.online_gain * measured)
         states = np.stack(
             [

@@ -105,7 +105,9 @@ def make_estimator(
     online = None
     if cfg.noise_online and method != "lowpass":  # the naive baseline stays as the report's
         prior = np.array([(cfg.noise_prior_factor * r * cfg.threshold_mu) ** 2 for r in rel])
-        online = OnlineNoise(rate, cfg.noise_ref_tau_s, cfg.noise_tau_s, prior, cfg.noise_delay_s)
+        online = OnlineNoise(
+            rate, windows, cfg.noise_tau_s, prior, cfg.noise_delay_s, cfg.noise_clip
+        )
     detector = DetectorBank(
         windows_n=windows,
         rel_noise=rel,

@@ -208,15 +208,20 @@ def test_method_correction_is_not_shrunk_by_the_estimates_noise() -> None:
     assert sigma == pytest.approx(0.15 / 1.1, rel=0.1)
 
 
-def test_no_decision_in_the_start_up_second_but_a_gap_only_refills_the_windows() -> None:
-    """At start the adaptive taps begin at zero: no decision for ``startup_s``. After a
-    gap the taps are kept and only ``warmup_s`` passes before ice is reported again."""
+def test_start_up_has_no_dead_time_and_a_gap_only_refills_the_windows() -> None:
+    """No fixed dead time at start: the online noise starts from a cautious prior, so ice
+    under the wheel from the first sample is reported well before the old 1.0 s dead
+    time, and a dry start does not switch on. After a gap the windows refill
+    (``warmup_s``)."""
     cfg = EstimatorConfig()
+    assert cfg.startup_s == 0.0 and cfg.noise_online
     r = synthetic_run(3, seconds=8.0, ice=(0.0, 3.0))  # on ice from the first sample
     first_on = next(s.t for s in _run("lms", r, _calibration()).decisions if s.on) - r["t"][0]
-    assert cfg.startup_s <= first_on < cfg.startup_s + 0.2
+    assert 0.0 < first_on < 0.5
+    dry = synthetic_run(3, seconds=8.0, ice=(9.0, 9.0))
+    assert not [s for s in _run("lms", dry, _calibration()).decisions if s.on]
     r2 = synthetic_run(3, seconds=8.0, ice=(5.0, 8.0))
     r2["t"][1250:] += 0.5  # a gap at 5 s, right where the ice starts
     on = [s.t for s in _run("lms", r2, _calibration()).decisions if s.on]
     gap_end = r2["t"][1250]
-    assert on and cfg.warmup_s <= on[0] - gap_end < cfg.startup_s
+    assert on and cfg.warmup_s <= on[0] - gap_end < cfg.warmup_s + 0.2

@@ -15,36 +15,50 @@ RATE_HZ = 250.0
 
 
 def _means(y: np.ndarray) -> np.ndarray:
-    return np.stack([y, 0.5 * (y + np.roll(y, 1))])
+    """Two 'window means' of the estimate: itself and a 5-sample moving mean."""
+    return np.stack([y, np.convolve(y, np.full(5, 0.2))[: y.size]])
+
+
+WINDOWS = (1, 5)
 
 
 def test_online_noise_step_equals_run_in_chunks() -> None:
     rng = np.random.default_rng(3)
     y = 0.8 + 0.05 * rng.normal(size=1500)
+    y[700:] -= 0.6  # a friction change: clipped, it moves the estimate a bounded amount
     ybar = _means(y)
+    model = np.full((2, y.size), 0.02**2)
     prior = np.array([0.01, 0.004])
-    batch = OnlineNoise(RATE_HZ, 1.0, 2.0, prior, delay_s=0.2).run(y, ybar)
-    stepper = OnlineNoise(RATE_HZ, 1.0, 2.0, prior, delay_s=0.2)
-    stepped = np.stack([stepper.step(float(y[k]), ybar[:, k]) for k in range(y.size)], axis=1)
+
+    def make() -> OnlineNoise:
+        return OnlineNoise(RATE_HZ, WINDOWS, 2.0, prior, delay_s=0.2)
+
+    batch = make().run(ybar, model)
+    stepper = make()
+    stepped = np.stack([stepper.step(ybar[:, k], model[:, k]) for k in range(y.size)], axis=1)
     np.testing.assert_allclose(stepped, batch, rtol=1e-12, atol=1e-15)
-    chunked = OnlineNoise(RATE_HZ, 1.0, 2.0, prior, delay_s=0.2)
-    parts = [
-        chunked.run(y[a:b], ybar[:, a:b]) for a, b in ((0, 1), (1, 40), (40, 700), (700, 1500))
-    ]
+    chunked = make()
+    cuts = ((0, 1), (1, 40), (40, 700), (700, 1500))
+    parts = [chunked.run(ybar[:, a:b], model[:, a:b]) for a, b in cuts]
     np.testing.assert_allclose(np.concatenate(parts, axis=1), batch, rtol=1e-12, atol=1e-15)
+    # the step of 0.6 = 30 model sigmas counted as at most 4: the variance stays bounded
+    assert batch.max() < 0.5 * 16 * 0.02**2 + prior.max()
 
 
 def test_online_noise_starts_at_the_prior_and_learns_the_road() -> None:
     rng = np.random.default_rng(4)
     prior = np.array([0.05**2, 0.05**2])
-    quiet = 0.8 + 0.005 * rng.normal(size=int(20 * RATE_HZ))
-    v = OnlineNoise(RATE_HZ, 1.0, 2.0, prior, delay_s=0.5).run(quiet, _means(quiet))
+    n = int(30 * RATE_HZ)
+    model = np.full((2, n), 0.05**2)
+    quiet = 0.8 + 0.005 * rng.normal(size=n)
+    v = OnlineNoise(RATE_HZ, WINDOWS, 2.0, prior, delay_s=0.5).run(_means(quiet), model)
     # nothing measured for the delay: the prior holds, then it relaxes to the road's noise
-    np.testing.assert_allclose(v[:, : int(0.5 * RATE_HZ)], np.repeat(prior[:, None], 125, axis=1))
-    assert v[0, -1] < 0.01**2 < prior[0]
-    rough = 0.8 + 0.1 * rng.normal(size=int(20 * RATE_HZ))
-    v = OnlineNoise(RATE_HZ, 1.0, 2.0, prior, delay_s=0.5).run(rough, _means(rough))
-    assert v[0, -1] > 0.08**2 > prior[0]
+    np.testing.assert_allclose(v[:, :125], np.repeat(prior[:, None], 125, axis=1))
+    np.testing.assert_allclose(np.sqrt(v[0, -1]), 0.005, rtol=0.2)
+    rough = 0.8 + 0.1 * rng.normal(size=n)
+    v = OnlineNoise(RATE_HZ, WINDOWS, 2.0, prior, delay_s=0.5).run(_means(rough), model)
+    np.testing.assert_allclose(np.sqrt(v[0, -1]), 0.1, rtol=0.2)
+    assert v[1, -1] < 0.5 * v[0, -1]  # a longer window's mean is quieter
 
 
 @pytest.mark.parametrize("method", ["lms", "bqmf"])
