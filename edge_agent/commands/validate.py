@@ -19,9 +19,23 @@ def validate(
     heldout: bool = typer.Option(
         True, "--heldout/--no-heldout", help="also run every scenario on the held-out trucks"
     ),
+    randomized: int = typer.Option(
+        0,
+        "--randomized",
+        min=0,
+        help="instead of the library: N randomized trucks and roads (randomized.md)",
+    ),
+    seed: int = typer.Option(15, "--seed", help="seed of the randomized set (15: held-out)"),
+    baseline: Path | None = typer.Option(
+        None, "--baseline", help="a randomized summary JSON to show beside this build's"
+    ),
 ) -> None:
     """Simulate, calibrate, replay and score every scenario; write the validation report."""
     from rich.console import Console
+
+    if randomized:
+        _validate_randomized(out, randomized, seed, baseline)
+        return
 
     from edge_agent.calibration import CalibrationError
     from edge_agent.runlog import RunLogError
@@ -67,6 +81,42 @@ def validate(
     console.print(
         f"wrote {out / 'report.md'}: {len(results)} scenarios; lms median latency {med}, "
         f"{s.lms_misses} missed, {fa} false alarms, steady MAE {s.lms_steady_mae:.3f}",
+        highlight=False,
+    )
+
+
+def _validate_randomized(out: Path, runs: int, seed: int, baseline: Path | None) -> None:
+    """``--randomized N``: the seeded set of :mod:`frictionlab.validation.randomized`."""
+    import json
+
+    from rich.console import Console
+
+    from frictionlab.validation.randomized import write_randomized
+
+    if baseline is not None:
+        try:
+            json.loads(baseline.read_text(encoding="utf-8"))
+        except (OSError, ValueError) as exc:
+            raise fail(f"--baseline {baseline}: not a readable summary JSON ({exc})") from None
+    console = Console(emoji=False, soft_wrap=True)
+    try:
+        with console.status("validating") as status:
+            s, _ = write_randomized(
+                out,
+                runs,
+                seed,
+                baseline=baseline,
+                progress=lambda i: status.update(f"randomized run {i + 1} of {runs}"),
+            )
+    except TypeError as exc:  # a JSON that is not a summary
+        raise fail(f"--baseline {baseline}: {exc}") from None
+    except OSError as exc:
+        raise fail(f"{exc.filename or out}: {exc.strerror}") from None
+    n, med, p90 = s.latency_ms["all"][:3]
+    console.print(
+        f"wrote {out / 'randomized.md'}: seed {seed}, {s.runs} runs, {s.onsets} onsets; "
+        f"median {med or float('nan'):.0f} ms, p90 {p90 or float('nan'):.0f} ms, "
+        f"{s.missed} missed, {sum(s.false_alarms.values())} false alarms, MAE {s.mae:.3f}",
         highlight=False,
     )
 

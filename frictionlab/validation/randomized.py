@@ -408,29 +408,45 @@ def run_set(
     return out
 
 
+def write_randomized(
+    out: Path | None,
+    runs: int,
+    seed: int,
+    label: str = "this build",
+    baseline: Path | None = None,
+    progress: Callable[[int], object] | None = None,
+) -> tuple[Summary, str]:
+    """Run the set, render it (beside ``baseline``'s summary JSON), write ``out``'s files.
+
+    Writes ``randomized.md`` (the table) and ``randomized-seed<S>.json`` (the summary,
+    to compare a later build with).
+    """
+    s = summarise(run_set(runs, seed, progress=progress), seed, label)
+    summaries = [s]
+    if baseline is not None:
+        summaries.insert(0, Summary(**json.loads(baseline.read_text(encoding="utf-8"))))
+    text = render(summaries)
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "randomized.md").write_text(text, encoding="utf-8")
+        (out / f"randomized-seed{seed}.json").write_text(
+            json.dumps(asdict(s), indent=1), encoding="utf-8"
+        )
+    return s, text
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     """``python -m frictionlab.validation.randomized --runs N --seed S [--out DIR]``."""
     import argparse
 
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--runs", type=int, default=40)
+    ap = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
+    ap.add_argument("--runs", type=int, default=45)
     ap.add_argument("--seed", type=int, default=HELDOUT_SEED)
     ap.add_argument("--label", default="this build")
     ap.add_argument("--out", type=Path, default=None, help="write randomized.md and .json here")
     ap.add_argument("--baseline", type=Path, default=None, help="a summary JSON to compare")
     args = ap.parse_args(argv)
-    s = summarise(run_set(args.runs, args.seed), args.seed, args.label)
-    summaries = [s]
-    if args.baseline is not None:
-        summaries.insert(0, Summary(**json.loads(args.baseline.read_text(encoding="utf-8"))))
-    text = render(summaries)
-    print(text)
-    if args.out is not None:
-        args.out.mkdir(parents=True, exist_ok=True)
-        (args.out / "randomized.md").write_text(text, encoding="utf-8")
-        (args.out / f"randomized-seed{args.seed}.json").write_text(
-            json.dumps(asdict(s), indent=1), encoding="utf-8"
-        )
+    print(write_randomized(args.out, args.runs, args.seed, args.label, args.baseline)[1])
 
 
 if __name__ == "__main__":

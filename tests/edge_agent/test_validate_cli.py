@@ -43,3 +43,38 @@ def test_validate_rejects_unknown_scenario_and_method(tmp_path: Path) -> None:
     assert res.exit_code == 2 and "not a library scenario" in res.output
     res = runner.invoke(app, ["validate", "--out", str(tmp_path), "--method", "magic"])
     assert res.exit_code == 2 and "--method" in res.output
+
+
+def test_validate_randomized_writes_the_table_and_compares_a_baseline(tmp_path: Path) -> None:
+    out = tmp_path / "rand"
+    res = runner.invoke(app, ["validate", "--out", str(out), "--randomized", "1", "--seed", "3"])
+    assert res.exit_code == 0, res.output
+    text = (out / "randomized.md").read_text()
+    assert text.startswith("Seed 3: 1 runs,") and "| missed onsets |" in text
+    summary = out / "randomized-seed3.json"
+    res = runner.invoke(
+        app,
+        [
+            "validate",
+            "--out",
+            str(tmp_path / "again"),
+            "--randomized",
+            "1",
+            "--seed",
+            "3",
+            "--baseline",
+            str(summary),
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    again = (tmp_path / "again" / "randomized.md").read_text()
+    assert "| | this build | this build |" in again  # the baseline's column beside this one
+
+
+def test_validate_randomized_names_a_bad_baseline(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    res = runner.invoke(
+        app, ["validate", "--out", str(tmp_path), "--randomized", "1", "--baseline", str(bad)]
+    )
+    assert res.exit_code == 2 and "--baseline" in res.output and "bad.json" in res.output
