@@ -107,6 +107,9 @@ def _validate_randomized(out: Path, runs: int, seed: int, baseline: Path | None)
                 seed,
                 baseline=baseline,
                 progress=lambda i: status.update(f"randomized run {i + 1} of {runs}"),
+                command=f"edge-agent validate --randomized {runs} --seed {seed}"
+                + (f" --baseline {baseline}" if baseline is not None else "")
+                + f" --out {out}",
             )
     except TypeError as exc:  # a JSON that is not a summary
         raise fail(f"--baseline {baseline}: {exc}") from None

@@ -50,7 +50,8 @@ def test_validate_randomized_writes_the_table_and_compares_a_baseline(tmp_path: 
     res = runner.invoke(app, ["validate", "--out", str(out), "--randomized", "1", "--seed", "3"])
     assert res.exit_code == 0, res.output
     text = (out / "randomized.md").read_text()
-    assert text.startswith("Seed 3: 1 runs,") and "| missed onsets |" in text
+    assert text.startswith("# Randomized validation") and "| missed onsets |" in text
+    assert "Seed 3: 1 runs," in text and "--randomized 1 --seed 3" in text
     summary = out / "randomized-seed3.json"
     res = runner.invoke(
         app,

@@ -1,0 +1,102 @@
+"""End-to-end cost of ``edge-agent replay`` on a 30-minute run, start-up included.
+
+    .venv/bin/python bench/estimator/bench_replay_command.py --out docs/validation/bench-replay.md
+
+Writes the synthetic run of :mod:`bench_estimator` (``--minutes``, 250 Hz, 1 Hz GPS), then
+runs the command ``--repeats`` times in a fresh process each and reports wall and CPU
+seconds (the child's user + system time), the best and the median, and what a fresh
+interpreter spends importing what the command needs (``scipy.signal``, ``numba`` and
+the compiled loops, the command itself). Target (issue 15): under 1.8 s wall for 30 min.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from bench_estimator import RATE_HZ, T0, meta, nmea, synthetic  # noqa: E402
+
+from edge_agent.runlog import RunWriter  # noqa: E402
+
+IMPORTS = {
+    "numpy": "import numpy",
+    "scipy.signal": "import scipy.signal",
+    "numba": "import numba",
+    "compiled loops (numba cache)": "import edge_agent.estimator.kernels",
+    "replay command, all of it": "import frictionlab.replay, edge_agent.estimator.chains, "
+    "edge_agent.estimator.kernels, edge_agent.commands.replay",
+}
+
+
+def _child_cpu_s(cmd: list[str]) -> tuple[float, float]:
+    """Wall and CPU seconds of one child process."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    subprocess.run(cmd, check=True, capture_output=True)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--minutes", type=float, default=30.0)
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--out", type=Path, default=None)
+    args = ap.parse_args()
+    exe = str(Path(sys.executable).with_name("edge-agent"))
+    block = synthetic(args.minutes)
+    with tempfile.TemporaryDirectory() as tmp:
+        run_dir = Path(tmp) / "run"
+        with RunWriter(run_dir, meta()) as w:
+            w.sensors.write_block(block)
+            w.gps.write_all(nmea(T0, int(len(block) / RATE_HZ)))
+        runs = [
+            _child_cpu_s([exe, "replay", str(run_dir), "--out", str(Path(tmp) / "out")])
+            for _ in range(args.repeats)
+        ]
+    imports = {
+        name: min(_child_cpu_s([sys.executable, "-c", code])[1] for _ in range(3))
+        for name, code in IMPORTS.items()
+    }
+    bare = min(_child_cpu_s([sys.executable, "-c", "pass"])[1] for _ in range(3))
+    walls, cpus = [w for w, _ in runs], [c for _, c in runs]
+    load = os.getloadavg()[0]
+    lines = [
+        f"`edge-agent replay` on a synthetic {args.minutes:g}-minute run ({len(block)} samples), "
+        f"{args.repeats} fresh processes; load average {load:.1f} on "
+        f"{os.cpu_count()} shared cores.",
+        "",
+        "| | best | median |",
+        "| --- | ---: | ---: |",
+        f"| wall [s] | {min(walls):.2f} | {statistics.median(walls):.2f} |",
+        f"| CPU [s] | {min(cpus):.2f} | {statistics.median(cpus):.2f} |",
+        f"| x real time (CPU) | {60 * args.minutes / min(cpus):.0f} | "
+        f"{60 * args.minutes / statistics.median(cpus):.0f} |",
+        "",
+        f"Import cost in a fresh interpreter (CPU s, best of 3, minus a bare start of "
+        f"{bare:.2f} s):",
+        "",
+        "| import | CPU [s] |",
+        "| --- | ---: |",
+        *[f"| {name} | {max(cpu - bare, 0.0):.2f} |" for name, cpu in imports.items()],
+        "",
+    ]
+    text = "\n".join(lines)
+    print(text)
+    if args.out is not None:
+        args.out.write_text(text, encoding="utf-8")
+
+
+if __name__ == "__main__":
+    main()
