@@ -62,8 +62,25 @@ class OnlineNoise:
         self._hist = None
 
     def step(self, ybar: np.ndarray, model_var: np.ndarray) -> np.ndarray:
-        """The window means and the model's variances in; each window's variance out."""
-        return self.run(ybar[:, None], model_var[:, None])[:, 0]
+        """The window means and the model's variances in; each window's variance out.
+
+        The same operations as :meth:`run` (``lfilter``'s ``b x + (1 - b) y`` recursion).
+        """
+        ybar = np.asarray(ybar, dtype=float)
+        if self._hist is None:
+            self._hist = np.repeat(ybar[:, None], self._hist_n, axis=1)
+        h = self._hist_n
+        past = np.array([self._hist[k, h - lag] for k, lag in enumerate(self.lags)])
+        d = ybar - past
+        d2 = 0.5 * np.minimum(d * d, self.clip2 * np.asarray(model_var, dtype=float))
+        self._hist[:, :-1] = self._hist[:, 1:]
+        self._hist[:, -1] = ybar
+        late = self._pending[:, 0].copy()
+        self._pending[:, :-1] = self._pending[:, 1:]
+        self._pending[:, -1] = d2
+        b = self.a
+        self._var = b * late + -(b - 1.0) * self._var
+        return self._var.copy()
 
     def run(self, ybar: np.ndarray, model_var: np.ndarray) -> np.ndarray:
         """Arrays (windows x samples) in; variances out, one column per sample."""
