@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -46,6 +47,8 @@ GREY_MU = 0.45
 SPEED_BANDS_MPH = ((0.0, 30.0), (30.0, 40.0), (40.0, 99.0))
 BAND_NAMES = ("20-30 mph", "30-40 mph", "40-55 mph")
 ROAD_CLASSES = ("dry", "wet", "slush>=0.45", "grey 0.40-0.45")
+TARGET_ROADS = ROAD_CLASSES[:3]
+"""Where the issue wants zero false alarms."""
 AFTER_FAULT_S = 3.0
 """An onset this soon after an accelerometer burst ends (or during one) is 'after a fault'."""
 BACKDATE_S = 0.15
@@ -287,6 +290,8 @@ class Summary:
     worst_onsets: list[tuple[int, str, float, float, float, float | None]] = field(
         default_factory=list
     )
+    by_roughness: dict[str, list[float]] = field(default_factory=dict)
+    """ISO 8608 class -> [onsets, missed, false alarms on dry/wet/slush >= 0.45, km]."""
 
 
 def _stats(lat_s: list[float]) -> list[float | None]:
@@ -307,6 +312,17 @@ def summarise(scores: Sequence[RunScore], seed: int, label: str) -> Summary:
                 [o.latency_s for o in hit if o.cls == cls and o.band == band]  # type: ignore[misc]
             )
     rows["after an accel fault"] = _stats([o.latency_s for o in hit if o.after_fault])  # type: ignore[misc]
+    rows["patches below 0.35"] = _stats([o.latency_s for o in hit if o.mu_min < 0.35])  # type: ignore[misc]
+    rows["snow 0.35-0.40"] = _stats([o.latency_s for o in hit if o.mu_min >= 0.35])  # type: ignore[misc]
+    by_roughness: dict[str, list[float]] = {}
+    for c in ("A", "B", "C", "D"):
+        runs_c = [s for s in scores if s.roughness == c]
+        hit_c = [o.latency_s for s in runs_c for o in s.onsets if o.latency_s is not None]
+        rows[f"ISO 8608 class {c} roads"] = _stats(hit_c)
+        n_c = sum(len(s.onsets) for s in runs_c)
+        fa_c = sum(1 for s in runs_c for f in s.false_alarms if f.road in TARGET_ROADS)
+        km_c = sum(s.km.get(r, 0.0) for s in runs_c for r in ROAD_CLASSES)
+        by_roughness[c] = [float(n_c), float(n_c - len(hit_c)), float(fa_c), km_c]
     fas = [f for s in scores for f in s.false_alarms]
     km = {c: sum(s.km.get(c, 0.0) for s in scores) for c in ROAD_CLASSES}
     fa = {c: sum(1 for f in fas if f.road == c) for c in ROAD_CLASSES}
@@ -327,6 +343,7 @@ def summarise(scores: Sequence[RunScore], seed: int, label: str) -> Summary:
         oracle_untreated_m=sum(o.oracle_untreated_m for o in onsets),
         startup_false_alarms=sum(1 for f in fas if f.t_s < 5.0),
         false_alarm_list=[(f.run, round(f.t_s, 2), f.road, round(f.mu_true, 3)) for f in fas],
+        by_roughness=by_roughness,
         worst_onsets=[
             (
                 o.run,
@@ -380,6 +397,13 @@ def render(summaries: Sequence[Summary]) -> str:
         + " | ".join(str(s.startup_false_alarms) for s in summaries)
         + " |"
     )
+    for c in ("A", "B", "C", "D"):
+        cells = []
+        for s in summaries:
+            v = s.by_roughness.get(c)
+            cells.append("–" if v is None else f"{v[1]:.0f} of {v[0]:.0f} missed, {v[2]:.0f} FA")
+        km_c = first.by_roughness.get(c, [0.0, 0.0, 0.0, 0.0])[3]
+        lines.append(f"| ISO class {c} roads ({km_c:.0f} km) | " + " | ".join(cells) + " |")
     lines.append("| steady mu MAE | " + " | ".join(f"{s.mae:.3f}" for s in summaries) + " |")
     lines.append(
         "| untreated m (oracle) | "
@@ -476,13 +500,14 @@ def write_randomized(
     baseline: Path | None = None,
     progress: Callable[[int], object] | None = None,
     command: str = "edge-agent validate --randomized N --seed S",
+    config: EstimatorConfig | None = None,
 ) -> tuple[Summary, str]:
     """Run the set, render it (beside ``baseline``'s summary JSON), write ``out``'s files.
 
     Writes ``randomized.md`` (the table) and ``randomized-seed<S>.json`` (the summary,
     to compare a later build with).
     """
-    s = summarise(run_set(runs, seed, progress=progress), seed, label)
+    s = summarise(run_set(runs, seed, config, progress=progress), seed, label)
     summaries = [s]
     if baseline is not None:
         summaries.insert(0, Summary(**json.loads(baseline.read_text(encoding="utf-8"))))
@@ -506,8 +531,36 @@ def main(argv: Sequence[str] | None = None) -> None:
     ap.add_argument("--label", default="this build")
     ap.add_argument("--out", type=Path, default=None, help="write randomized.md and .json here")
     ap.add_argument("--baseline", type=Path, default=None, help="a summary JSON to compare")
+    ap.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="an EstimatorConfig field for this run (e.g. detector_z=1.7); repeatable",
+    )
     args = ap.parse_args(argv)
-    print(write_randomized(args.out, args.runs, args.seed, args.label, args.baseline)[1])
+    cfg = config_with(args.set)
+    command = "python -m frictionlab.validation.randomized " + " ".join(argv or sys.argv[1:])
+    text = write_randomized(
+        args.out, args.runs, args.seed, args.label, args.baseline, command=command, config=cfg
+    )[1]
+    print(text)
+
+
+def config_with(assignments: Sequence[str]) -> EstimatorConfig:
+    """``EstimatorConfig`` with ``key=value`` fields replaced (values parsed as JSON)."""
+    from dataclasses import fields, replace
+
+    known = {f.name for f in fields(EstimatorConfig)}
+    changes = {}
+    for item in assignments:
+        key, sep, value = item.partition("=")
+        if not sep or key not in known:
+            raise SystemExit(
+                f"--set {item!r}: expected KEY=VALUE with KEY an EstimatorConfig field"
+            )
+        changes[key] = json.loads(value)
+    return replace(EstimatorConfig(), **changes)
 
 
 if __name__ == "__main__":
