@@ -133,7 +133,10 @@ class DetectorBank:
     snow just under the threshold) needs a longer window whose mean is quieter; a brief
     dip (a bump lifting the wheel) is averaged away by the long windows and is too small
     for the short ones. The bank says LOW when any window says LOW, HIGH when the
-    longest says HIGH and none says LOW. The noise sigma of each window mean is
+    longest says HIGH and none says LOW. A window votes only once it holds ``window_n``
+    samples since the start or a gap: before that its mean is mostly the first sample's
+    padding, and a long window would claim its full evidence from one sample. The noise
+    sigma of each window mean is
     ``rel_noise[k] * mu_low * vibration`` (multiplicative: the force's vibration scales
     with mu, eq. 2.2), ``vibration`` being the road's vibration level relative to the
     calibration run. While the chain feeds its accelerometer-free fallback estimate
@@ -174,9 +177,11 @@ class DetectorBank:
         ]
         self.online = online
         self.online_gain = float(online_gain)
+        self._filled = 0  # samples since the start or the last reset
 
     def reset(self) -> None:
         """Forget all windows (after a gap: the online noise keeps its estimate)."""
+        self._filled = 0
         for d in self.detectors:
             d.reset()
         if self.online is not None:
@@ -191,8 +196,10 @@ class DetectorBank:
             measured = self.online.step(np.array([m for m, _ in means]), np.array(model))
             g = self.online_gain
             model = [max(a, g * float(b)) for a, b in zip(model, measured, strict=True)]
+        self._filled += 1
+        # a window decides once it holds its own samples, not the first one's padding
         states = [
-            d._decide(m, sq, v)[0]
+            d._decide(m, sq, v)[0] if self._filled >= d.window_n else UNDECIDED
             for d, (m, sq), v in zip(self.detectors, means, model, strict=True)
         ]
         if LOW in states:
@@ -221,9 +228,11 @@ class DetectorBank:
         if self.online is not None:
             measured = self.online.run(np.stack([m for m, _ in means]), model)
             model = np.maximum(model, self.online_gain * measured)
+        filled = self._filled + np.arange(1, y.size + 1)
+        self._filled += y.size
         states = np.stack(
             [
-                d.decide_run(m, sq, var)
+                np.where(filled >= d.window_n, d.decide_run(m, sq, var), UNDECIDED)
                 for d, (m, sq), var in zip(self.detectors, means, model, strict=True)
             ]
         )

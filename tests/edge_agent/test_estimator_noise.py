@@ -85,3 +85,30 @@ def test_online_noise_still_finds_the_ice_patch() -> None:
     )
     ons = [d.t - r["t"][0] for d in out.decisions if d.on]
     assert len(ons) == 1 and 6.0 <= ons[0] < 6.3, ons
+
+
+def test_a_window_votes_only_once_it_holds_its_own_samples() -> None:
+    """A start on a dip (a hop at the first sample): the padded long windows must not
+    claim their full evidence from that one sample; the short ones decide on their own."""
+    from edge_agent.estimator.detector import LOW, DetectorBank
+
+    y = np.concatenate([[0.25], np.full(99, 0.8)])
+    bank = DetectorBank((5, 25, 100), (0.1, 0.06, 0.04), 0.4, 0.5, z=1.6)
+    bank_states = bank.run(y).tolist()
+    assert LOW not in bank_states and bank_states[-1] == 1
+    stepper = DetectorBank((5, 25, 100), (0.1, 0.06, 0.04), 0.4, 0.5, z=1.6)
+    assert [stepper.step(float(v)) for v in y] == bank_states  # HIGH once the 100 is full
+    # a real dip (every sample low) is found once the shortest window is full
+    low = DetectorBank((5, 25, 100), (0.1, 0.06, 0.04), 0.4, 0.5, z=1.6).run(np.full(30, 0.2))
+    assert int(np.argmax(low == LOW)) == 4
+
+
+def test_vibration_level_is_not_below_the_calibrations_until_its_window_fills() -> None:
+    from edge_agent.estimator.vibration import VibrationLevel
+
+    a = np.zeros(300)
+    a[0] = 5.0  # a padded window of one sample has no spread: RMS 0
+    level, _ = VibrationLevel(RATE_HZ, 3.0, window_s=0.5).run(a)
+    assert (level[:124] >= 1.0).all() and level[200] == 0.5
+    stepper = VibrationLevel(RATE_HZ, 3.0, window_s=0.5)
+    np.testing.assert_array_equal([stepper.step(float(x))[0] for x in a], level)
