@@ -34,7 +34,7 @@ class EstimatorConfig:
     xcorr_window_s: float = 0.5
     bqmf_window_s: float = 0.1
     fallback_window_s: float = 0.05  # the BQMF that stands in while the accelerometer fails
-    detector_windows_s: tuple[float, ...] = (0.02, 0.05, 0.1, 0.2, 0.4, 0.8)
+    detector_windows_s: tuple[float, ...] = (0.02, 0.05, 0.1, 0.2, 0.4)
     detector_z: float = 1.6  # deviation in noise sigmas that eq. 2.17's threshold stands for
     noise_online: bool = True  # measure the window means' noise on the road (noise.py)
     noise_tau_s: float = 5.0  # averaging of the squared difference of window means
@@ -42,7 +42,7 @@ class EstimatorConfig:
     noise_prior_factor: float = 2.0  # start-up: the model's sigma times this, relaxing
     noise_online_gain: float = 1.0  # the measured variance's weight against the model's
     noise_delay_s: float = 0.5  # the squared deviation enters this late (not the change itself)
-    rel_noise_default: tuple[float, ...] = (0.10, 0.09, 0.08, 0.07, 0.06, 0.05)
+    rel_noise_default: tuple[float, ...] = (0.10, 0.09, 0.08, 0.07, 0.06)
     vibration_window_s: float = 0.5
     vibration_ref_ms2: float = 3.0  # accelerometer RMS the noise model refers to, uncalibrated
     rolling_floor_ms2: float = 0.3
