@@ -35,13 +35,13 @@ from pathlib import Path
 
 import numpy as np
 
-from domain.vocabulary import ApplicatorKind
-from edge_agent.control.landing import LandingModel
+from domain.landing import LandingModel
+from domain.units import MPS_PER_MPH
+from domain.vocabulary import MU_THRESHOLD_DEFAULT, ApplicatorKind
 from edge_agent.estimator import Decision, EstimatorConfig, make_estimator
 from frictionlab.validation.metrics import Patch, Truth, score
 
-MPH = 0.44704
-THRESHOLD_MU = 0.4
+THRESHOLD_MU = MU_THRESHOLD_DEFAULT
 GREY_MU = 0.45
 """False alarms between the threshold and this are the grey zone: reported, not a target."""
 SPEED_BANDS_MPH = ((0.0, 30.0), (30.0, 40.0), (40.0, 99.0))
@@ -244,7 +244,7 @@ def evaluate(prep: PreparedRun, config: EstimatorConfig | None = None) -> RunSco
 def _onset(
     prep: PreparedRun, p: Patch, lat: float | None, untreated: float, oracle: float
 ) -> Onset:
-    mph = p.speed_mps / MPH
+    mph = p.speed_mps / MPS_PER_MPH
     band = next(
         n for n, (lo, hi) in zip(BAND_NAMES, SPEED_BANDS_MPH, strict=True) if lo <= mph < hi
     )
