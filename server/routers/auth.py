@@ -130,7 +130,11 @@ async def issue_token(
     session: SessionDep,
     settings: SettingsDep,
 ) -> TokenOut:
-    user = await _authenticate(request, session, form.username, form.password)
+    try:  # the same rules as the log-in body (no NUL, bounded lengths), by field
+        creds = LoginRequest.model_validate({"username": form.username, "password": form.password})
+    except ValidationError as exc:
+        raise invalid_from_validation(exc) from None
+    user = await _authenticate(request, session, creds.username, creds.password)
     token = UserTokens(settings.secret_key).issue(user.id, "api", version=user.token_version)
     return TokenOut(access_token=token, expires_in=API_TOKEN_MAX_AGE_S)
 

@@ -232,10 +232,11 @@ def test_loose_types_in_json_bodies_are_422(client: TestClient, accounts: Accoun
 
 
 def test_a_nul_in_a_log_in_form_is_422_not_500(client: TestClient) -> None:
-    """The OAuth2 form reads its fields itself (no Text type): the net in errors.py."""
+    """The OAuth2 form's fields go through the log-in body's rules, so the answer names
+    the field (not the errors.py net's anonymous "(text)")."""
     r = client.post("/api/v1/auth/token", data={"username": NUL, "password": "x"})
     assert r.status_code == 422, r.text
-    assert r.json()["errors"][0]["type"] == "string_nul"
+    assert _fields(r) == ["username"], r.json()
 
 
 @pytest.mark.parametrize("kind", [[], {"a": 1}, None, "volcano"])
