@@ -24,7 +24,6 @@ of the model and V_k. A gap in the samples keeps V_k (the road has not changed).
 from __future__ import annotations
 
 import numpy as np
-from scipy import signal
 
 
 class OnlineNoise:
@@ -84,6 +83,8 @@ class OnlineNoise:
 
     def run(self, ybar: np.ndarray, model_var: np.ndarray) -> np.ndarray:
         """Arrays (windows x samples) in; variances out, one column per sample."""
+        from scipy import signal  # the batch path only: the truck's step() never loads it
+
         ybar = np.asarray(ybar, dtype=float)
         m = ybar.shape[1]
         if m == 0:

@@ -4,12 +4,15 @@ RouteLine), on the truck (ZoneTracker) and in the editor's geom.js (Chromium), w
 
 from __future__ import annotations
 
+from datetime import UTC, datetime
+
 import numpy as np
 import pytest
 from playwright.sync_api import Page
 
 from domain.route_metric import RouteMetric
-from edge_agent.runtime.route import PackageRoute, RoutePackage, ZoneTracker
+from domain.route_package import LineString, PackageRoute, RoutePackage
+from edge_agent.runtime.route import ZoneTracker
 from server.services.routes import RouteLine
 from tests.browser.conftest import LiveServer, log_in
 from tests.browser.seed import Seeded
@@ -113,8 +116,27 @@ def test_start_m_is_the_same_on_server_truck_and_editor(
         assert page.request.delete(live_server.url(f"/api/v1/routes/{body['id']}")).ok
 
     # the truck
-    pkg_route = PackageRoute(1, "r", server_line.length_m, [tuple(c) for c in route.tolist()], [])
-    tracker = ZoneTracker(RoutePackage(1, "e", [pkg_route], [], {}))
+    now = datetime.now(UTC)
+    pkg_route = PackageRoute(
+        id=1,
+        name="r",
+        length_m=server_line.length_m,
+        updated_at=now,
+        geometry=LineString(coordinates=route.tolist()),
+        segments=[],
+    )
+    package = RoutePackage(
+        truck_id=1,
+        truck_name="e",
+        version=1,
+        etag='"1"',
+        generated_at=now,
+        mu_threshold=0.4,
+        spots_since=now,
+        routes=[pkg_route],
+        slippery_spots=[],
+    )
+    tracker = ZoneTracker(package)
     truck = []
     for lon, lat in pts:
         fix = tracker.locate(float(lat), float(lon), None)

@@ -20,6 +20,7 @@ from server.models import Role
 from server.schemas.users import UserCreate
 from server.services import users as user_service
 from server.settings import Settings
+from server.web_assets import WEB_DIR
 from tests.browser.conftest import LiveServer, log_in, open_guarded_page, run_live_server
 from tests.browser.seed import PASSWORD
 
@@ -78,13 +79,17 @@ def test_hostile_truck_names_are_inert_text_in_the_snapshot(
     html = response.text()
     for name in HOSTILE:
         assert name not in html  # no payload survives unescaped anywhere in the file
-    assert "${" not in html.replace("${{", "")  # no template substitution from our data
+    # no template substitution from our data (the inlined vendored libraries have their own)
+    own = html
+    for js in (WEB_DIR / "vendor").rglob("*.js"):
+        own = own.replace(js.read_text(encoding="utf-8").replace("</script", "<\\/script"), "")
+    assert "${" not in own.replace("${{", "")
     snapshot = tmp_path / "snapshot.html"
     snapshot.write_text(html, encoding="utf-8")
     dialogs: list[str] = []
     page.on("dialog", lambda d: (dialogs.append(d.message), d.dismiss()))
     page.goto(snapshot.as_uri())
-    page.wait_for_function("typeof L === 'object'")
+    page.wait_for_function("() => typeof L === 'object'")
     markers = page.locator(".leaflet-marker-icon")
     expect(markers).to_have_count(len(HOSTILE))  # the script ran to the end: every marker
     shown = []
