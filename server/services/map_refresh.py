@@ -149,7 +149,8 @@ def refresh_pending(
     return done, pending_runs(session)
 
 
-def _load_run(session: Session, run_id: int) -> RunData | None:
+def load_run(session: Session, run_id: int) -> RunData | None:
+    """A run's observations, applicator events and truck geometry, for the judgements."""
     meta = session.execute(
         text(
             "SELECT r.truck_id, t.wheel_to_applicator_m, t.applicator_kind "
@@ -189,14 +190,9 @@ def _load_run(session: Session, run_id: int) -> RunData | None:
     )
 
 
-def refresh_run(session: Session, run_id: int, threshold: float) -> None:
-    """Recompute the run's spots, hourly figures and piece aggregates (in the caller's
-    transaction)."""
-    for table in ("slippery_spots", "run_hour_stats", "road_piece_stats"):
-        session.execute(text(f"DELETE FROM {table} WHERE run_id = :r"), {"r": run_id})
-    run = _load_run(session, run_id)
-    if run is None or run.t_s.size == 0:
-        return
+def run_landing(run: RunData) -> tuple[np.ndarray, list[tuple[float, float]]]:
+    """Distance travelled at each observation (m) and the stretches of it where the run's
+    material landed (from its applicator events, else the per-observation flags)."""
     s = spots_logic.run_distance_m(run.lon, run.lat)
     if run.events:
         on = spots_logic.on_intervals_from_events(run.events, float(run.t_s[-1]))
@@ -209,6 +205,18 @@ def refresh_run(session: Session, run_id: int, threshold: float) -> None:
         wheel_to_applicator_m=run.geometry.wheel_to_applicator_m,
         delay_s=run.geometry.landing_delay_s,
     )
+    return s, landed
+
+
+def refresh_run(session: Session, run_id: int, threshold: float) -> None:
+    """Recompute the run's spots, hourly figures and piece aggregates (in the caller's
+    transaction)."""
+    for table in ("slippery_spots", "run_hour_stats", "road_piece_stats"):
+        session.execute(text(f"DELETE FROM {table} WHERE run_id = :r"), {"r": run_id})
+    run = load_run(session, run_id)
+    if run is None or run.t_s.size == 0:
+        return
+    s, landed = run_landing(run)
     stretches = spots_logic.find_stretches(s, run.mu, threshold, max_sample_gap_m=MAX_STEP_M)
     low_by_hour = _store_spots(session, run_id, run, s, stretches, landed, threshold)
     _store_hour_stats(session, run_id, run, s, low_by_hour)

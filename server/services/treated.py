@@ -17,7 +17,6 @@ from sqlalchemy import text
 from sqlalchemy.orm import Session
 
 from server.services import map_refresh
-from server.services import slippery_spots as spots_logic
 from server.services.friction_map import BBox, Window
 
 MAX_RUNS = 200
@@ -56,21 +55,10 @@ def _runs_in(session: Session, window: Window, bbox: BBox | None) -> list[int]:
 
 def run_landed(session: Session, run_id: int, window: Window) -> list[Landed]:
     """The run's landed stretches that were laid down within the window."""
-    run = map_refresh._load_run(session, run_id)
+    run = map_refresh.load_run(session, run_id)
     if run is None or run.t_s.size < 2:
         return []
-    s = spots_logic.run_distance_m(run.lon, run.lat)
-    if run.events:
-        on = spots_logic.on_intervals_from_events(run.events, float(run.t_s[-1]))
-    else:
-        on = spots_logic.on_intervals_from_flags(run.t_s, run.applicator_on)
-    landed = spots_logic.landed_intervals_m(
-        run.t_s,
-        s,
-        on,
-        wheel_to_applicator_m=run.geometry.wheel_to_applicator_m,
-        delay_s=run.geometry.landing_delay_s,
-    )
+    s, landed = map_refresh.run_landing(run)
     t0 = run.t[0]
     out = []
     for a, b in landed:
