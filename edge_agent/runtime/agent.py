@@ -114,6 +114,8 @@ class Agent:
     ) -> None:
         self.cfg, self.meta = cfg, meta
         self.sensors, self.gps, self.applicator = sensors, gps, applicator
+        # a replay's GPS keeps pace with its samples only when read in the same loop
+        self._gps_in_sensor_loop = bool(getattr(gps, "paced_by_sensor_loop", False))
         self.outbox, self.uplink = outbox, uplink
         self.calibration_id = calibration_id
         self.route_status = route_status
@@ -324,11 +326,9 @@ class Agent:
     # -- threads ------------------------------------------------------------------------
 
     def start(self) -> None:
-        loops = [
-            ("sensor-loop", self._sensor_loop),
-            ("gps-loop", self._gps_loop),
-            ("watchdog", self._watchdog_loop),
-        ]
+        loops = [("sensor-loop", self._sensor_loop), ("watchdog", self._watchdog_loop)]
+        if not self._gps_in_sensor_loop:
+            loops.append(("gps-loop", self._gps_loop))
         if self.uplink is not None:
             loops.append(("uplink", lambda: self.uplink.run(self._stop)))  # type: ignore[union-attr]
         for name, target in loops:
@@ -344,6 +344,8 @@ class Agent:
                 lines: list[str] = []
                 while not self._gps_lines.empty():
                     lines += self._gps_lines.get_nowait()
+                if self._gps_in_sensor_loop:
+                    lines += self.gps.read()
                 if lines:
                     self.on_nmea(lines)
                 samples = self.sensors.read()

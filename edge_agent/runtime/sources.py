@@ -242,7 +242,11 @@ class ReplaySource:
     """A run log played at real speed (times ``speed``): samples and GPS lines by their time.
 
     Serves as both the :class:`SensorSource` (``read``) and, through :attr:`gps`, the
-    :class:`GpsSource`, paced by the same clock.
+    :class:`GpsSource`, paced by the same clock. Once the GPS side is read, the two come out
+    in data-time order: ``read_gps`` stops before the next sample still to come, ``read`` at
+    the next sentence still to come, so at any speed and load each sample meets exactly the
+    fixes a truck would have had by then (the agent reads both in one loop:
+    :attr:`_ReplayGps.paced_by_sensor_loop`).
     """
 
     def __init__(self, run_dir: Path, speed: float = 1.0, clock: Clock = time.monotonic) -> None:
@@ -256,6 +260,7 @@ class ReplaySource:
         self._m0: float | None = None
         self._gps_lines = self._load_gps(self.run.gps_path, self._t0)
         self._gps_i = 0
+        self._gps_read = False  # the GPS side is in use: keep the two in time order
         self.gps = _ReplayGps(self)
 
     @staticmethod
@@ -285,14 +290,20 @@ class ReplaySource:
 
     def read(self) -> list[SensorSample]:
         now = self.now_data_t()
+        upto = math.inf  # samples come out up to the next GPS sentence still to come
+        if self._gps_read and self._gps_i < len(self._gps_lines):
+            upto = self._gps_lines[self._gps_i][0]
         out: list[SensorSample] = []
-        while self._next is not None and self._next.t <= now:
+        while self._next is not None and self._next.t <= min(now, upto):
             out.append(self._next)
             self._next = next(self._samples, None)
         return out
 
     def read_gps(self) -> list[str]:
         now = self.now_data_t()
+        self._gps_read = True
+        if self._next is not None:  # not past the next sample still to come
+            now = min(now, self._next.t)
         out: list[str] = []
         while self._gps_i < len(self._gps_lines) and self._gps_lines[self._gps_i][0] <= now:
             out.append(self._gps_lines[self._gps_i][1])
@@ -304,6 +315,11 @@ class ReplaySource:
 
 
 class _ReplayGps:
+    paced_by_sensor_loop = True
+    """Read in the sensor loop just before the samples, not by a GPS thread of its own: a
+    thread late on a loaded machine let samples outrun their fixes (observations without
+    a position were dropped)."""
+
     def __init__(self, source: ReplaySource) -> None:
         self._source = source
 

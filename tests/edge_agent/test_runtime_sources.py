@@ -128,6 +128,35 @@ def test_gps_from_a_fifo(tmp_path: Path) -> None:
         FileGpsSource(tmp_path / "missing")
 
 
+def test_a_replay_far_behind_its_clock_gives_samples_and_fixes_in_time_order(
+    tmp_path: Path,
+) -> None:
+    """Accelerated replay on a loaded machine: however far the clock runs ahead, reading
+    the GPS side then the samples, as the agent's loop does, never hands out a fix before
+    the samples that precede it (a sample past the last fix read would go unlocated)."""
+    run = Drive(duration_s=6.0).write_run(tmp_path / "run")
+    now = [100.0]
+    replay = ReplaySource(run, speed=50.0, clock=lambda: now[0])
+    parser, fix_t, early, late = NmeaParser(), -math.inf, 0, 0
+    samples = 0
+    while not replay.finished:
+        now[0] += 1.0  # 50 s of data per loop: all of it is due at once
+        for line in replay.gps.read():
+            fix_t = max([fix_t] + [f.t for f in parser.feed(line)])
+        batch = replay.read()
+        samples += len(batch)
+        early += sum(1 for x in batch if x.t < fix_t)
+        late += sum(1 for x in batch if x.t >= fix_t + 1.0 + 1e-6)
+    assert samples == 6 * 250
+    assert early == 0  # no fix handed out before the samples that precede it
+    assert late == 0  # and every sample had the fix of its own second
+
+
+def test_the_agent_reads_a_replays_gps_in_its_sensor_loop(tmp_path: Path) -> None:
+    replay = ReplaySource(Drive(duration_s=1.0).write_run(tmp_path / "run"))
+    assert replay.gps.paced_by_sensor_loop
+
+
 def test_replay_is_paced_by_the_clock(tmp_path: Path) -> None:
     run = Drive(duration_s=3.0).write_run(tmp_path / "run")
     now = [100.0]
@@ -140,8 +169,10 @@ def test_replay_is_paced_by_the_clock(tmp_path: Path) -> None:
     assert len(replay.gps.read()) == 2
     now[0] += 0.5
     assert len(replay.read()) == 125 and replay.gps.read() == []
-    now[0] += 10.0
-    assert len(replay.read()) == 750 - 376
+    now[0] += 10.0  # far behind the clock: the samples wait for the GPS side to be read
+    assert len(replay.read()) == 125
+    assert len(replay.gps.read()) == 2
+    assert len(replay.read()) == 750 - 501
     replay.gps.read()
     assert replay.finished
     fast = ReplaySource(run, speed=10.0, clock=lambda: now[0])
