@@ -3,6 +3,8 @@ markers and list, and the phone layout (issue 13), in Debian's Chromium."""
 
 from __future__ import annotations
 
+import re
+
 import pytest
 from playwright.sync_api import Page, Route, expect
 
@@ -77,6 +79,9 @@ def test_trucks_are_labelled_with_speed_route_and_liveness(
     expect(item).to_contain_text("22 mph")
     expect(item.locator(".live")).to_have_text("online")
     expect(item).to_contain_text("applicator")
+    scale = page.locator(".leaflet-control-scale-line")
+    expect(scale).to_have_count(1)  # the scale bar speaks the page's units too
+    expect(scale).to_have_text(re.compile(r"^\d+ (ft|mi)$"))
 
 
 def test_phone_header_and_log_out_fit(

@@ -87,7 +87,8 @@ export function makeMap(el, options = {}) {
       errorTileUrl: "data:image/gif;base64,R0lGODlhAQABAAAAACw=",
     }).addTo(map);
   }
-  L.control.scale({ imperial: false }).addTo(map);
+  const us = config.display?.units?.system === "us"; // the page's units (FRICTIONMAP_UNITS)
+  L.control.scale({ imperial: us, metric: !us }).addTo(map);
   return map;
 }
 
