@@ -138,6 +138,28 @@ class Advisory:
 
 
 @dataclass(frozen=True)
+class KnownIceAhead:
+    """A fleet-reported slippery spot is ahead and the truck is faster than the speed at
+    which its own wheel would cover ice from the first metre (if the spot has grown or
+    moved): said once per spot, before the truck reaches it."""
+
+    t: float
+    spot_id: str
+    distance_m: float
+    speed_mps: float
+    cover_speed_mps: float
+
+    @property
+    def message(self) -> str:
+        return (
+            f"known slippery spot {self.distance_m:.0f} m ahead at "
+            f"{self.speed_mps / MPS_PER_MPH:.0f} mph: slow to "
+            f"{self.cover_speed_mps / MPS_PER_MPH:.0f} mph ({self.cover_speed_mps:.1f} m/s) "
+            "so ice beyond it is treated from its first metre"
+        )
+
+
+@dataclass(frozen=True)
 class FinishedPatch:
     """A wheel-found patch that the landing point has passed: how much was missed."""
 
@@ -150,7 +172,7 @@ class FinishedPatch:
 class ControlOutput:
     command: ApplicatorCommand
     switches: list[Switch] = field(default_factory=list)
-    advisories: list[Advisory] = field(default_factory=list)
+    advisories: list[Advisory | KnownIceAhead] = field(default_factory=list)
     finished: list[FinishedPatch] = field(default_factory=list)
 
 
@@ -192,6 +214,7 @@ class ApplicatorController:
         self._open_patch: _Demand | None = None
         self._patches: list[_Demand] = []
         self._zones: dict[str, _Demand] = {}
+        self._warned_spots: set[str] = set()  # look-ahead spots already advised
         self._covered: list[list[float]] = []  # landed stretches [a, b]; last may be growing
         self._on = False
         self._reason = ApplicatorReason.NONE
@@ -219,6 +242,7 @@ class ApplicatorController:
             self._zones = {}
         for zone in (*inp.segments, *inp.spots):
             self._zones[zone.zone_id] = _Demand(zone.start_m, zone.end_m, zone.reason)
+        self._advise_known_ice(inp, out)
         want, reason = self._automatic(inp, x)
         if inp.manual is not self._manual:
             log.info("manual override %s -> %s at t=%.3f", self._manual, inp.manual, inp.t)
@@ -284,6 +308,15 @@ class ApplicatorController:
             self._open_patch.end_m = max(inp.s_m, self._open_patch.start_m)
             self._patches.append(self._open_patch)
             self._open_patch = None
+
+    def _advise_known_ice(self, inp: ControlInput, out: ControlOutput) -> None:
+        cover = self._landing.cover_speed_mps(self.config.detection_delay_s)
+        for spot in inp.spots:
+            ahead_m = spot.start_m - inp.s_m
+            if ahead_m <= 0 or spot.zone_id in self._warned_spots or inp.speed_mps <= cover:
+                continue
+            self._warned_spots.add(spot.zone_id)
+            out.advisories.append(KnownIceAhead(inp.t, spot.zone_id, ahead_m, inp.speed_mps, cover))
 
     # -- decision ---------------------------------------------------------------------
 

@@ -16,6 +16,7 @@ from edge_agent.control import (
     ControlInput,
     ControllerConfig,
     FinishedPatch,
+    KnownIceAhead,
     LandingModel,
     ManualMode,
     Switch,
@@ -33,7 +34,7 @@ def zv(delay_s: float = 0.25, length_m: float = 6.0) -> LandingModel:
 @dataclass
 class Drive:
     switches: list[Switch] = field(default_factory=list)
-    advisories: list[Advisory] = field(default_factory=list)
+    advisories: list[Advisory | KnownIceAhead] = field(default_factory=list)
     finished: list[FinishedPatch] = field(default_factory=list)
     on: list[bool] = field(default_factory=list)
     t: list[float] = field(default_factory=list)
@@ -272,3 +273,27 @@ def test_the_server_judges_treatment_with_the_trucks_landing_model() -> None:
         assert server_side.landing_delay_s == truck.landing_delay_s
         v = 12.0
         assert truck.lead_m(v) == pytest.approx(6.0 - v * server_side.landing_delay_s, abs=1e-12)
+
+
+def _drive_past_spot(speed_mps: float) -> list[tuple[float, Advisory | KnownIceAhead]]:
+    """A known spot at 300-330 m comes into the look-ahead window at 0 m; the wheel's own
+    detection never sees it (the spot is all the truck knows)."""
+    ctl = ApplicatorController(ControllerConfig(zv(), detection_delay_s=0.15))
+    spot = Zone("spot-7", 300.0, 330.0, ApplicatorReason.LOOKAHEAD)
+    got = []
+    for i in range(int(340.0 / speed_mps * RATE_HZ)):
+        t = i / RATE_HZ
+        res = ctl.step(ControlInput(t, speed_mps * t, speed_mps, False, spots=(spot,)))
+        got += [(speed_mps * t, a) for a in res.advisories]
+    return got
+
+
+def test_a_known_spot_ahead_brings_the_advisory_speed_before_the_truck_reaches_it() -> None:
+    cover = zv().cover_speed_mps(0.15)
+    [(s_m, adv)] = _drive_past_spot(45 * MPH)  # once, not every tick
+    assert isinstance(adv, KnownIceAhead)
+    assert s_m < 300.0 - 250.0  # said as soon as the spot is in view, far before it
+    np.testing.assert_allclose(adv.distance_m, 300.0 - s_m)
+    np.testing.assert_allclose(adv.cover_speed_mps, cover)
+    assert f"slow to {cover / MPH:.0f} mph" in adv.message
+    assert _drive_past_spot(0.9 * cover) == []  # slow enough: nothing to say
