@@ -47,7 +47,10 @@ def get_tile(
     y: Annotated[int, Path(ge=0, le=MAX_TILE_INDEX, description="row, 0..2^z - 1")],
     layers: Annotated[
         str | None,
-        Query(description="comma-separated: pieces, observations (default: by zoom)"),
+        Query(
+            description="comma-separated: pieces, observations, treated "
+            "(default: by zoom; treated only when asked for)"
+        ),
     ] = None,
 ) -> Response:
     if cache.current:

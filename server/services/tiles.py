@@ -14,17 +14,22 @@ time in proportion to the observations in the tile and window (bench/maps). Ask 
 
 from __future__ import annotations
 
+import json
+import math
+
 from sqlalchemy import text
 from sqlalchemy.orm import Session
 
 from server.errors import FieldProblem, InvalidInputError
-from server.services.friction_map import PIECE_AGG_SQL, Window
+from server.services import treated
+from server.services.friction_map import PIECE_AGG_SQL, BBox, Window
 
 EXTENT = 4096
 RAW_ZOOM = 15
 MAX_POINTS = 20_000
 CELL_PX = 16
-LAYERS = ("pieces", "observations")
+LAYERS = ("pieces", "observations", "treated")
+"""``treated`` (where material landed, as ``GET /maps/treated``) only when asked for."""
 OBSERVATIONS_MIN_ZOOM = 14
 
 _ENV = """
@@ -81,6 +86,49 @@ SELECT ST_AsMVT(mvt, 'observations', {EXTENT}, 'geom') FROM mvt
 _WORLD_M = 2 * 20037508.342789244
 
 
+_TREATED_TILE = f"""
+WITH {_ENV},
+src AS (
+    SELECT * FROM json_to_recordset(CAST(:rows AS json)) AS x(
+        geojson text, run_id bigint, truck_id bigint, t_start bigint, t_end bigint,
+        length_m double precision)
+),
+mvt AS (
+    SELECT ST_AsMVTGeom(ST_Transform(ST_SetSRID(ST_GeomFromGeoJSON(src.geojson), 4326), 3857),
+                        env.e3857, {EXTENT}, 64, true) AS geom,
+           src.run_id, src.truck_id, src.t_start, src.t_end, src.length_m
+    FROM src, env
+)
+SELECT ST_AsMVT(mvt, 'treated', {EXTENT}, 'geom') FROM mvt WHERE geom IS NOT NULL
+"""
+
+
+def tile_bbox(z: int, x: int, y: int) -> BBox:
+    """The tile's west, south, east and north edges in degrees (WGS 84)."""
+    n = 1 << z
+
+    def lat(row: int) -> float:
+        return math.degrees(math.atan(math.sinh(math.pi * (1 - 2 * row / n))))
+
+    return (x / n * 360.0 - 180.0, lat(y + 1), (x + 1) / n * 360.0 - 180.0, lat(y))
+
+
+def _treated_rows(session: Session, z: int, x: int, y: int, window: Window) -> str:
+    """The window's landed stretches touching the tile, as JSON rows for _TREATED_TILE."""
+    rows = [
+        {
+            "geojson": json.dumps({"type": "LineString", "coordinates": lt.coordinates}),
+            "run_id": lt.run_id,
+            "truck_id": lt.truck_id,
+            "t_start": int(lt.t_start.timestamp()),
+            "t_end": int(lt.t_end.timestamp()),
+            "length_m": lt.length_m,
+        }
+        for lt in treated.landed_in(session, window, tile_bbox(z, x, y))
+    ]
+    return json.dumps(rows)
+
+
 def check_tile(z: int, x: int, y: int) -> None:
     n = 1 << z
     for name, v in (("x", x), ("y", y)):
@@ -92,7 +140,7 @@ def check_tile(z: int, x: int, y: int) -> None:
 
 
 def default_layers(z: int) -> tuple[str, ...]:
-    return LAYERS if z >= OBSERVATIONS_MIN_ZOOM else ("pieces",)
+    return ("pieces", "observations") if z >= OBSERVATIONS_MIN_ZOOM else ("pieces",)
 
 
 def parse_layers(value: str | None, z: int) -> tuple[str, ...]:
@@ -123,4 +171,8 @@ def tile(
         else:
             sql, extra = _OBS_GRID_TILE, {"cell": _WORLD_M / (1 << z) / EXTENT * CELL_PX}
         out += bytes(session.execute(text(sql), {**params, **extra}).scalar_one() or b"")
+    if "treated" in layers:
+        rows = _treated_rows(session, z, x, y, window)
+        mvt = session.execute(text(_TREATED_TILE), {**params, "rows": rows}).scalar_one()
+        out += bytes(mvt or b"")
     return out

@@ -79,3 +79,28 @@ def test_empty_and_bad_tiles(client: TestClient, accounts: Accounts, seeded: Non
     bad = client.get("/api/v1/maps/tiles/3/1/1.mvt", params={"layers": "roads"}, headers=sup)
     assert bad.status_code == 422 and bad.json()["errors"][0]["field"] == "layers"
     assert client.get("/api/v1/maps/tiles/3/1/1.mvt").status_code == 401
+
+
+def test_treated_layer_in_tiles_is_where_material_landed(
+    client: TestClient, accounts: Accounts
+) -> None:
+    """The tiles' ``treated`` layer holds the same landed stretches as GET /maps/treated."""
+    create_route(client, accounts)
+    start = datetime.now(UTC) - timedelta(hours=1)
+    plan = RunPlan(start, [(300.0, 375.0, 0.2)], on_off_m=[(300.0, 337.5)], seed=9)
+    upload_run(client, accounts.headers(Role.TRUCK), plan, "treated-run")
+    x, y = tile_of(*ORIGIN, 10)
+    assert "treated" not in decode(_tile(client, accounts, 10, x, y))  # asked for only
+    layers = decode(_tile(client, accounts, 10, x, y, layers="pieces,treated"))
+    assert set(layers) == {"pieces", "treated"}
+    window = {"since": start.isoformat(), "until": datetime.now(UTC).isoformat()}
+    geojson = client.get(
+        "/api/v1/maps/treated", params=window, headers=accounts.headers(Role.SUPERVISOR)
+    ).json()["features"]
+    tiled = layers["treated"]
+    assert len(tiled) == len(geojson) >= 1 and all(f["_type"] == 2 for f in tiled)
+    assert sorted(f["length_m"] for f in tiled) == sorted(
+        f["properties"]["length_m"] for f in geojson
+    )
+    far = decode(_tile(client, accounts, 10, 0, 0, layers="treated"))
+    assert far.get("treated", []) == []  # nothing landed on the other side of the world
