@@ -15,11 +15,17 @@ from sqlalchemy import (
     Identity,
     Integer,
     String,
+    text,
     true,
 )
 from sqlalchemy.orm import Mapped, mapped_column
 
-from domain.vocabulary import ApplicatorKind, ApplicatorReason
+from domain.vocabulary import (
+    APPLICATOR_DELAY_S_DEFAULT,
+    CONVENTIONAL_DROP_HEIGHT_M_DEFAULT,
+    ApplicatorKind,
+    ApplicatorReason,
+)
 from server.models._columns import one_of, utc_now_column
 from server.models.base import Base
 
@@ -39,6 +45,9 @@ class Truck(Base):
         one_of("applicator_kind", ApplicatorKind, "applicator_kind"),
         one_of("last_applicator_reason", ApplicatorReason, "last_applicator_reason"),
         CheckConstraint("wheel_to_applicator_m >= 0", name="wheel_to_applicator_m"),
+        # -- where its material lands (domain.landing): the truck's own delay and spinner
+        CheckConstraint("applicator_delay_s >= 0", name="applicator_delay_s"),
+        CheckConstraint("drop_height_m >= 0", name="drop_height_m"),
     )
 
     id: Mapped[int] = mapped_column(Integer, Identity(), primary_key=True)
@@ -46,6 +55,16 @@ class Truck(Base):
     applicator_kind: Mapped[str] = mapped_column(String(16))
     wheel_to_applicator_m: Mapped[float] = mapped_column(
         Float, doc="distance from the friction wheel back to the applicator, metres"
+    )
+    applicator_delay_s: Mapped[float] = mapped_column(
+        Float,
+        server_default=text(repr(APPLICATOR_DELAY_S_DEFAULT)),
+        doc="applicator hardware delay, command to material on the road, seconds",
+    )
+    drop_height_m: Mapped[float] = mapped_column(
+        Float,
+        server_default=text(repr(CONVENTIONAL_DROP_HEIGHT_M_DEFAULT)),
+        doc="fall height of a conventional spinner's material, metres",
     )
     route_id: Mapped[int | None] = mapped_column(
         ForeignKey("routes.id", ondelete="SET NULL"), index=True

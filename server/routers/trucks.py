@@ -48,7 +48,7 @@ def get_truck(truck_id: Id, _: Reader, session: SessionDep) -> TruckOut:
 @router.patch(
     "/{truck_id}",
     response_model=TruckOut,
-    summary="Change a truck's name, applicator, wheel-to-applicator distance, route, activity",
+    summary="Change a truck's name, applicator (kind, distance, delay, drop), route, activity",
     responses=problem_responses(401, 403, 404, 409, 422),
 )
 def update_truck(truck_id: Id, data: TruckUpdate, _: Admin, session: SessionDep) -> TruckOut:

@@ -8,7 +8,12 @@ from typing import Annotated
 from pydantic import BaseModel, ConfigDict, Field
 
 from domain.fields import NotNull
-from domain.vocabulary import ApplicatorKind, ApplicatorReason
+from domain.vocabulary import (
+    APPLICATOR_DELAY_S_DEFAULT,
+    CONVENTIONAL_DROP_HEIGHT_M_DEFAULT,
+    ApplicatorKind,
+    ApplicatorReason,
+)
 from server.schemas.fields import Flag, IdIn, Number
 
 TRUCK_NAME_PATTERN = r"^[A-Za-z0-9_. -]+$"
@@ -28,6 +33,16 @@ WheelToApplicatorM = Annotated[
     Number,
     Field(ge=0, le=50, description="distance from the friction wheel back to the applicator, m"),
 ]
+# -- where the truck's material lands (domain.landing.LandingModel); the bounds are the
+# truck's own configuration's (edge_agent.runtime.config.TruckSection)
+ApplicatorDelayS = Annotated[
+    Number,
+    Field(ge=0, le=5, description="applicator hardware delay, command to material on road, s"),
+]
+DropHeightM = Annotated[
+    Number,
+    Field(ge=0, le=5, description="fall height of a conventional spinner's material, m"),
+]
 
 
 class TruckCreate(BaseModel):
@@ -36,6 +51,8 @@ class TruckCreate(BaseModel):
     name: TruckName
     applicator_kind: ApplicatorKind
     wheel_to_applicator_m: WheelToApplicatorM
+    applicator_delay_s: ApplicatorDelayS = APPLICATOR_DELAY_S_DEFAULT
+    drop_height_m: DropHeightM = CONVENTIONAL_DROP_HEIGHT_M_DEFAULT
     route_id: IdIn | None = Field(default=None, description="route the truck plows")
 
 
@@ -48,6 +65,8 @@ class TruckUpdate(BaseModel):
     name: Annotated[TruckName | None, NotNull()] = None
     applicator_kind: Annotated[ApplicatorKind | None, NotNull()] = None
     wheel_to_applicator_m: Annotated[WheelToApplicatorM | None, NotNull()] = None
+    applicator_delay_s: Annotated[ApplicatorDelayS | None, NotNull()] = None
+    drop_height_m: Annotated[DropHeightM | None, NotNull()] = None
     route_id: IdIn | None = None
     is_active: Annotated[Flag | None, NotNull()] = None
 
@@ -82,6 +101,8 @@ class TruckOut(BaseModel):
     name: str
     applicator_kind: ApplicatorKind
     wheel_to_applicator_m: float
+    applicator_delay_s: float
+    drop_height_m: float
     route_id: int | None
     is_active: bool
     created_at: datetime

@@ -5,9 +5,10 @@ rows (``map_refresh_queue``). A refresh takes queued runs one at a time and reco
 everything derived from that run, so reprocessing is harmless and a late batch simply
 queues its run again:
 
-* the run's distance along its track, where its material landed (applicator position
-  ``wheel_to_applicator_m`` behind the wheel, the applicator's delay, and for a
-  conventional spinner the forward throw while the material falls; report §3.3), its
+* the run's distance along its track, where its material landed (``domain.landing`` with
+  the truck's own values from the trucks table: applicator ``wheel_to_applicator_m``
+  behind the wheel, its ``applicator_delay_s``, and for a conventional spinner the
+  forward throw while the material falls from ``drop_height_m``; report §3.3), its
   slippery spots and their treatment (``slippery_spots``);
 * km driven and km below the threshold per UTC hour (``run_hour_stats``);
 * its observations snapped to the road pieces of every route within ``SNAP_TOLERANCE_M``
@@ -33,11 +34,7 @@ from sqlalchemy import text
 from sqlalchemy.orm import Session
 
 from domain.landing import LandingModel
-from domain.vocabulary import (
-    APPLICATOR_DELAY_S_DEFAULT,
-    CONVENTIONAL_DROP_HEIGHT_M_DEFAULT,
-    ApplicatorKind,
-)
+from domain.vocabulary import ApplicatorKind
 from server.services import slippery_spots as spots_logic
 from server.services.route_geometry import LocalProjection
 
@@ -49,37 +46,11 @@ MAX_STEP_M = 100.0
 """consecutive observations farther apart than this are a gap, not distance driven"""
 
 
-@dataclass(frozen=True)
-class RunGeometry:
-    """Where a truck's material lands relative to its friction wheel (``domain.landing``,
-    the model the truck switches by)."""
-
-    wheel_to_applicator_m: float
-    applicator_kind: ApplicatorKind
-
-    @property
-    def landing(self) -> LandingModel:
-        """The truck's landing model. The trucks table holds L and the applicator kind; the
-        hardware delay and the spinner's height are the defaults (not stored per truck)."""
-        return LandingModel(
-            self.wheel_to_applicator_m,
-            self.applicator_kind,
-            APPLICATOR_DELAY_S_DEFAULT,
-            CONVENTIONAL_DROP_HEIGHT_M_DEFAULT,
-        )
-
-    @property
-    def landing_delay_s(self) -> float:
-        """Time from command to material on the road, counted where it lands: the hardware
-        delay, plus for a conventional spinner the fall during which the material keeps the
-        truck's speed (so it lands that much further forward; report §3.3, Fig 3.14)."""
-        return self.landing.landing_delay_s
-
-
 @dataclass
 class RunData:
     truck_id: int
-    geometry: RunGeometry
+    landing: LandingModel
+    """where the truck's material lands: its own L, applicator kind, delay and drop height"""
     t: list[datetime]
     t_s: NDArray[np.float64]
     lon: NDArray[np.float64]
@@ -153,7 +124,8 @@ def load_run(session: Session, run_id: int) -> RunData | None:
     """A run's observations, applicator events and truck geometry, for the judgements."""
     meta = session.execute(
         text(
-            "SELECT r.truck_id, t.wheel_to_applicator_m, t.applicator_kind "
+            "SELECT r.truck_id, t.wheel_to_applicator_m, t.applicator_kind, "
+            "t.applicator_delay_s, t.drop_height_m "
             "FROM runs r JOIN trucks t ON t.id = r.truck_id WHERE r.id = :r"
         ),
         {"r": run_id},
@@ -179,7 +151,12 @@ def load_run(session: Session, run_id: int) -> RunData | None:
     times: list[datetime] = list(cols[0])  # type: ignore[arg-type]
     return RunData(
         truck_id=meta[0],
-        geometry=RunGeometry(float(meta[1]), ApplicatorKind(meta[2])),
+        landing=LandingModel(
+            wheel_to_applicator_m=float(meta[1]),
+            applicator_kind=ApplicatorKind(meta[2]),
+            delay_s=float(meta[3]),
+            drop_height_m=float(meta[4]),
+        ),
         t=times,
         t_s=np.asarray([(t - t0).total_seconds() for t in times], dtype=float),
         lon=np.asarray(cols[1], dtype=float),
@@ -202,8 +179,8 @@ def run_landing(run: RunData) -> tuple[np.ndarray, list[tuple[float, float]]]:
         run.t_s,
         s,
         on,
-        wheel_to_applicator_m=run.geometry.wheel_to_applicator_m,
-        delay_s=run.geometry.landing_delay_s,
+        wheel_to_applicator_m=run.landing.wheel_to_applicator_m,
+        delay_s=run.landing.landing_delay_s,
     )
     return s, landed
 

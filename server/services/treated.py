@@ -2,7 +2,8 @@
 
 The same landing model judges the slippery spots (``map_refresh.refresh_run``): material
 commanded at t lands at ``s(t + delay_s) − wheel_to_applicator_m`` along the wheel's path
-(report §3.3), with the truck's own delay and offset; so a spot listed as "partly treated,
+(report §3.3, ``domain.landing``; ``delay_s`` counts a spinner's fall), with the truck's
+own offset, delay and drop height from the trucks table; so a spot listed as "partly treated,
 19 m untreated" shows its 19 m as a gap in this layer.
 """
 

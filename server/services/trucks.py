@@ -42,6 +42,8 @@ def create_truck(session: Session, data: TruckCreate) -> TruckCreated:
         name=data.name,
         applicator_kind=data.applicator_kind.value,
         wheel_to_applicator_m=data.wheel_to_applicator_m,
+        applicator_delay_s=data.applicator_delay_s,
+        drop_height_m=data.drop_height_m,
         route_id=data.route_id,
         token_sha256=token_digest(token),
     )
@@ -90,6 +92,8 @@ def _truck_out(truck: Truck, lon: float | None, lat: float | None, now: datetime
         name=truck.name,
         applicator_kind=truck.applicator_kind,
         wheel_to_applicator_m=truck.wheel_to_applicator_m,
+        applicator_delay_s=truck.applicator_delay_s,
+        drop_height_m=truck.drop_height_m,
         route_id=truck.route_id,
         is_active=truck.is_active,
         created_at=truck.created_at,

@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pytest
 
-from domain.vocabulary import APPLICATOR_DELAY_S_DEFAULT, ApplicatorKind, ApplicatorReason
+from domain.vocabulary import ApplicatorKind, ApplicatorReason
 from edge_agent.control import (
     Advisory,
     ApplicatorController,
@@ -261,18 +261,6 @@ def test_complete_zone_list_forgets_zones_no_longer_ahead() -> None:
         for sw in kept.step(ControlInput(i / 10, i * 1.0, 10.0, False)).switches
     ]
     assert [sw.reason for sw in on] == [ApplicatorReason.GIS, ApplicatorReason.GIS]
-
-
-def test_the_server_judges_treatment_with_the_trucks_landing_model() -> None:
-    """domain.landing is the one model: the server's landing delay is the truck's."""
-    from server.services.map_refresh import RunGeometry
-
-    for kind in ApplicatorKind:
-        truck = LandingModel(6.0, kind, APPLICATOR_DELAY_S_DEFAULT)
-        server_side = RunGeometry(6.0, kind)
-        assert server_side.landing_delay_s == truck.landing_delay_s
-        v = 12.0
-        assert truck.lead_m(v) == pytest.approx(6.0 - v * server_side.landing_delay_s, abs=1e-12)
 
 
 def _drive_past_spot(speed_mps: float) -> list[tuple[float, Advisory | KnownIceAhead]]:
