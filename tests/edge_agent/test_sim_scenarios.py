@@ -106,12 +106,18 @@ def test_truck_overrides_and_defaults() -> None:
         ({"speed": {"mhp": 30}}, "[speed] mhp: unknown key (did you mean"),
         ({"speed": {}}, "[speed] give exactly one of"),
         ({"speed": {"by_distance": [[0, 30], [100, 0]]}}, "stops need 'by_time'"),
-        ({"road": {"start": [45, -93]}}, "[road] length_m: is required"),
-        ({"road": {"start": [95, -93], "length_m": 10}}, "latitude must be in [-90, 90]"),
+        ({"road": {"start": [45, -93]}}, "[road] length_m: is required with 'start'"),
+        (
+            {"road": {"start": [95, -93], "length_m": 10}},
+            "[road] start: latitude must be in [-90, 90]",
+        ),
         ({"road": {"length_m": 10}}, "give 'points' (a polyline) or 'start'"),
-        ({"roughness": "Z"}, "ISO 8608 class must be one of A-E"),
-        ({"surfaces": [{"name": "moon_dust", "start_m": 1, "end_m": 2}]}, "is required for"),
-        ({"surfaces": [{"name": "hard_ice", "start_m": 5, "end_m": 2}]}, "must be after start_m"),
+        ({"roughness": "Z"}, "[road] roughness: ISO 8608 class must be one of A-E"),
+        ({"surfaces": [{"name": "moon_dust", "start_m": 1, "end_m": 2}]}, "#1 mu: is required for"),
+        (
+            {"surfaces": [{"name": "hard_ice", "start_m": 5, "end_m": 2}]},
+            "[[surface]] #1 end_m: must be after start_m",
+        ),
         (
             {
                 "surfaces": [
@@ -119,16 +125,37 @@ def test_truck_overrides_and_defaults() -> None:
                     {"name": "soft_ice", "start_m": 10, "end_m": 30},
                 ]
             },
-            "overlap",
+            "surface: stretches 'hard_ice' and 'soft_ice' overlap",
         ),
-        ({"truck": {"loadcell_sign": 0}}, "'loadcell_sign' must be +1 or -1"),
+        ({"truck": {"loadcell_sign": 0}}, "[truck] 'loadcell_sign' must be +1 or -1"),
         ({"truck": {"wheel_mass": 3}}, "[truck] wheel_mass: unknown key (did you mean"),
-        ({"truck": {"loadcell_sign": 0.5}}, "must be a whole number"),
-        ({"faults": {"accel_axis": "x"}}, "[faults] accel_axis: must be one of"),
-        ({"start_time": "yesterday"}, "start_time: must be an ISO 8601 UTC time"),
-        ({"start_time": "2009-02-10T15:00:00"}, "needs a time zone"),
-        ({"weave": [{"start_m": 5, "end_m": 1, "amplitude_ms2": 1, "period_s": 2}]}, "after"),
+        ({"truck": {"loadcell_sign": 0.5}}, "loadcell_sign: Input should be a valid integer"),
+        ({"faults": {"accel_axis": "x"}}, "[faults] accel_axis: Input should be 'acc_vert_ms2'"),
+        ({"start_time": "yesterday"}, "start_time: Input should be a valid datetime"),
+        ({"start_time": "2009-02-10T15:00:00"}, "start_time: Input should have timezone info"),
+        (
+            {"weave": [{"start_m": 5, "end_m": 1, "amplitude_ms2": 1, "period_s": 2}]},
+            "[[weave]] #1 end: must be after the start (5.0), got 1.0",
+        ),
         ({"colour": "red"}, "colour: unknown key"),
+        # numbers are numbers: not strings, not booleans
+        ({"speed": {"mph": "30"}}, "[speed] mph: Input should be a valid number, got '30'"),
+        ({"seed": 1.5}, "seed: Input should be a valid integer, got 1.5"),
+        (
+            {"surfaces": [{"name": "hard_ice", "start_m": 1, "end_m": 4, "mu": True}]},
+            "[[surface]] #1 mu: Input should be a valid number, got True",
+        ),
+        ({"bump": [{"at_m": 3, "height_m": 0.5}]}, "[[bump]] #1 height_m: Input should be less"),
+        ({"faults": {"gps_outages": [[1]]}}, "[faults] gps_outages[0][1]: Field required"),
+        (
+            {"road": {"points": [[45, -93], [45, -93, 1, 2]]}},
+            "[road] points: [1] has 4 numbers; give [lat, lon(, elevation_m)]",
+        ),
+        (
+            {"calibration": {"stretches": [["moon_dust", 30]]}},
+            "[calibration] stretches: [0] = ['moon_dust', 30]: give the mu of surface",
+        ),
+        ({"speed": {"mph": 30, "kmh": 40}}, "[speed] give exactly one of mph, kmh, mps"),
     ],
 )
 def test_scenario_mistakes_are_named(change: dict[str, object], message: str) -> None:
@@ -137,6 +164,35 @@ def test_scenario_mistakes_are_named(change: dict[str, object], message: str) ->
         scenario_from_dict(data, source="s.toml")
     assert message in str(err.value)
     assert str(err.value).startswith("s.toml: ")
+
+
+def test_every_mistake_is_listed_with_its_file_and_key(tmp_path: Path) -> None:
+    """A file with three mistakes gets three lines, each naming the file and the key."""
+    p = tmp_path / "three.toml"
+    p.write_text(
+        'extends = "skid_pad_30mph"\nseed = -1\n[speed]\nmph = "fast"\n'
+        "[truck]\nwheel_mass_kg = 30\nwheel_mas = 3\n"
+    )
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(p)
+    lines = str(err.value).splitlines()
+    assert lines == [
+        f"{p}: seed: Input should be greater than or equal to 0, got -1",
+        f"{p}: [speed] mph: Input should be a valid number, got 'fast'",
+        f"{p}: [truck] wheel_mas: unknown key (did you mean 'wheel_mass_kg'?)",
+    ]
+
+
+def test_a_single_table_reads_as_an_array_of_one() -> None:
+    one = {"name": "hard_ice", "start_m": 50, "end_m": 80}
+    assert scenario_from_dict(scenario_dict(surface=one)).road.surfaces[0].end_m == 80.0
+
+
+def test_a_yaml_mistake_names_the_file_and_key(tmp_path: Path) -> None:
+    p = tmp_path / "s.yaml"
+    p.write_text("name: y\nroad: {start: [45.0, -93.0], length_m: 0.5}\nspeed: {kmh: 40}\n")
+    with pytest.raises(ScenarioError, match=r"s.yaml: \[road\] length_m: Input should be greater"):
+        load_scenario(p)
 
 
 def test_extends_loop_and_missing_files(tmp_path: Path) -> None:
@@ -186,6 +242,14 @@ def test_cli_list(cli: CliRunner) -> None:
     [
         (["simulate", "nope", "--out", "{tmp}/r"], "no scenario file or library scenario 'nope'"),
         (["simulate", "{tmp}/bad.toml", "--out", "{tmp}/r"], "invalid TOML"),
+        (
+            ["simulate", "{tmp}/typo.toml", "--out", "{tmp}/r"],
+            "typo.toml: [speed] mhp: unknown key (did you mean 'mph'?)",
+        ),
+        (
+            ["validate", "--scenario", "{tmp}/typo.toml", "--out", "{tmp}/v"],
+            "typo.toml: [speed] mhp: unknown key",
+        ),
         (["simulate", "skid_pad_30mph"], "--out RUN is required"),
         (["simulate", "--all", "skid_pad_30mph", "--out", "{tmp}/r"], "not both"),
         (["plot", "{tmp}/missing"], "run directory does not exist"),
@@ -196,6 +260,7 @@ def test_cli_mistakes_are_messages_not_tracebacks(
     cli: CliRunner, tmp_path: Path, args: list[str], message: str
 ) -> None:
     (tmp_path / "bad.toml").write_text("name = [\n")
+    (tmp_path / "typo.toml").write_text('extends = "skid_pad_30mph"\n[speed]\nmhp = 30\n')
     res = cli.invoke(app, [a.replace("{tmp}", str(tmp_path)) for a in args])
     assert res.exit_code == 2
     assert message in res.output
