@@ -11,6 +11,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from datetime import timedelta
 
+from domain.display import mu_classes
+
+THRESHOLD_MARK = -1.0
+"""stands in for the threshold setting while the classes are built (no μ is negative)"""
+
 DEFAULT_WINDOW = timedelta(hours=24)
 """without ``datetime``, road conditions and spots of the 24 hours before the cutoff"""
 
@@ -26,14 +31,20 @@ class MuClass:
     color: str
 
 
-MU_CLASSES = (
-    MuClass("dry", "dry", 0.6, "#1a9850"),
-    MuClass("wet", "wet", None, "#3288bd"),
-    MuClass("snow", "snow", 0.2, "#f46d43"),
-    MuClass("ice", "ice", float("-inf"), "#7b0a2a"),
+FEED_CLASS_NAMES = ("dry", "wet", "snow", "ice")
+"""The feed's published names (docs/ogc.md) of the pages' four classes, best grip first."""
+MU_CLASSES = tuple(
+    MuClass(
+        name,
+        name,
+        None if c["min_mu"] == THRESHOLD_MARK else (c["min_mu"] or float("-inf")),
+        c["color"],
+    )
+    for name, c in zip(FEED_CLASS_NAMES, mu_classes(THRESHOLD_MARK), strict=True)
 )
-"""The legend of the supervisor map (web/js/common.js ``MU_CLASSES``; a test keeps the two
-equal): ``wet`` starts at the server's μ threshold (report §3.1)."""
+"""The pages' μ classes (``domain.display``: bounds and colours, good grip / reduced grip /
+slippery / ice there) under the feed's names: ``wet`` starts at the server's μ threshold
+(report §3.1)."""
 
 
 def mu_class_sql(column: str) -> str:

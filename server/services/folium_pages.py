@@ -7,26 +7,19 @@ from __future__ import annotations
 
 import html
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
 from datetime import datetime
 from typing import Any
 
 import folium
 from branca.element import Element, Figure
 
+from domain.display import ICE_MU, NO_DATA_COLOR, mu_classes
 from server.services.inline_assets import inline_assets
 from server.settings import Settings
 from server.web_assets import offline_folium_map
 
 SEGMENT_COLOR = "#ffd400"
 """Treatment segments are yellow, as in the report's Figure 3.24."""
-
-
-@dataclass(frozen=True)
-class MuClass:
-    name: str
-    min_mu: float
-    color: str
 
 
 _TEMPLATE_LITERAL = str.maketrans({"`": "&#96;", "$": "&#36;", "\\": "&#92;"})
@@ -41,26 +34,19 @@ def tooltip_text(text: str) -> str:
     return html.escape(text, quote=True).translate(_TEMPLATE_LITERAL)
 
 
-def mu_classes(threshold: float) -> list[MuClass]:
-    """The legend's surface classes (same as web/js/common.js): dry, wet, snow, ice."""
-    return [
-        MuClass("dry", 0.6, "#1a9850"),
-        MuClass("wet", threshold, "#3288bd"),
-        MuClass("snow", 0.2, "#f46d43"),
-        MuClass("ice", float("-inf"), "#7b0a2a"),
-    ]
-
-
 def mu_color(mu: float | None, threshold: float) -> str:
+    """The colour of ``mu``'s class (``domain.display``, the classes every page shows)."""
     if mu is None:
-        return "#888888"
-    return next(c.color for c in mu_classes(threshold) if mu >= c.min_mu)
+        return NO_DATA_COLOR
+    return next(
+        c["color"] for c in mu_classes(threshold) if c["min_mu"] is None or mu >= c["min_mu"]
+    )
 
 
 def _legend_html(threshold: float, extra: Sequence[tuple[str, str]] = ()) -> str:
     rows = "".join(
-        f'<div><span style="display:inline-block;width:22px;height:9px;background:{c.color};'
-        f'margin-right:6px"></span>{c.name} ({_range_text(c)})</div>'
+        f'<div><span style="display:inline-block;width:22px;height:9px;background:{c["color"]};'
+        f'margin-right:6px"></span>{html.escape(c["label"])} ({_range_text(c)})</div>'
         for c in mu_classes(threshold)
     )
     rows += "".join(
@@ -75,8 +61,8 @@ def _legend_html(threshold: float, extra: Sequence[tuple[str, str]] = ()) -> str
     )
 
 
-def _range_text(c: MuClass) -> str:
-    return f"μ ≥ {c.min_mu:.2f}" if c.min_mu > float("-inf") else "μ < 0.20"
+def _range_text(c: dict[str, Any]) -> str:
+    return f"μ ≥ {c['min_mu']:.2f}" if c["min_mu"] is not None else f"μ < {ICE_MU:.2f}"
 
 
 def _title_html(title: str, subtitle: str) -> str:

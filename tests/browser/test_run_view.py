@@ -22,6 +22,10 @@ def test_run_view_plots_mu_and_applicator(
     expect(page.locator("body")).to_have_attribute("data-plotted", str(len(road_track())))
     # the applicator was on over the treated icy stretch only: one band
     expect(page.locator("#plot rect.applicator-on")).to_have_count(1)
+    # the legend is the served one (domain.display), as on the supervisor map
+    legend = page.get_by_role("group", name="Legend")
+    expect(legend.locator("[data-class]")).to_have_count(5)
+    expect(legend).to_contain_text("good grip (bare road, dry or wet)")
     for fmt in ("geojson", "csv", "gpx"):
         link = page.locator(f'#exports a[data-format="{fmt}"]')
         expect(link).to_have_attribute("href", f"/api/v1/maps/runs/{run_id}/export.{fmt}")

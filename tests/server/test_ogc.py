@@ -7,7 +7,6 @@ import json
 import re
 from collections.abc import Iterator
 from datetime import timedelta
-from pathlib import Path
 from typing import Any
 
 import pytest
@@ -15,9 +14,10 @@ import shapely
 from fastapi.testclient import TestClient
 from openapi_spec_validator import validate
 
+from domain import display
 from server.app import create_app
 from server.models import Role
-from server.ogc.collections import MU_CLASSES
+from server.ogc.collections import MU_CLASSES, legend
 from server.ogc.html import show
 from server.ogc.params import ITEMS_PARAMS, MAX_LIMIT
 from server.ogc.router import router as ogc_router
@@ -508,22 +508,15 @@ def test_the_ogc_routes_stay_out_of_the_main_schema(feed: Feed) -> None:
 # ---- one definition of the μ classes --------------------------------------------------------
 
 
-def test_mu_classes_match_the_supervisor_maps_legend() -> None:
-    js = (Path(__file__).resolve().parents[2] / "web/js/common.js").read_text()
-    block = js[js.index("export const MU_CLASSES") :]
-    block = block[: block.index("];")]
-    rows = re.findall(r'key: "(\w+)".*?min: ([\w.\-]+).*?color: "(#\w+)"', block)
-    expect = [
-        (
-            c.key,
-            "MU_THRESHOLD"
-            if c.min_mu is None
-            else ("-Infinity" if c.min_mu < 0 else repr(c.min_mu)),
-            c.color,
-        )
-        for c in MU_CLASSES
-    ]
-    assert rows == expect
+def test_mu_classes_are_the_pages_classes_under_the_feeds_names() -> None:
+    """One definition (domain.display): the feed's dry/wet/snow/ice are the pages' classes,
+    same bounds and colours."""
+    threshold = 0.37
+    pages = [(c["min_mu"], c["color"]) for c in display.mu_classes(threshold)]
+    feed = [(c["min_mu"], c["color"]) for c in legend(threshold)]
+    assert feed == pages
+    assert [m for m, _ in feed] == [0.6, threshold, 0.2, None]
+    assert [c["key"] for c in legend(threshold)] == ["dry", "wet", "snow", "ice"]
 
 
 def test_feed_settings_come_from_the_environment(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -1,10 +1,8 @@
 // A run: its track coloured by μ, μ against distance with the applicator under it, exports.
 import { api } from "./api.js";
 import { paths } from "./paths.js";
-import {
-  MU_THRESHOLD, distanceM, escapeHtml, fmtLength, fmtTime, legendControl, makeMap, muColor,
-  renderHeader, say,
-} from "./common.js";
+import { distanceM, escapeHtml, fmtTime, makeMap, renderHeader, say } from "./common.js";
+import { MU_THRESHOLD, fmtLength, legendControl, muColor } from "./display.js";
 import { plotMuProfile } from "./plot.js";
 
 renderHeader("map");
