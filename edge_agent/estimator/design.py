@@ -7,7 +7,9 @@ scipy.signal performs (scipy 1.17: ``butter`` -> ``buttap``, ``lp2lp_zpk``,
 ``bilinear_zpk``, ``zpk2sos``; ``sosfilt_zi`` -> ``lfilter_zi``; ``bilinear``;
 ``windows.hann``), so the coefficients are scipy's to the last bit -
 ``tests/edge_agent/test_estimator_stages.py`` holds them equal to scipy.signal's. The
-batch paths (replay, validation) filter with scipy.signal itself, imported there.
+batch paths (replay, validation) filter in the compiled loops of ``kernels.py``, which
+the tests hold equal to ``scipy.signal.sosfilt`` / ``lfilter``: the replay never imports
+scipy.signal (a second of its start-up).
 """
 
 from __future__ import annotations

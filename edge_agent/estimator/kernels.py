@@ -15,11 +15,41 @@ the truck's 250 Hz ``step()`` path never loads numba.
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
-from numba import njit
+
+
+def _import_numba_without_scipy_blas() -> None:
+    """Import numba without its start-up probe of scipy's BLAS (~0.3 s of a replay).
+
+    ``numba.np.arraymath`` imports ``scipy.linalg.cython_blas`` when it is first loaded,
+    only to know whether ``np.dot`` can be compiled; that import pulls in scipy.linalg
+    and scipy's array-API layer. The loops here use no BLAS, so the probe is answered
+    "not installed" while numba loads, then forgotten (numba asks again, for real,
+    when something compiles ``np.dot``). No effect when numba is already loaded.
+    """
+    if "numba.np.arraymath" in sys.modules:
+        return
+    key = "scipy.linalg.cython_blas"
+    had = key in sys.modules
+    saved = sys.modules.get(key)
+    if not had:
+        sys.modules[key] = None  # type: ignore[assignment]  # import of it: ImportError
+    try:
+        import numba.np.arraymath  # noqa: F401
+    finally:
+        if not had:
+            del sys.modules[key]
+        else:
+            sys.modules[key] = saved  # type: ignore[assignment]
+
+
+_import_numba_without_scipy_blas()
+
+from numba import njit  # noqa: E402
 
 _F = "float64[:]"
 LMS4_SIGNATURE = (
@@ -148,3 +178,81 @@ def lateral_gain_loop(
         base += beta * (c - base)
         k_gain = k_gain + rho * xi * r / (eps2 + xi * xi)
     state[0], state[1] = k_gain, base
+
+
+SOS_SIGNATURE = f"void(float64[:, :], {_F}, float64[:, :], {_F})"
+IIR1_SIGNATURE = f"void(float64, float64, float64, {_F}, {_F}, {_F})"
+FIR_SIGNATURE = f"void({_F}, {_F}, {_F})"
+BOXCAR_SIGNATURE = f"void(float64, int64, {_F}, {_F})"
+
+
+@_compiled(SOS_SIGNATURE)
+def sos_loop(sos: np.ndarray, x: np.ndarray, zi: np.ndarray, y: np.ndarray) -> None:
+    """``scipy.signal.sosfilt(sos, x, zi=zi)`` into ``y``, ``zi`` updated in place.
+
+    Direct form II transposed per section, the operations of
+    :meth:`ButterworthLowpass.step` in its order (so batch equals streaming).
+    """
+    n_sec = sos.shape[0]
+    for k in range(x.shape[0]):
+        v = x[k]
+        for s in range(n_sec):
+            out = sos[s, 0] * v + zi[s, 0]
+            zi[s, 0] = sos[s, 1] * v - sos[s, 4] * out + zi[s, 1]
+            zi[s, 1] = sos[s, 2] * v - sos[s, 5] * out
+            v = out
+        y[k] = v
+
+
+@_compiled(IIR1_SIGNATURE)
+def iir1_loop(b0: float, b1: float, a1: float, x: np.ndarray, z: np.ndarray, y: np.ndarray) -> None:
+    """``scipy.signal.lfilter([b0, b1], [1, a1], x, zi=z)`` into ``y``; ``z[0]`` updated.
+
+    The first-order recursions of the batch paths (smoothers, leaky integrators, the
+    online noise's averaging), direct form II transposed as ``lfilter``.
+    """
+    zk = z[0]
+    for k in range(x.shape[0]):
+        xk = x[k]
+        yk = b0 * xk + zk
+        zk = b1 * xk - a1 * yk
+        y[k] = yk
+    z[0] = zk
+
+
+@_compiled(FIR_SIGNATURE)
+def fir_loop(w: np.ndarray, ext: np.ndarray, y: np.ndarray) -> None:
+    """``y[i] = sum_k w[k] ext[i + n - 1 - k]``: a moving weighted sum of n = len(w)
+    samples over ``ext`` (the last n - 1 past samples, oldest first, then the new ones)."""
+    n = w.shape[0]
+    for i in range(y.shape[0]):
+        acc = 0.0
+        j = i + n - 1
+        for k in range(n):
+            acc += w[k] * ext[j - k]
+        y[i] = acc
+
+
+@_compiled(BOXCAR_SIGNATURE)
+def boxcar_loop(w: float, n: int, ext: np.ndarray, y: np.ndarray) -> None:
+    """:func:`fir_loop` for n equal weights ``w`` in O(1) per sample: a running sum of
+    the window, summed afresh every n samples so its rounding cannot accumulate (it
+    differs from the direct sum by a few ulps)."""
+    acc = 0.0
+    for i in range(y.shape[0]):
+        j = i + n - 1
+        if i % n == 0:
+            acc = 0.0
+            for k in range(n):
+                acc += ext[j - k]
+        else:
+            acc += ext[j] - ext[j - n]
+        y[i] = w * acc
+
+
+def iir1(b0: float, b1: float, a1: float, x: np.ndarray, z0: float) -> tuple[np.ndarray, float]:
+    """:func:`iir1_loop` on an array: the filtered array and the final state."""
+    y = np.empty(x.shape[0])
+    z = np.array([z0], dtype=float)
+    iir1_loop(b0, b1, a1, np.asarray(x, dtype=float), z, y)
+    return y, float(z[0])

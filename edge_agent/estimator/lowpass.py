@@ -41,8 +41,10 @@ class ButterworthLowpass:
     The state starts at the steady state for the first sample seen (so a constant
     input passes through unchanged from the first sample on), which depends only on
     that sample and keeps the filter causal. ``step`` (one sample) and ``run`` (an
-    array, through ``scipy.signal.sosfilt`` with ``zi``) give the same numbers and
-    can be mixed freely.
+    array, through the compiled :func:`kernels.sos_loop`: the same operations in the
+    same order) give the same numbers and can be mixed freely; ``sosfilt``'s to
+    rounding. Not scipy.signal itself: importing it costs the replay a second
+    (docs/validation/bench-replay.md).
     """
 
     def __init__(self, cutoff_hz: float, sample_rate_hz: float, order: int = 2) -> None:
@@ -99,10 +101,13 @@ class ButterworthLowpass:
         zi = self._sync_to_array()
         if zi is None:
             zi = self._zi_unit * x[0]
-        from scipy import signal  # the batch path only: step() never loads it
+        from edge_agent.estimator.kernels import sos_loop  # the batch path only
 
-        y, self._zi = signal.sosfilt(self.sos, x, zi=zi)
-        return np.asarray(y, dtype=float)
+        y = np.empty(x.size)
+        zf = np.array(zi, dtype=float)
+        sos_loop(self.sos, x, zf, y)
+        self._zi = zf
+        return y
 
 
 class ExponentialSmoother:
@@ -129,17 +134,17 @@ class ExponentialSmoother:
         return y
 
     def run(self, x: np.ndarray) -> np.ndarray:
-        """An array; same recursion through ``scipy.signal.lfilter`` with its state."""
+        """An array; ``lfilter([a], [1, a - 1])``'s recursion (:func:`kernels.iir1`)."""
         x = np.asarray(x, dtype=float)
         if x.size == 0:
             return x.copy()
         y0 = x[0] if self._y is None else self._y
         a = self.alpha
-        from scipy import signal  # the batch path only: step() never loads it
+        from edge_agent.estimator.kernels import iir1  # the batch path only
 
-        y, _ = signal.lfilter([a], [1.0, a - 1.0], x, zi=[(1.0 - a) * y0])
+        y, _ = iir1(a, 0.0, a - 1.0, x, (1.0 - a) * y0)
         self._y = float(y[-1])
-        return np.asarray(y, dtype=float)
+        return y
 
 
 class LeakyIntegrator:
@@ -176,8 +181,7 @@ class LeakyIntegrator:
         x = np.asarray(x, dtype=float)
         if x.size == 0:
             return x.copy()
-        from scipy import signal  # the batch path only: step() never loads it
+        from edge_agent.estimator.kernels import iir1  # the batch path only
 
-        y, zf = signal.lfilter(self._b, self._a, x, zi=[self._z])
-        self._z = float(zf[0])
-        return np.asarray(y, dtype=float)
+        y, self._z = iir1(self.b0, self.b1, self.a1, x, self._z)
+        return y

@@ -83,7 +83,7 @@ class OnlineNoise:
 
     def run(self, ybar: np.ndarray, model_var: np.ndarray) -> np.ndarray:
         """Arrays (windows x samples) in; variances out, one column per sample."""
-        from scipy import signal  # the batch path only: the truck's step() never loads it
+        from edge_agent.estimator.kernels import iir1  # the batch path only
 
         ybar = np.asarray(ybar, dtype=float)
         m = ybar.shape[1]
@@ -101,7 +101,8 @@ class OnlineNoise:
         seq = np.concatenate([self._pending, d2], axis=1)
         late, self._pending = seq[:, :m], seq[:, m:].copy()
         b = self.a
-        zi = ((1.0 - b) * self._var)[:, None]
-        v, _ = signal.lfilter([b], [1.0, b - 1.0], late, axis=1, zi=zi)
+        v = np.empty_like(late)
+        for k in range(late.shape[0]):
+            v[k], _ = iir1(b, 0.0, b - 1.0, late[k], (1.0 - b) * float(self._var[k]))
         self._var = v[:, -1].copy()
-        return np.asarray(v)
+        return v

@@ -84,9 +84,9 @@ class RestartingAverage:
             k += grow
         if k < n:  # then exponential forgetting with 1/memory
             a = 1.0 / self.memory_n
-            from scipy import signal  # the batch path only: step() never loads it
+            from edge_agent.estimator.kernels import iir1  # the batch path only
 
-            y, _ = signal.lfilter([a], [1.0, a - 1.0], x[k:], zi=[(1.0 - a) * self._y])
+            y, _ = iir1(a, 0.0, a - 1.0, x[k:], (1.0 - a) * self._y)
             out[k:] = y
             self._y = float(y[-1])
             self._count += n - k

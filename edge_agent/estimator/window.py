@@ -3,8 +3,8 @@
 A window of ``n`` samples ending at the current sample. Before ``n`` samples have
 been seen the window is padded with the first sample, which depends only on the
 past and keeps every stage causal. ``step`` and ``run`` compute the same weighted
-sums (``run`` through ``scipy.signal.lfilter`` with its state, so chunks can be
-fed one after the other).
+sums (``run`` through a compiled loop, :func:`kernels.fir_loop`, with the past
+samples as its state, so chunks can be fed one after the other).
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ class MovingWeightedSum:
             raise ValueError(f"weights must be a non-empty 1-D array; got shape {w.shape}")
         self.weights = w
         self.n = int(w.size)
+        self._uniform = bool(np.all(w == w[0]))  # a moving mean: a running sum in run()
         self._hist: np.ndarray | None = None  # newest first, length n
 
     def reset(self) -> None:
@@ -43,15 +44,16 @@ class MovingWeightedSum:
             return x.copy()
         if self._hist is None:
             self._hist = np.full(self.n, x[0], dtype=float)
-        # lfilter's FIR state from the past inputs (newest first)
         past = self._hist
         if self.n > 1:
-            # zi[k] = sum_i w[k + 1 + i] past[i]: a correlation of the weights with the past
-            c = np.correlate(self.weights[1:], past[: self.n - 1], mode="full")
-            zi = c[self.n - 2 : 2 * self.n - 3]
-            from scipy import signal  # the batch path only: step() never loads it
+            from edge_agent.estimator import kernels  # the batch path only
 
-            y, _ = signal.lfilter(self.weights, [1.0], x, zi=zi)
+            y = np.empty(x.size)
+            ext = np.concatenate([past[: self.n - 1][::-1], x])
+            if self._uniform:
+                kernels.boxcar_loop(float(self.weights[0]), self.n, ext, y)
+            else:
+                kernels.fir_loop(self.weights, ext, y)
         else:
             y = self.weights[0] * x
         if x.size >= self.n:
