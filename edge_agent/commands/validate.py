@@ -26,8 +26,10 @@ def validate(
         help="instead of the library: N randomized trucks and roads (randomized.md)",
     ),
     seed: int = typer.Option(15, "--seed", help="seed of the randomized set (15: held-out)"),
-    baseline: Path | None = typer.Option(
-        None, "--baseline", help="a randomized summary JSON to show beside this build's"
+    baseline: list[Path] = typer.Option(
+        [],
+        "--baseline",
+        help="a randomized summary JSON to show beside this build's; repeatable (oldest first)",
     ),
 ) -> None:
     """Simulate, calibrate, replay and score every scenario; write the validation report."""
@@ -86,7 +88,7 @@ def validate(
     )
 
 
-def _validate_randomized(out: Path, runs: int, seed: int, baseline: Path | None) -> None:
+def _validate_randomized(out: Path, runs: int, seed: int, baseline: list[Path]) -> None:
     """``--randomized N``: the seeded set of :mod:`frictionlab.validation.randomized`."""
     import json
 
@@ -94,11 +96,11 @@ def _validate_randomized(out: Path, runs: int, seed: int, baseline: Path | None)
 
     from frictionlab.validation.randomized import write_randomized
 
-    if baseline is not None:
+    for path in baseline:
         try:
-            json.loads(baseline.read_text(encoding="utf-8"))
+            json.loads(path.read_text(encoding="utf-8"))
         except (OSError, ValueError) as exc:
-            raise fail(f"--baseline {baseline}: not a readable summary JSON ({exc})") from None
+            raise fail(f"--baseline {path}: not a readable summary JSON ({exc})") from None
     console = Console(emoji=False, soft_wrap=True)
     try:
         with console.status("validating") as status:
@@ -109,11 +111,12 @@ def _validate_randomized(out: Path, runs: int, seed: int, baseline: Path | None)
                 baseline=baseline,
                 progress=lambda i: status.update(f"randomized run {i + 1} of {runs}"),
                 command=f"edge-agent validate --randomized {runs} --seed {seed}"
-                + (f" --baseline {baseline}" if baseline is not None else "")
+                + "".join(f" --baseline {path}" for path in baseline)
                 + f" --out {out}",
             )
     except TypeError as exc:  # a JSON that is not a summary
-        raise fail(f"--baseline {baseline}: {exc}") from None
+        names = ", ".join(str(p) for p in baseline)
+        raise fail(f"--baseline {names}: {exc}") from None
     except OSError as exc:
         raise fail(f"{exc.filename or out}: {exc.strerror}") from None
     n, med, p90 = s.latency_ms["all"][:3]

@@ -446,6 +446,10 @@ def render_document(summaries: Sequence[Summary], command: str) -> str:
         "replays the run causally. Seed 15 is the held-out set; the detector's defaults were "
         "chosen on seeds 1 and 2. Definitions: `frictionlab/validation/randomized.py`.",
         "",
+        "Columns, oldest first: the summaries given with `--baseline`, then this build. What "
+        "changed between them, and why the targets that are not met are not: "
+        "[docs/estimator.md](../estimator.md) (*Measured*, *Known limits*).",
+        "",
         f"## Targets ({s.label})",
         "",
         "| target | measured | |",
@@ -497,20 +501,21 @@ def write_randomized(
     runs: int,
     seed: int,
     label: str = "this build",
-    baseline: Path | None = None,
+    baseline: Path | Sequence[Path] | None = None,
     progress: Callable[[int], object] | None = None,
     command: str = "edge-agent validate --randomized N --seed S",
     config: EstimatorConfig | None = None,
 ) -> tuple[Summary, str]:
-    """Run the set, render it (beside ``baseline``'s summary JSON), write ``out``'s files.
+    """Run the set, render it (beside the ``baseline`` summary JSONs, oldest first), write
+    ``out``'s files.
 
     Writes ``randomized.md`` (the table) and ``randomized-seed<S>.json`` (the summary,
     to compare a later build with).
     """
     s = summarise(run_set(runs, seed, config, progress=progress), seed, label)
-    summaries = [s]
-    if baseline is not None:
-        summaries.insert(0, Summary(**json.loads(baseline.read_text(encoding="utf-8"))))
+    paths = [baseline] if isinstance(baseline, Path) else list(baseline or [])
+    summaries = [Summary(**json.loads(p.read_text(encoding="utf-8"))) for p in paths]
+    summaries.append(s)
     text = render_document(summaries, command)
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
@@ -530,7 +535,9 @@ def main(argv: Sequence[str] | None = None) -> None:
     ap.add_argument("--seed", type=int, default=HELDOUT_SEED)
     ap.add_argument("--label", default="this build")
     ap.add_argument("--out", type=Path, default=None, help="write randomized.md and .json here")
-    ap.add_argument("--baseline", type=Path, default=None, help="a summary JSON to compare")
+    ap.add_argument(
+        "--baseline", type=Path, action="append", default=[], help="a summary JSON to compare"
+    )
     ap.add_argument(
         "--set",
         action="append",

@@ -70,6 +70,11 @@ def test_validate_randomized_writes_the_table_and_compares_a_baseline(tmp_path: 
     assert res.exit_code == 0, res.output
     again = (tmp_path / "again" / "randomized.md").read_text()
     assert "| | this build | this build |" in again  # the baseline's column beside this one
+    args = ["validate", "--out", str(tmp_path / "three"), "--randomized", "1", "--seed", "3"]
+    res = runner.invoke(app, [*args, "--baseline", str(summary), "--baseline", str(summary)])
+    assert res.exit_code == 0, res.output
+    three = (tmp_path / "three" / "randomized.md").read_text()
+    assert "| | this build | this build | this build |" in three  # oldest first, then this
 
 
 def test_validate_randomized_names_a_bad_baseline(tmp_path: Path) -> None:
