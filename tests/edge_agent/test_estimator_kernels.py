@@ -1,15 +1,11 @@
-"""The batch paths' compiled filter loops against scipy.signal, and what a replay loads.
+"""The batch paths' compiled filter loops against scipy.signal.
 
 The loops replace ``sosfilt`` / ``lfilter`` in the batch paths so that ``edge-agent
-replay`` never imports scipy.signal (issue 15: a second of its start-up); they must give
-scipy's numbers, in chunks as in one pass.
+replay`` never imports scipy.signal (issue 15: a second of its start-up; checked in
+test_import_boundaries.py); they must give scipy's numbers, in chunks as in one pass.
 """
 
 from __future__ import annotations
-
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 from scipy import signal
@@ -18,8 +14,6 @@ from edge_agent.estimator import kernels
 from edge_agent.estimator.design import hann
 from edge_agent.estimator.lowpass import ButterworthLowpass, LeakyIntegrator
 from edge_agent.estimator.window import MovingWeightedSum
-
-REPO = Path(__file__).resolve().parents[2]
 
 
 def _x(n: int, seed: int = 3) -> np.ndarray:
@@ -55,20 +49,3 @@ def test_moving_sums_equal_a_direct_convolution_over_a_long_run() -> None:
         want = np.convolve(padded, w, mode="valid")
         got = np.concatenate([ms.run(x[:777]), ms.run(x[777:])])
         np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-13)
-
-
-def test_a_replay_loads_neither_scipy_signal_nor_scipy_linalg() -> None:
-    code = (
-        "import sys, numpy as np\n"
-        "import edge_agent.commands.replay, frictionlab.replay\n"
-        "from edge_agent.estimator import make_estimator\n"
-        "class M: sample_rate_hz = 250.0; vertical_load_n = 900.0\n"
-        "n = 2000; t = np.arange(n) / 250.0; rng = np.random.default_rng(1)\n"
-        "est = make_estimator('lms', M(), None)\n"
-        "est.run(t, -800 + rng.normal(size=n), rng.normal(size=n), rng.normal(size=n))\n"
-        "print(' '.join(m for m in ('scipy.signal', 'scipy.linalg') if m in sys.modules))\n"
-    )
-    out = subprocess.run(
-        [sys.executable, "-c", code], cwd=REPO, check=True, capture_output=True, text=True
-    )
-    assert out.stdout.split() == []

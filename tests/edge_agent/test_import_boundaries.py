@@ -117,6 +117,21 @@ def _closure(requirements: list[str]) -> set[str]:
     return seen
 
 
+def test_a_replay_loads_neither_scipy_signal_nor_scipy_linalg() -> None:
+    """The batch chain filters in compiled loops: scipy.signal (~1.1 s) and scipy.linalg
+    (numba's BLAS probe, ~0.3 s) stay out of a replay's start-up (issue 15)."""
+    code = (
+        "import numpy as np\n"
+        "import edge_agent.commands.replay, frictionlab.replay\n"
+        "from edge_agent.estimator import make_estimator\n"
+        "class M: sample_rate_hz = 250.0; vertical_load_n = 900.0\n"
+        "n = 2000; t = np.arange(n) / 250.0; rng = np.random.default_rng(1)\n"
+        "est = make_estimator('lms', M(), None)\n"
+        "est.run(t, -800 + rng.normal(size=n), rng.normal(size=n), rng.normal(size=n))"
+    )
+    assert _loaded(code, ("scipy.signal", "scipy.linalg")) == []
+
+
 def test_what_the_agent_imports_comes_with_the_agent_extra() -> None:
     """Every distribution the truck's runtime loads is installed by ``frictionmap[agent]``."""
     project = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]
