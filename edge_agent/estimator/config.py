@@ -23,7 +23,7 @@ class EstimatorConfig:
     baseline_hz: float = 0.5  # the naive low-pass baseline (report §2.6, Fig. 2.7)
     bqmf_prefilter_hz: float = 20.0  # (report §2.12 uses 10 Hz in the maneuver case)
     lms_taps: int = 4  # report §2.9
-    lms_tap_spacing_s: float = 0.004  # one sample at 250 Hz, as the report
+    lms_tap_spacing_s: float = 0.01  # 4 taps over 30 ms (report: one sample; see docs)
     lms_integrated_refs: bool = True  # + wheel velocity and displacement (leaky integrals)
     integrator_corner_hz: float = 1.0
     integrator_scale_hz: float = 1.5  # the body band; makes the integrals as large as u there
