@@ -77,6 +77,28 @@ class PackageSpot(BaseModel):
     geometry: LineString
 
 
+class WheelCorrectionAdvice(BaseModel):
+    """The fleet's correction of this truck's wheel, from cross-calibration, as an admin
+    accepted it (docs/maps.md). The truck reports ``gain * mu + offset_mu`` instead of its
+    own μ, and stamps that data with ``calibration_id``, only while its own calibration
+    is ``base_calibration_id`` (the correction was estimated on top of it)."""
+
+    calibration_id: str = Field(min_length=1, max_length=64)
+    base_calibration_id: str | None = Field(
+        description="the truck's own calibration id it applies to (null: uncalibrated)"
+    )
+    gain: float = Field(gt=0.5, lt=2.0)
+    offset_mu: float = Field(ge=-0.5, le=0.5)
+    bias_mu: float = Field(description="the wheel's estimated bias at the fleet's mean μ")
+    pairs: int = Field(ge=0, description="pairs of passes the estimate rests on")
+    accepted_at: datetime
+    accepted_by: str
+
+    def apply(self, mu: float) -> float:
+        """The fleet's μ for the wheel's ``mu``."""
+        return self.gain * mu + self.offset_mu
+
+
 class RoutePackage(BaseModel):
     """Everything a truck needs offline: its routes, their enabled treatment segments and
     the fleet's recent slippery spots on them (for the agent's look-ahead)."""
@@ -91,3 +113,7 @@ class RoutePackage(BaseModel):
     spots_since: datetime
     routes: list[PackageRoute]
     slippery_spots: list[PackageSpot]
+    wheel_correction: WheelCorrectionAdvice | None = Field(
+        default=None,
+        description="the fleet's correction of this truck's wheel, once an admin accepted it",
+    )

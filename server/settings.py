@@ -100,6 +100,23 @@ class Settings(BaseSettings):
         default=UnitSystem.US,
         description="Units the pages show: us (mi, ft, mph) or metric (km, m, km/h).",
     )
+    # cross-calibration of the fleet's wheels (server/services/fleet_calibration.py)
+    fleet_calibration_bucket_s: float = Field(
+        default=1800.0,
+        ge=60,
+        le=86_400,
+        description="Passes over one road piece within one bucket of this many seconds "
+        "(and no treatment between) read the same surface.",
+    )
+    fleet_calibration_bias_mu: float = Field(
+        default=0.05, gt=0, le=1, description="A wheel's bias (μ) from this size is flagged."
+    )
+    fleet_calibration_gain: float = Field(
+        default=0.08, gt=0, le=1, description="A wheel's gain off 1 by this much is flagged."
+    )
+    fleet_calibration_min_pairs: int = Field(
+        default=30, ge=1, description="Pairs with other wheels a wheel needs to be judged."
+    )
 
     def resolved_database_url(self) -> str:
         """The database URL, or the embedded cluster's URL when none is configured."""

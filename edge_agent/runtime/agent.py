@@ -28,6 +28,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+from domain.route_package import RoutePackage
 from edge_agent.applicator import Applicator
 from edge_agent.calibration import Calibration
 from edge_agent.control import ApplicatorController, ControllerConfig, LandingModel, ManualMode
@@ -118,6 +119,8 @@ class Agent:
         self._gps_in_sensor_loop = bool(getattr(gps, "paced_by_sensor_loop", False))
         self.outbox, self.uplink = outbox, uplink
         self.calibration_id = calibration_id
+        self.base_calibration_id = calibration_id
+        """the truck's own calibration; a fleet correction goes on top of it"""
         self.route_status = route_status
         self._clock = clock
         self.run_id = run_dir.name
@@ -163,6 +166,7 @@ class Agent:
         self.observe = Observe(
             self.locate, self.controller, self.outgoing, calibrated=calibration_id is not None
         )
+        self._take_correction(zones.package)
         self.stages: list[Stage] = [
             self.record,
             self.estimate,
@@ -274,6 +278,26 @@ class Agent:
         """A refreshed route package (the zones already handed to the controller stay)."""
         with self._lock:
             self.zones_stage.tracker, self.route_status = zones, status
+            self._take_correction(zones.package)
+
+    def _take_correction(self, package: RoutePackage | None) -> None:
+        """Apply the fleet's wheel correction the package carries (an admin accepted it),
+        when it was made for this truck's own calibration; drop one no longer carried.
+        What was observed before goes out under the calibration id it was measured with."""
+        advice = package.wheel_correction if package is not None else None
+        if advice is not None and advice.base_calibration_id != self.base_calibration_id:
+            log.warning(
+                "fleet wheel correction %s is for calibration %r, the truck runs %r: ignored",
+                advice.calibration_id,
+                advice.base_calibration_id,
+                self.base_calibration_id,
+            )
+            advice = None
+        new_id = advice.calibration_id if advice is not None else self.base_calibration_id
+        if new_id != self.calibration_id:
+            self.outgoing.flush(self.outbox, self.run_id, self.calibration_id)
+            log.info("calibration id %r -> %r (fleet correction)", self.calibration_id, new_id)
+        self.observe.correction, self.calibration_id = advice, new_id
 
     def set_manual(self, manual: ManualMode) -> None:
         with self._lock:

@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import Protocol
 
+from domain.route_package import WheelCorrectionAdvice
 from domain.upload import ALT_M_RANGE, ApplicatorEventIn, ObservationIn
 from domain.vocabulary import ApplicatorReason, QualityFlag
 from edge_agent.applicator import Applicator
@@ -327,6 +328,9 @@ class Observe:
     ) -> None:
         self._locate, self._controller, self._outgoing = locate, controller, outgoing
         self._calibrated = calibrated
+        self.correction: WheelCorrectionAdvice | None = None
+        """the fleet's correction an admin accepted (route package): reported μ is its
+        ``gain * mu + offset_mu``"""
         self._next_t: float | None = None
         self._due = False
         self.unlocated = 0
@@ -338,7 +342,8 @@ class Observe:
         assert s.est is not None
         if self._due and math.isfinite(s.est.mu) and not s.force_dead:  # else the next one
             self._due = False
-            self._observe(s, s.est.mu)
+            mu = s.est.mu if self.correction is None else self.correction.apply(s.est.mu)
+            self._observe(s, mu)
 
     def _observe(self, s: Sample, mu: float) -> None:
         p = s.position

@@ -5,6 +5,7 @@ from server.models import (  # noqa: F401  (tables for the metadata)
     route_packages,
     route_publications,
     slippery_spots,
+    wheel_corrections,
 )
 from server.models.base import Base
 from server.models.events import ApplicatorEvent, ApplicatorEventKind

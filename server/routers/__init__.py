@@ -5,6 +5,7 @@ from fastapi import APIRouter
 from server.routers import (  # issue 6
     auth,
     exports,
+    fleet_calibration,
     health,
     maps,
     pages,
@@ -32,3 +33,4 @@ api_router.include_router(route_drafts.router)  # truck map-creation drafts
 api_router.include_router(routes.router)  # issue 6: routes and treatment segments
 api_router.include_router(route_packages.router)  # issue 6
 api_router.include_router(exports.router)  # issue 6
+api_router.include_router(fleet_calibration.router)  # issue 18: wheel cross-calibration

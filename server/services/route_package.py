@@ -27,7 +27,7 @@ from server.schemas.routes import (
     PublishOut,
     RoutePackage,
 )
-from server.services import route_publish
+from server.services import route_publish, wheel_corrections
 from server.services import routes as route_service
 from server.services.map_refresh import SNAP_TOLERANCE_M
 from server.services.routes import RouteLine
@@ -172,12 +172,14 @@ def route_package(
     since = now - timedelta(hours=spots_recent_h)
     routes, lines = _routes(session, truck_route_ids(session, truck_id))
     spots = _spots(session, lines, since) if lines else []
+    correction = wheel_corrections.advice(session, truck_id)
     content: dict[str, Any] = {
         "truck_id": truck.id,
         "truck_name": truck.name,
         "mu_threshold": threshold,
         "routes": [r.model_dump(mode="json") for r in routes],
         "slippery_spots": [s.model_dump(mode="json") for s in spots],
+        "wheel_correction": correction.model_dump(mode="json") if correction else None,
     }
     digest = hashlib.sha256(
         json.dumps(content, sort_keys=True, separators=(",", ":")).encode()
@@ -193,6 +195,7 @@ def route_package(
         spots_since=since,
         routes=routes,
         slippery_spots=spots,
+        wheel_correction=correction,
     )
 
 
