@@ -228,6 +228,7 @@ function drawTrucks(trucks) {
     rotateArrow(marker, t.heading_deg);
   }
   $("trucks-count").textContent = `(${shown} on the map)`;
+  document.dispatchEvent(new CustomEvent("fm:trucks-drawn")); // fleet-calibration.js marks flagged wheels
 }
 
 async function selectTruck(t) {

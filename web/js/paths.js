@@ -16,6 +16,7 @@ export const paths = {
   spotAck: (spotId) => `/api/v1/maps/spots/${spotId}/acknowledgement`,
   treated: "/api/v1/maps/treated",
   figures: "/api/v1/maps/figures",
+  wheelsFlagged: "/api/v1/fleet/calibration/flagged",
   routes: "/api/v1/routes",
   route: (id) => `/api/v1/routes/${id}`,
   routeFromRun: "/api/v1/routes/from-run",
