@@ -21,6 +21,7 @@ from rich.console import Console
 
 from server.db import make_engine, make_session_factory
 from server.demo.fleet import SCREEN_PORT_BASE, DemoTruck, stop_process_group
+from server.demo.history import seed_wheel_history
 from server.demo.seed import DEMO_LOGINS, seed_demo
 from server.demo.world import ROUTES
 from server.migrate import upgrade
@@ -97,6 +98,7 @@ def run_demo(opts: DemoOptions, console: Console) -> None:
         make_session_factory(engine)() as session,
     ):
         seeded = seed_demo(session, ROUTES[: opts.trucks])
+        seed_wheel_history(session, engine, seeded)  # the fleet's past: one drifting wheel
     engine.dispose()
 
     base_url = (opts.server_url or f"http://{opts.host}:{opts.port}").rstrip("/")
