@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from fastapi import FastAPI
 from fastapi.testclient import TestClient
 from sqlalchemy.orm import Session
 
@@ -150,6 +151,42 @@ def test_bad_windows_are_refused_by_name(
     )
     assert r.status_code == 422, r.text
     assert field in [e["field"] for e in r.json()["errors"]]
+
+
+ROLES_MATRIX = [
+    ("GET", "/api/v1/fleet/calibration", {Role.ADMIN, Role.OPERATOR, Role.SUPERVISOR}),
+    ("GET", "/api/v1/fleet/calibration/flagged", {Role.ADMIN, Role.OPERATOR, Role.SUPERVISOR}),
+    ("GET", "/api/v1/fleet/calibration/corrections", {Role.ADMIN, Role.OPERATOR, Role.SUPERVISOR}),
+    ("POST", "/api/v1/fleet/calibration/trucks/{truck_id}/accept", {Role.ADMIN}),
+    ("DELETE", "/api/v1/fleet/calibration/trucks/{truck_id}/correction", {Role.ADMIN}),
+]
+
+
+@pytest.mark.parametrize("role", [*Role, None], ids=lambda r: r.value if r else "anonymous")
+def test_roles_of_every_calibration_endpoint(
+    app: FastAPI, client: TestClient, accounts: Accounts, role: Role | None
+) -> None:
+    documented = {
+        (m.upper(), p)
+        for p, ops in app.openapi()["paths"].items()
+        if p.startswith("/api/v1/fleet/calibration")
+        for m in ops
+    }
+    assert documented == {(m, p) for m, p, _ in ROLES_MATRIX}, "list every endpoint here"
+    accounts.truck("plow-a")
+    tid = accounts.truck_ids["plow-a"]
+    for method, template, allowed in ROLES_MATRIX:
+        json = {"since": WINDOW["since"], "until": WINDOW["until"]} if method == "POST" else None
+        r = client.request(
+            method, template.format(truck_id=tid), json=json, headers=accounts.headers(role)
+        )
+        where = f"{method} {template} as {role}"
+        if role is None:
+            assert r.status_code == 401, where
+        elif role in allowed:
+            assert r.status_code not in (401, 403), f"{where}: {r.text}"
+        else:
+            assert r.status_code == 403, where
 
 
 def test_reading_needs_a_user_and_accepting_an_admin(
