@@ -55,7 +55,7 @@ def calibrated_server(
                 )
                 assert r.status_code == 201, r.text
                 for k in range(3):
-                    drive_round(client, headers, WHEELS, START + timedelta(hours=k), k)  # type: ignore[arg-type]
+                    drive_round(client, headers, WHEELS, START + timedelta(hours=k), k)
             yield server, ids
 
 

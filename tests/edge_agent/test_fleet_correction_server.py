@@ -8,6 +8,7 @@ under the correction's new calibration id.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
@@ -16,34 +17,43 @@ import numpy as np
 import pytest
 from sqlalchemy import Engine, text
 
+from edge_agent.applicator import SimulatedApplicator
 from edge_agent.runtime.build import build_agent
 from edge_agent.runtime.config import load_config
 from edge_agent.runtime.fleet import drain_uplink
 from server.db import make_session_factory
 from server.models import Role
 from server.services import map_refresh
+from server.settings import Settings
+from tests.browser.conftest import LiveServer, run_live_server
 from tests.edge_agent.test_runtime import FakeClock, Rig, drive
 from tests.edge_agent.test_runtime_data import Drive
 from tests.edge_agent.test_runtime_server import publish_route, write_config
-from tests.edge_agent.test_uplink_server import FleetServer, fleet_server
 from tests.server.calibration_fleet import Wheel, drive_round
 from tests.server.fleet import Accounts, iso
 from tests.server.map_seed import route_line
 
-__all__ = ["fleet_server"]  # the fixture, re-used
-
 START = datetime.now(UTC).replace(minute=0, second=0, microsecond=0) - timedelta(hours=8)
+SECRET = "edge-test"
+"""the key publish_route's accounts sign with"""
 WHEELS = [Wheel("plow-a"), Wheel("plow-b"), Wheel("plow-c"), Wheel("plow-17", bias_mu=0.08)]
+
+
+@pytest.fixture()
+def fleet_server(settings: Settings) -> Iterator[LiveServer]:
+    """The real server on a port (uvicorn in a thread: the app is built here, so a busy
+    machine does not time out a subprocess's imports)."""
+    yield from run_live_server(settings.model_copy(update={"secret_key": SECRET}))
 
 
 @pytest.mark.slow
 def test_accepted_correction_reaches_the_truck_and_its_data(
-    tmp_path: Path, engine: Engine, fleet_server: FleetServer
+    tmp_path: Path, engine: Engine, fleet_server: LiveServer
 ) -> None:
-    token, _ = publish_route(fleet_server, engine)  # plow-17's own route and token
+    token, _ = publish_route(fleet_server, engine)  # type: ignore[arg-type]  # plow-17's
     factory = make_session_factory(engine)
     with factory() as session:
-        accounts = Accounts(session, "edge-test")
+        accounts = Accounts(session, SECRET)
         headers = {w.name: accounts.headers(Role.TRUCK, w.name) for w in WHEELS[:3]}
         admin = accounts.headers(Role.ADMIN, "chief")
         operator = accounts.headers(Role.OPERATOR, "op-2")
@@ -62,7 +72,7 @@ def test_accepted_correction_reaches_the_truck_and_its_data(
         )
         assert r.status_code == 201, r.text
         for k in range(3):
-            drive_round(client, headers, WHEELS, START + timedelta(hours=k), k)  # type: ignore[arg-type]
+            drive_round(client, headers, WHEELS, START + timedelta(hours=k), k)
         with factory() as session:
             map_refresh.refresh_pending(session, 0.4)
         accepted = client.post(
@@ -81,7 +91,8 @@ def test_accepted_correction_reaches_the_truck_and_its_data(
     cfg = load_config(write_config(tmp_path, run_dir, fleet_server.base_url, token))
     agent = build_agent(cfg)  # downloads the package over HTTP
     assert agent.calibration_id == corr["calibration_id"]
-    drive(Rig(agent, agent.applicator, agent.outbox, FakeClock(), run_dir), Drive(duration_s=6.0))  # type: ignore[arg-type]
+    assert isinstance(agent.applicator, SimulatedApplicator)
+    drive(Rig(agent, agent.applicator, agent.outbox, FakeClock(), run_dir), Drive(duration_s=6.0))
     drain_uplink(agent, 15.0)
     assert agent.outbox.backlog().records == 0
 

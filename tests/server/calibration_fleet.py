@@ -11,8 +11,8 @@ import uuid
 from dataclasses import dataclass
 from datetime import datetime, timedelta
 
+import httpx
 import numpy as np
-from fastapi.testclient import TestClient
 
 from tests.server.fleet import iso
 from tests.server.map_seed import ROUTE_M, SPEED_MPS, lonlat_at
@@ -41,7 +41,7 @@ def surface(round_no: int, s_m: np.ndarray) -> np.ndarray:
 
 
 def drive_round(
-    client: TestClient,
+    client: httpx.Client,
     headers: dict[str, dict[str, str]],
     wheels: list[Wheel],
     start: datetime,
