@@ -219,6 +219,9 @@ def test_accepted_correction_reaches_the_package_and_new_data_read_true(
         headers=admin,
     )
     assert few.status_code == 409 and "pairs" in few.json()["detail"]  # the first pieces only
+    truck = accounts.headers(Role.TRUCK, "plow-d")
+    before = client.get("/api/v1/routes/packages/mine", headers=truck).json()
+    assert before["wheel_correction"] is None
     r = client.post(
         f"/api/v1/fleet/calibration/trucks/{d_id}/accept",
         json={"since": WINDOW["since"], "until": WINDOW["until"]},
@@ -231,9 +234,9 @@ def test_accepted_correction_reaches_the_package_and_new_data_read_true(
     assert corr["gain"] == pytest.approx(1.0, abs=0.04)
     assert corr["gain"] * 0.68 + corr["offset_mu"] == pytest.approx(0.60, abs=0.015)
 
-    truck = accounts.headers(Role.TRUCK, "plow-d")
     pkg = client.get("/api/v1/routes/packages/mine", headers=truck)
     assert pkg.status_code == 200
+    assert pkg.json()["version"] == before["version"] + 1  # a change the truck fetches
     advice = pkg.json()["wheel_correction"]
     assert advice["calibration_id"] == corr["calibration_id"]
     assert advice["gain"] == corr["gain"] and advice["offset_mu"] == corr["offset_mu"]
