@@ -23,6 +23,7 @@ from sqlalchemy import text
 from sqlalchemy.orm import Session
 
 from domain.vocabulary import QualityFlag
+from server.errors import FieldProblem, InvalidInputError
 from server.schemas.fleet_calibration import (
     Correction,
     FlaggedWheel,
@@ -46,6 +47,8 @@ SUSPECT_FLAGS = (
     QualityFlag.ACCEL_FALLBACK,
 )
 """Observations with these flags are left out: their place or their μ is in doubt."""
+MAX_PASSES = 200_000
+"""A fit's bound (a bootstrap of 100 refits of this many passes takes some seconds)."""
 BOOTSTRAP_REPLICATES = 100
 BOOTSTRAP_SEED = 20_100_7
 """A fixed seed: the same data always give the same intervals."""
@@ -182,11 +185,11 @@ def shared_passes(passes: list[PassRow], bucket_s: float) -> Shared:
 
 def pair_counts(p: wheel_fit.Passes) -> tuple[np.ndarray, np.ndarray]:
     """Per wheel: pairs of its passes with other wheels' in the same cell; cells shared."""
-    per_cell_unit = np.zeros((p.n_cells, p.n_units), dtype=np.int64)
-    np.add.at(per_cell_unit, (p.cell, p.unit), 1)
-    total = per_cell_unit.sum(axis=1, keepdims=True)
-    pairs = (per_cell_unit * (total - per_cell_unit)).sum(axis=0)
-    cells = ((per_cell_unit > 0) & (total - per_cell_unit > 0)).sum(axis=0)
+    key, n = np.unique(p.cell.astype(np.int64) * p.n_units + p.unit, return_counts=True)
+    cell, unit = key // p.n_units, key % p.n_units
+    others = np.bincount(cell, n, minlength=p.n_cells)[cell] - n
+    pairs = np.bincount(unit, n * others, minlength=p.n_units).astype(np.int64)
+    cells = np.bincount(unit, others > 0, minlength=p.n_units).astype(np.int64)
     return pairs, cells
 
 
@@ -230,7 +233,14 @@ def _truck_names(session: Session, ids: list[int]) -> dict[int, str]:
 
 def calibrate(session: Session, window: Window, cfg: CalibrationConfig) -> FleetCalibration:
     """Every wheel in the window against the fleet (``GET /api/v1/fleet/calibration``)."""
-    shared = shared_passes(load_passes(session, window), cfg.bucket_s)
+    passes = load_passes(session, window)
+    if len(passes) > MAX_PASSES:
+        raise InvalidInputError(
+            f"the window holds {len(passes)} passes over shared road; at most {MAX_PASSES} "
+            "are fitted at once: give a shorter window (since, until)",
+            [FieldProblem(field="since", message="window too large", type="too_many_passes")],
+        )
+    shared = shared_passes(passes, cfg.bucket_s)
     p = shared.passes
     empty = FleetCalibration(
         since=window.since,

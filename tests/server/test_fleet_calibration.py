@@ -293,3 +293,15 @@ def test_the_fit_recovers_bias_and_gain_despite_outliers() -> None:
     np.testing.assert_allclose(fit.gain, gain, atol=0.025)
     # the robust scale is the noise's, about a cell mean of 4 (sqrt(3/4)), not the outliers'
     assert fit.scale_mu == pytest.approx(0.02 * np.sqrt(3 / 4), rel=0.25)
+
+
+def test_a_window_with_too_many_passes_is_refused_not_fitted(
+    client: TestClient, accounts: Accounts, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    drive_fleet(client, accounts, FLEET, range(1))  # 80 passes
+    monkeypatch.setattr(fleet_calibration, "MAX_PASSES", 50)
+    r = client.get(
+        "/api/v1/fleet/calibration", params=WINDOW, headers=accounts.headers(Role.SUPERVISOR)
+    )
+    assert r.status_code == 422, r.text
+    assert "80 passes" in r.json()["detail"] and r.json()["errors"][0]["field"] == "since"
