@@ -1,15 +1,15 @@
 """Cross-calibration of the fleet's wheels: the corrections an admin accepted.
 
-Revision ID: 0009_fleet_calibration
-Revises: 0008_publish
+Revision ID: 0010_fleet_calibration
+Revises: 0009_truck_applicator
 Create Date: 2026-12-17
 """
 
 import sqlalchemy as sa
 from alembic import op
 
-revision = "0009_fleet_calibration"
-down_revision = "0008_publish"
+revision = "0010_fleet_calibration"
+down_revision = "0009_truck_applicator"
 branch_labels = None
 depends_on = None
 
