@@ -12,6 +12,8 @@ M_PER_MI = 1609.344
 MPS_PER_MPH = 0.44704
 """One mile per hour in metres per second (exact: 1609.344 m / 3600 s)."""
 MPS_PER_KMH = 1 / 3.6
+KG_PER_LB = 0.45359237
+"""One avoirdupois pound in kilograms (exact, by definition)."""
 
 STANDARD_GRAVITY_MS2 = 9.80665
 """Standard gravity, m/s² (exact, by definition)."""
@@ -27,7 +29,9 @@ class UnitSystem(StrEnum):
 def display_units(system: UnitSystem) -> dict[str, Any]:
     """What a page needs to show lengths and speeds: unit names and metres (m/s) per unit.
 
-    ``short`` is for lengths under ``long_from`` (in metres), ``long`` above it."""
+    ``short`` is for lengths under ``long_from`` (in metres), ``long`` above it; ``mass``
+    is de-icing material, ``spread_rate`` its rate per lane and distance (lb per lane-mile
+    in US units: 1 lb/lane-mi = 0.2818 kg/lane-km)."""
     if system is UnitSystem.US:
         return {
             "system": system.value,
@@ -35,6 +39,11 @@ def display_units(system: UnitSystem) -> dict[str, Any]:
             "long": {"unit": "mi", "m_per": M_PER_MI},
             "long_from_m": 0.25 * M_PER_MI,
             "speed": {"unit": "mph", "mps_per": MPS_PER_MPH},
+            "mass": {"unit": "lb", "kg_per": KG_PER_LB},
+            "spread_rate": {
+                "unit": "lb/lane-mi",
+                "kg_per_lane_km_per": KG_PER_LB / (M_PER_MI / 1000),
+            },
         }
     return {
         "system": system.value,
@@ -42,4 +51,6 @@ def display_units(system: UnitSystem) -> dict[str, Any]:
         "long": {"unit": "km", "m_per": 1000.0},
         "long_from_m": 1000.0,
         "speed": {"unit": "km/h", "mps_per": MPS_PER_KMH},
+        "mass": {"unit": "kg", "kg_per": 1.0},
+        "spread_rate": {"unit": "kg/lane-km", "kg_per_lane_km_per": 1.0},
     }

@@ -34,6 +34,7 @@ from pydantic import (
 from pydantic_core import PydanticCustomError
 
 from domain.fields import Flag, Number, Text, Time
+from domain.material import SPREAD_RATE_MAX_KG_PER_LANE_KM
 from domain.vocabulary import ApplicatorReason, QualityFlag
 
 MAX_RECORDS_PER_BATCH = 5000
@@ -140,6 +141,13 @@ class ObservationIn(_Strict):
     )
     quality: list[QualityFlag] = Field(
         default_factory=list, max_length=len(QualityFlag), description="quality flags"
+    )
+    spread_rate_kg_per_lane_km: Number | None = Field(
+        default=None,
+        ge=0,
+        le=SPREAD_RATE_MAX_KG_PER_LANE_KM,
+        description="the spread rate the spreader controller applies at t, kg per lane-km, "
+        "when it knows it; left out, the server uses the rate an admin set for the truck",
     )
 
 

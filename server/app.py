@@ -15,7 +15,7 @@ from server.middleware.body_limit import BodyLimitMiddleware
 from server.middleware.security import BrowserSecurityMiddleware
 from server.ogc import install_ogc
 from server.openapi import install_openapi
-from server.routers import api_router
+from server.routers import api_router, material, shift_report
 from server.security import resolve_secret_key
 from server.services.login_guard import LoginGuard
 from server.services.map_worker import MapRefreshWorker
@@ -67,6 +67,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.login_guard = LoginGuard(settings)
     app.add_middleware(BrowserSecurityMiddleware, tile_url=settings.tile_url)
     app.include_router(api_router)
+    app.include_router(material.router)  # issue 18: spread rates, material accounting
+    app.include_router(shift_report.router)  # issue 18: proof of treatment
     install_ogc(app)  # the public road-condition feed (OGC API - Features)
     install_error_handlers(app)
     app.add_middleware(

@@ -57,6 +57,9 @@ class Observation(Base):
     speed_mps: Mapped[float | None] = mapped_column(REAL)
     heading_deg: Mapped[float | None] = mapped_column(REAL)
     alt_m: Mapped[float | None] = mapped_column(REAL, doc="GPS altitude (GGA), m")
+    spread_rate_kg_per_lane_km: Mapped[float | None] = mapped_column(
+        REAL, doc="spread rate the spreader controller reported, kg per lane-km"
+    )
     applicator_on: Mapped[bool] = mapped_column(Boolean, server_default=false())
     applicator_reason: Mapped[str] = mapped_column(String(16), server_default="none")
     quality: Mapped[list[str]] = mapped_column(

@@ -20,7 +20,7 @@ from domain.upload import UploadBatch
 
 OBSERVATION_COLUMNS = (
     "t, fix_time, geom, mu, speed_mps, heading_deg, applicator_on, applicator_reason, "
-    "quality, calibration_id, alt_m, run_id, received_at"
+    "quality, calibration_id, alt_m, spread_rate_kg_per_lane_km, run_id, received_at"
 )
 EVENT_COLUMNS = "run_id, t, received_at, event, reason, geom"
 
@@ -28,7 +28,7 @@ PG_EPOCH = datetime(2000, 1, 1, tzinfo=UTC)
 _US = timedelta(microseconds=1)
 _HEADER = b"PGCOPY\n\xff\r\n\x00" + struct.pack(">ii", 0, 0)
 _TRAILER = struct.pack(">h", -1)
-_NCOLS = struct.pack(">h", 13)
+_NCOLS = struct.pack(">h", 14)
 _NULL = struct.pack(">i", -1)
 _TS = struct.Struct(">iq")
 _F4 = struct.Struct(">if")
@@ -82,17 +82,22 @@ class ObservationRows:
 
     ``altitudes`` holds each row's ``alt_m`` field apart from its body, so the content
     digest of a batch without altitudes is what it was before the column existed (a
-    truck retrying across a server upgrade is not refused as a conflict)."""
+    truck retrying across a server upgrade is not refused as a conflict); ``rates``
+    holds the optional spread rate the same way."""
 
     bodies: list[bytes]
     altitudes: list[bytes]
+    rates: list[bytes]
 
     def copy_data(self, run_id: int, received_at: datetime) -> bytes:
         """The complete binary COPY stream, columns ``OBSERVATION_COLUMNS``."""
         tail = struct.pack(">iqiq", 8, run_id, 8, pg_microseconds(received_at))
         if not self.bodies:
             return b""
-        rows = [body + alt for body, alt in zip(self.bodies, self.altitudes, strict=True)]
+        rows = [
+            body + alt + rate
+            for body, alt, rate in zip(self.bodies, self.altitudes, self.rates, strict=True)
+        ]
         return _HEADER + _NCOLS + (tail + _NCOLS).join(rows) + tail + _TRAILER
 
 
@@ -101,9 +106,11 @@ def observation_rows(batch: UploadBatch) -> ObservationRows:
     cal = _varchar(batch.calibration_id)
     pack_ts, pack_f4, pack_point = _TS.pack, _F4.pack, _POINT.pack
     epoch, us = PG_EPOCH, _US
-    bodies, altitudes = [], []
+    bodies, altitudes, rates = [], [], []
     for o in batch.observations:
         altitudes.append(_NULL if o.alt_m is None else pack_f4(4, o.alt_m))
+        rate = o.spread_rate_kg_per_lane_km
+        rates.append(_NULL if rate is None else pack_f4(4, rate))
         fix, speed, heading = o.fix_time, o.speed_mps, o.heading_deg
         bodies.append(
             b"".join(
@@ -121,7 +128,7 @@ def observation_rows(batch: UploadBatch) -> ObservationRows:
                 )
             )
         )
-    return ObservationRows(bodies, altitudes)
+    return ObservationRows(bodies, altitudes, rates)
 
 
 def _text(value: str | None) -> str:
@@ -144,10 +151,12 @@ def content_digest(batch: UploadBatch, rows: ObservationRows) -> str:
     h = hashlib.sha256()
     header = (str(batch.batch_id), batch.run_id, _text(batch.calibration_id))
     h.update("\t".join(header).encode() + b"\n")
-    for body, alt in zip(rows.bodies, rows.altitudes, strict=True):
+    for body, alt, rate in zip(rows.bodies, rows.altitudes, rows.rates, strict=True):
         h.update(body)
         if alt != _NULL:
             h.update(b"alt" + alt)
+        if rate != _NULL:
+            h.update(b"spread" + rate)
     for e in batch.events:
         lat_lon = TEXT_NULL if e.lat is None else f"{e.lat!r} {e.lon!r}"
         h.update(f"{e.t.isoformat()}\t{e.event}\t{e.reason.value}\t{lat_lon}\n".encode())
