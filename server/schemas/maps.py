@@ -10,6 +10,8 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, Field
 
+from server.schemas.material import MaterialFigures
+
 
 class PointGeometry(BaseModel):
     type: Literal["Point"] = "Point"
@@ -139,6 +141,10 @@ class Figures(BaseModel):
     slippery_spots: int
     untreated_spots: int = Field(description="spots not fully treated")
     untreated_m: float
+    material: MaterialFigures = Field(
+        description="material laid in the window and the always-on counterfactual "
+        "(as GET /fleet/material, over the same whole hours)"
+    )
 
 
 class TruckFigures(Figures):

@@ -71,11 +71,17 @@ class MaterialRow(MaterialFigures):
     material: str
 
 
+class MaterialTruck(MaterialFigures):
+    truck_id: int
+    truck: str | None
+
+
 class MaterialReport(BaseModel):
     since: datetime
     until: datetime
     mu_threshold: float
     truck_id: int | None
     route_id: int | None
-    rows: list[MaterialRow]
+    rows: list[MaterialRow] = Field(description="per truck, route and material")
+    trucks: list[MaterialTruck] = Field(description="per truck, over routes and materials")
     total: MaterialFigures

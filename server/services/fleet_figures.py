@@ -1,13 +1,17 @@
 """Fleet figures for a time window: km driven, km below the μ threshold, the share of it
-treated, and the untreated slippery spots (from the per-run-hour aggregates)."""
+treated, and the untreated slippery spots (from the per-run-hour aggregates); and the
+material laid, where, and what an always-on applicator would have used
+(``server.services.material``, over the same whole hours)."""
 
 from __future__ import annotations
 
+from datetime import UTC, datetime, timedelta
 from typing import Any
 
 from sqlalchemy import text
 from sqlalchemy.orm import Session
 
+from server.services import material
 from server.services.friction_map import Window
 
 _SQL = """
@@ -48,13 +52,27 @@ def _figures(
     }
 
 
+def _whole_hours(window: Window) -> Window:
+    """The window as the hourly aggregates read it: from the hour ``since`` falls in to the
+    end of the hour ``until`` falls in."""
+
+    def floor(t: datetime) -> datetime:
+        return t.astimezone(UTC).replace(minute=0, second=0, microsecond=0)
+
+    end = floor(window.until)
+    return Window(floor(window.since), end if end == window.until else end + timedelta(hours=1))
+
+
 def fleet_figures(session: Session, window: Window, threshold: float) -> dict[str, Any]:
     rows = session.execute(text(_SQL), {"since": window.since, "until": window.until}).all()
+    laid = material.material_report(session, _whole_hours(window), threshold)
+    by_truck = material.by_truck(laid)
     per_truck = [
         {
             "truck_id": r.truck_id,
             "truck": r.truck,
             **_figures(r.d, r.low, r.low_t, r.spots, r.untreated, r.untreated_m),
+            "material": by_truck.get(r.truck_id, material.nothing_laid()),
         }
         for r in rows
     ]
@@ -66,4 +84,5 @@ def fleet_figures(session: Session, window: Window, threshold: float) -> dict[st
         sum(r.untreated for r in rows),
         sum(r.untreated_m for r in rows),
     )
+    total["material"] = laid["total"]
     return {**window.members(), "mu_threshold": threshold, **total, "trucks": per_truck}

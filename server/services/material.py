@@ -294,21 +294,34 @@ def material_report(
         for k, t in sorted(tallies.items(), key=lambda kv: (names.get(kv[0][0], ""), kv[0][1:]))
     ]
     total = _Tally.new()
-    for t in tallies.values():
+    trucks: dict[int, _Tally] = defaultdict(_Tally.new)
+    for k, t in tallies.items():
         total.add(t)
+        trucks[k[0]].add(t)
     return {
         **window.members(),
         "mu_threshold": threshold,
         "truck_id": truck_id,
         "route_id": route_id,
         "rows": rows,
+        "trucks": [
+            {"truck_id": k, "truck": names.get(k), **t.figures()}
+            for k, t in sorted(trucks.items(), key=lambda kv: names.get(kv[0], ""))
+        ],
         "total": total.figures(),
     }
 
 
-def totals(session: Session, window: Window, threshold: float) -> dict[str, Any]:
-    """The fleet's material figures of the window (for the fleet figures)."""
-    return dict(material_report(session, window, threshold)["total"])
+def by_truck(report: dict[str, Any]) -> dict[int, dict[str, Any]]:
+    """The report's per-truck figures by truck id (without the id and name)."""
+    return {
+        t["truck_id"]: {k: v for k, v in t.items() if k not in ("truck_id", "truck")}
+        for t in report["trucks"]
+    }
+
+
+def nothing_laid() -> dict[str, Any]:
+    return _Tally.new().figures()
 
 
 # ---- CSV ----------------------------------------------------------------------------------

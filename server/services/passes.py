@@ -15,6 +15,8 @@ had); a route never published uses its working copy's enabled segments.
 from __future__ import annotations
 
 import math
+import threading
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -220,8 +222,45 @@ def reported_rates(session: Session, run_id: int) -> NDArray[np.float64]:
     return np.asarray([np.nan if v is None else v for v in rows], dtype=float)
 
 
+CACHE_RUNS = 16
+"""runs kept analysed in memory (a finished run of a shift is read again at every refresh
+of the supervisor's page; a run still receiving data changes its key with each batch)"""
+_cache: OrderedDict[tuple[Any, ...], RunPass | None] = OrderedDict()
+_cache_lock = threading.Lock()
+
+_STATE_SQL = text(
+    "SELECT (SELECT oid FROM pg_database WHERE datname = current_database()), "
+    "r.observation_count, r.event_count, r.last_received_at, t.wheel_to_applicator_m, "
+    "t.applicator_kind, "
+    "(SELECT count(*) || ' ' || coalesce(max(updated_at)::text, '') FROM routes), "
+    "(SELECT count(*) || ' ' || coalesce(max(updated_at)::text, '') FROM treatment_segments), "
+    "(SELECT count(*) || ' ' || coalesce(max(published_at)::text, '') FROM route_publications) "
+    "FROM runs r JOIN trucks t ON t.id = r.truck_id WHERE r.id = :r"
+)
+"""everything a run's analysis depends on: its data, its truck's geometry, the routes"""
+
+
 def run_pass(session: Session, run_id: int, threshold: float) -> RunPass | None:
-    """The run against the road, or None when it has fewer than two observations."""
+    """The run against the road, or None when it has fewer than two observations.
+
+    Kept for the next read while nothing it depends on changed (``_STATE_SQL``)."""
+    state = session.execute(_STATE_SQL, {"r": run_id}).one_or_none()
+    if state is None:
+        return None
+    key = (run_id, threshold, *state)
+    with _cache_lock:
+        if key in _cache:
+            _cache.move_to_end(key)
+            return _cache[key]
+    result = _analyse(session, run_id, threshold)
+    with _cache_lock:
+        _cache[key] = result
+        while len(_cache) > CACHE_RUNS:
+            _cache.popitem(last=False)
+    return result
+
+
+def _analyse(session: Session, run_id: int, threshold: float) -> RunPass | None:
     run = map_refresh.load_run(session, run_id)
     if run is None or run.t_s.size < 2:
         return None

@@ -104,6 +104,15 @@ def test_a_known_rate_times_known_lengths(client: TestClient, accounts: Accounts
     total = body["total"]
     parts = total["on_low_mu_kg"] + total["on_segments_kg"] + total["waste_kg"]
     assert parts == pytest.approx(total["material_kg"], abs=1e-3)
+    assert body["trucks"][0]["material_kg"] == row["material_kg"]
+    # the fleet figures carry the same (their window is whole hours: 05:00 to 07:00 here)
+    fig = client.get(
+        "/api/v1/maps/figures",
+        params={"since": iso(T0 - timedelta(minutes=30)), "until": iso(T0 + timedelta(minutes=5))},
+        headers=accounts.headers(Role.SUPERVISOR),
+    ).json()
+    assert fig["material"] == body["total"]
+    assert fig["trucks"][0]["material"]["waste_kg"] == row["waste_kg"]
 
 
 def test_lanes_and_rate_history(client: TestClient, accounts: Accounts) -> None:

@@ -7,6 +7,7 @@ import {
   LONG_UNIT, MU_CLASSES, MU_THRESHOLD, fmtLength, fmtSpeed, legendControl, muColor, toLong,
 } from "./display.js";
 import { windowRange, toLocalInput } from "./timewindow.js";
+import { drawMaterial, materialLinks } from "./material.js";
 
 const ZOOM_TILES_BELOW = 12; // vector tiles under this zoom, GeoJSON pieces from it
 const ZOOM_OBSERVATIONS = 16; // raw observations from this zoom
@@ -348,6 +349,7 @@ function drawFigures(fig) {
   const share = fig.share_treated ?? fig.treated_share;
   set("treated_share", share === null || share === undefined ? "–" : `${Math.round(share * 100)} %`);
   set("untreated_spots", String(state.openSpots ?? fig.untreated_spots ?? "–"));
+  drawMaterial(fig.material);
 }
 
 function drawRuns(runs) {
@@ -551,8 +553,9 @@ function shareLinks() {
   const params = { ...windowParams(), bbox: bboxParam() };
   $("snapshot-link").href = paths.snapshot + qs(params);
   document.querySelectorAll("#map-exports a").forEach((a) => { a.href = paths.mapExport(a.dataset.format) + qs(params); });
+  materialLinks(params);
 }
-for (const el of [$("snapshot-link"), ...document.querySelectorAll("#map-exports a")]) {
+for (const el of [$("snapshot-link"), ...document.querySelectorAll("#map-exports a"), $("material-csv"), $("shift-report-link")]) {
   el.addEventListener("focus", shareLinks);
   el.addEventListener("mousedown", shareLinks);
   el.addEventListener("click", shareLinks);

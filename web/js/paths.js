@@ -27,4 +27,8 @@ export const paths = {
   routeSegmentsGeojson: "/api/v1/segments",
   runReport: (id) => `/pages/runs/${id}/report.html`,
   snapshot: "/pages/snapshot.html",
+  material: "/api/v1/fleet/material",  // issue 18
+  materialCsv: "/api/v1/fleet/material.csv",
+  shiftReport: "/pages/shift-report.html",
+  shiftReportApi: "/api/v1/fleet/shift-report",
 };
