@@ -8,18 +8,23 @@ truck tokens (a token is shown once, so the demo needs fresh ones for its trucks
 from __future__ import annotations
 
 from dataclasses import dataclass
+from datetime import UTC, datetime
 
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
+from domain.units import KG_PER_LB, M_PER_MI
+from domain.upload import EARLIEST_TIME
 from domain.vocabulary import ApplicatorKind, SegmentKind
 from server.demo.world import ROUTES, DemoRoute
 from server.models import Truck, User
+from server.models.material import TruckSpreadRate
 from server.models.users import Role
+from server.schemas.material import SpreadRateIn
 from server.schemas.routes import LineString, RouteCreate, SegmentIn
 from server.schemas.trucks import TruckCreate
 from server.schemas.users import UserCreate
-from server.services import route_publish
+from server.services import material, route_publish
 from server.services import routes as route_service
 from server.services import trucks as truck_service
 from server.services import users as user_service
@@ -64,6 +69,21 @@ def _ensure_truck(session: Session, route: DemoRoute) -> tuple[int, str]:
     return created.id, created.token
 
 
+DEMO_SALT_LB_PER_LANE_MI = 250.0
+"""the demo trucks' rock salt rate, a common winter rate (about 70 kg per lane-km)"""
+
+
+def _ensure_spread_rate(session: Session, truck_db_id: int) -> None:
+    """Salt at the demo rate, in force since long before any run (issue 18)."""
+    if session.scalars(
+        select(TruckSpreadRate).where(TruckSpreadRate.truck_id == truck_db_id)
+    ).first():
+        return
+    rate = DEMO_SALT_LB_PER_LANE_MI * KG_PER_LB / (M_PER_MI / 1000)
+    data = SpreadRateIn(material="salt", kg_per_lane_km=round(rate, 2), valid_from=EARLIEST_TIME)
+    material.set_rate(session, truck_db_id, data, "demo seed", datetime.now(UTC))
+
+
 def _ensure_route(session: Session, route: DemoRoute, truck_db_id: int) -> None:
     if any(r.name == route.name for r in route_service.list_routes(session).items):
         return
@@ -99,6 +119,7 @@ def seed_demo(session: Session, routes: tuple[DemoRoute, ...] = ROUTES) -> list[
     for route in routes:
         truck_db_id, token = _ensure_truck(session, route)
         _ensure_route(session, route, truck_db_id)
+        _ensure_spread_rate(session, truck_db_id)
         seeded.append(SeededTruck(route, truck_db_id, token))
     session.commit()
     return seeded
