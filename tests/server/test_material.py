@@ -290,3 +290,65 @@ def test_upload_refuses_an_implausible_rate_and_keeps_nothing(
     assert "observations[0].spread_rate_kg_per_lane_km" in r.text
     r = client.get("/api/v1/runs", headers=accounts.headers(Role.SUPERVISOR))
     assert r.json()["items"] == []
+
+
+def test_segments_are_the_published_ones_and_edits_are_seen(
+    client: TestClient, accounts: Accounts
+) -> None:
+    """Published: the trucks' version counts; unpublished edits wait for the next
+    publication. A never-published route's working copy counts at once."""
+    route_id = _setup(client, accounts)
+    _set_rate(
+        client,
+        accounts,
+        "plow-1",
+        material="salt",
+        kg_per_lane_km=100,
+        valid_from=iso(T0 - timedelta(days=1)),
+    )
+    upload(client, accounts.headers(Role.TRUCK, "plow-1"), _plan(), "r1")
+    seg_kg = (BRIDGE[1] - BRIDGE[0] - LAND_SHIFT_M) * 0.1
+    assert _material(client, accounts)["total"]["on_segments_kg"] == pytest.approx(
+        seg_kg, abs=TOL_KG
+    )
+    op = accounts.headers(Role.OPERATOR)
+    segs = client.get(f"/api/v1/routes/{route_id}/segments", headers=op).json()
+    [bridge] = segs["items"] if isinstance(segs, dict) else segs
+    r = client.delete(f"/api/v1/routes/{route_id}/segments/{bridge['id']}", headers=op)
+    assert r.status_code == 204, r.text
+    # the working copy counts while the route was never published: the bridge is gone
+    gone = _material(client, accounts)["total"]
+    assert gone["on_segments_kg"] == 0
+    assert gone["waste_kg"] == pytest.approx(0.6407 + seg_kg, abs=TOL_KG)
+    # published with a new segment, the publication counts; a later unpublished edit not
+    body = {"kind": "curve", "start_m": 100.0, "end_m": 400.0}
+    assert (
+        client.post(f"/api/v1/routes/{route_id}/segments", json=body, headers=op).status_code == 201
+    )
+    assert client.post(f"/api/v1/routes/{route_id}/publish", headers=op).status_code == 200
+    published = _material(client, accounts)["total"]
+    # the ice (on low μ either way) lies in the curve; 374.33-380.37 m now counts as segment
+    ice_end = low_edges(*ICE)[1]
+    assert published["on_segments_kg"] == pytest.approx(
+        (380.0 + LAND_SHIFT_M - ice_end) * 0.1, abs=TOL_KG
+    )
+    segs = client.get(f"/api/v1/routes/{route_id}/segments", headers=op).json()
+    [curve] = segs["items"] if isinstance(segs, dict) else segs
+    r = client.delete(f"/api/v1/routes/{route_id}/segments/{curve['id']}", headers=op)
+    assert r.status_code == 204
+    assert _material(client, accounts)["total"] == published
+
+
+def test_the_reported_rate_is_part_of_the_batch_content(
+    client: TestClient, accounts: Accounts
+) -> None:
+    """A retry with the same rate is a duplicate; the same batch id with another rate is a
+    conflict (the rate is stored content)."""
+    headers = accounts.headers(Role.TRUCK, "plow-1")
+    obs = [{"t": iso(T0), "lat": 45.0, "lon": -93.0, "mu": 0.5, "spread_rate_kg_per_lane_km": 80}]
+    batch = {"batch_id": "0b0c9a57-3f0e-4d8a-9f59-4f8e8a1b2c3d", "run_id": "x", "observations": obs}
+    assert client.post("/api/v1/uploads", json=batch, headers=headers).status_code == 201
+    again = client.post("/api/v1/uploads", json=batch, headers=headers)
+    assert again.status_code == 200 and again.json()["duplicate"] is True
+    obs[0]["spread_rate_kg_per_lane_km"] = 90
+    assert client.post("/api/v1/uploads", json=batch, headers=headers).status_code == 409
