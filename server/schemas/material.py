@@ -18,11 +18,11 @@ class SpreadRateIn(BaseModel):
 
     material: Annotated[
         str,
-        Field(min_length=1, max_length=32, pattern=MATERIAL_NAME_PATTERN, examples=["salt"]),
+        Field(min_length=1, max_length=32, pattern=MATERIAL_NAME_PATTERN),
     ]
     kg_per_lane_km: Annotated[
         Number,
-        Field(ge=0, le=SPREAD_RATE_MAX_KG_PER_LANE_KM, description="kg per lane-km", examples=[80]),
+        Field(ge=0, le=SPREAD_RATE_MAX_KG_PER_LANE_KM, description="kg per lane-km"),
     ]
     lanes: Annotated[Number, Field(gt=0, le=LANES_MAX, description="lanes one pass covers")] = 1.0
     valid_from: Time | None = Field(
