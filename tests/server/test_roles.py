@@ -34,6 +34,13 @@ MATRIX: list[tuple[str, str, set[Role] | str]] = [
     ("GET", "/api/v1/runs", READERS),
     ("GET", "/api/v1/runs/{run_id}", READERS),
     ("GET", "/api/v1/runs/{run_id}/track", READERS),
+    # issue 18: spread rates, material accounting, proof of treatment
+    ("GET", "/api/v1/trucks/{truck_id}/spread-rates", READERS),
+    ("POST", "/api/v1/trucks/{truck_id}/spread-rates", {A}),
+    ("GET", "/api/v1/fleet/material", READERS),
+    ("GET", "/api/v1/fleet/material.csv", READERS),
+    ("GET", "/api/v1/fleet/shift-report", READERS),
+    ("GET", "/api/v1/fleet/shift-report.csv", READERS),
     ("POST", "/api/v1/auth/logout", PUBLIC),  # last: it ends the caller's tokens
 ]
 """Routes owned by other issues are listed in their own tests' matrices."""
@@ -56,6 +63,9 @@ def _requests() -> dict[str, dict]:
             }
         },
         "PATCH /api/v1/trucks/{truck_id}": {"json": {"wheel_to_applicator_m": 3.0}},
+        "POST /api/v1/trucks/{truck_id}/spread-rates": {
+            "json": {"material": "salt", "kg_per_lane_km": 70.0}
+        },
         "POST /api/v1/uploads": {
             "content": body(make_batch(3)),
             "headers": {"Content-Type": "application/json"},
