@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from datetime import UTC, datetime
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Query, Response, status
+from fastapi import APIRouter, Depends, Query, Response, status
 from sqlalchemy.orm import Session
 
 from server.auth import Admin, Reader
@@ -47,12 +48,38 @@ def set_spread_rate(
     return material.set_rate(session, truck_id, data, who.name, datetime.now(UTC))
 
 
-def _report(
-    session: Session, settings: Settings, window: Window, truck_id: int | None, route_id: int | None
-) -> dict[str, Any]:
+@dataclass(frozen=True)
+class FleetQuery:
+    """The window (the shift) and the optional truck and route of a fleet report."""
+
+    window: Window
+    truck_id: int | None
+    route_id: int | None
+
+
+def fleet_query(
+    window: WindowDep,
+    truck_id: Annotated[Id | None, Query(description="only this truck")] = None,
+    route_id: Annotated[Id | None, Query(description="only this route")] = None,
+) -> FleetQuery:
     material.check_window(window)
+    return FleetQuery(window, truck_id, route_id)
+
+
+FleetQueryDep = Annotated[FleetQuery, Depends(fleet_query)]
+
+
+def csv_response(body: str, filename: str) -> Response:
+    return Response(
+        body,
+        media_type="text/csv; charset=utf-8",
+        headers={"Content-Disposition": f'attachment; filename="{filename}"'},
+    )
+
+
+def _report(session: Session, settings: Settings, q: FleetQuery) -> dict[str, Any]:
     return material.material_report(
-        session, window, settings.mu_threshold, truck_id=truck_id, route_id=route_id
+        session, q.window, settings.mu_threshold, truck_id=q.truck_id, route_id=q.route_id
     )
 
 
@@ -67,15 +94,9 @@ def _report(
     responses=problem_responses(401, 403, 422),
 )
 def get_material(
-    _: Reader,
-    __: Fresh,
-    session: ReadSessionDep,
-    settings: SettingsDep,
-    window: WindowDep,
-    truck_id: Annotated[Id | None, Query(description="only this truck")] = None,
-    route_id: Annotated[Id | None, Query(description="only this route")] = None,
+    _: Reader, __: Fresh, session: ReadSessionDep, settings: SettingsDep, q: FleetQueryDep
 ) -> dict[str, Any]:
-    return _report(session, settings, window, truck_id, route_id)
+    return _report(session, settings, q)
 
 
 @router.get(
@@ -84,20 +105,7 @@ def get_material(
     responses={200: {"content": {"text/csv": {}}}, **problem_responses(401, 403, 422)},
 )
 def get_material_csv(
-    _: Reader,
-    __: Fresh,
-    session: ReadSessionDep,
-    settings: SettingsDep,
-    window: WindowDep,
-    truck_id: Annotated[Id | None, Query(description="only this truck")] = None,
-    route_id: Annotated[Id | None, Query(description="only this route")] = None,
+    _: Reader, __: Fresh, session: ReadSessionDep, settings: SettingsDep, q: FleetQueryDep
 ) -> Response:
-    body = material.material_csv(
-        _report(session, settings, window, truck_id, route_id), settings.units
-    )
-    name = material.csv_filename(window)
-    return Response(
-        body,
-        media_type="text/csv; charset=utf-8",
-        headers={"Content-Disposition": f'attachment; filename="{name}"'},
-    )
+    body = material.material_csv(_report(session, settings, q), settings.units)
+    return csv_response(body, material.csv_filename(q.window))

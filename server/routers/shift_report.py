@@ -2,37 +2,30 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Any
+from typing import Any
 from urllib.parse import urlencode
 
-from fastapi import APIRouter, Query, Request, Response
+from fastapi import APIRouter, Request, Response
 from fastapi.responses import HTMLResponse
 from sqlalchemy.orm import Session
 
 from server.auth import Reader
 from server.deps import SessionDep, SettingsDep
 from server.errors import problem_responses
-from server.routers.maps import Fresh, WindowDep
+from server.routers.maps import REFRESH_BUDGET_S, Fresh
+from server.routers.material import FleetQuery, FleetQueryDep, csv_response
 from server.routers.pages import _login_redirect
-from server.schemas.fields import Id
 from server.schemas.shift_report import ShiftReport
-from server.services import map_refresh, material, shift_report
-from server.services.friction_map import Window
+from server.services import map_refresh, shift_report
 from server.services.pages import page_user
 from server.settings import Settings
 
 router = APIRouter(tags=["material"])
 
-RouteQ = Annotated[Id | None, Query(description="only this route")]
-TruckQ = Annotated[Id | None, Query(description="only this truck's passes")]
 
-
-def _report(
-    session: Session, settings: Settings, window: Window, route_id: int | None, truck_id: int | None
-) -> dict[str, Any]:
-    material.check_window(window)
+def _report(session: Session, settings: Settings, q: FleetQuery) -> dict[str, Any]:
     return shift_report.shift_report(
-        session, window, settings.mu_threshold, route_id=route_id, truck_id=truck_id
+        session, q.window, settings.mu_threshold, route_id=q.route_id, truck_id=q.truck_id
     )
 
 
@@ -47,15 +40,9 @@ def _report(
     responses=problem_responses(401, 403, 422),
 )
 def get_shift_report(
-    _: Reader,
-    __: Fresh,
-    session: SessionDep,
-    settings: SettingsDep,
-    window: WindowDep,
-    route_id: RouteQ = None,
-    truck_id: TruckQ = None,
+    _: Reader, __: Fresh, session: SessionDep, settings: SettingsDep, q: FleetQueryDep
 ) -> dict[str, Any]:
-    return _report(session, settings, window, route_id, truck_id)
+    return _report(session, settings, q)
 
 
 @router.get(
@@ -64,41 +51,23 @@ def get_shift_report(
     responses={200: {"content": {"text/csv": {}}}, **problem_responses(401, 403, 422)},
 )
 def get_shift_report_csv(
-    _: Reader,
-    __: Fresh,
-    session: SessionDep,
-    settings: SettingsDep,
-    window: WindowDep,
-    route_id: RouteQ = None,
-    truck_id: TruckQ = None,
+    _: Reader, __: Fresh, session: SessionDep, settings: SettingsDep, q: FleetQueryDep
 ) -> Response:
-    report = _report(session, settings, window, route_id, truck_id)
-    name = shift_report.filename(window, "csv")
-    return Response(
-        shift_report.report_csv(report, settings.units),
-        media_type="text/csv; charset=utf-8",
-        headers={"Content-Disposition": f'attachment; filename="{name}"'},
-    )
+    body = shift_report.report_csv(_report(session, settings, q), settings.units)
+    return csv_response(body, shift_report.filename(q.window, "csv"))
 
 
 @router.get("/pages/shift-report.html", response_class=HTMLResponse, include_in_schema=False)
-def shift_report_page(
-    request: Request,
-    session: SessionDep,
-    window: WindowDep,
-    route_id: RouteQ = None,
-    truck_id: TruckQ = None,
-) -> Response:
+def shift_report_page(request: Request, session: SessionDep, q: FleetQueryDep) -> Response:
     """The shift report as a page for printing (signed-in users)."""
     if page_user(request) is None:
         return _login_redirect(request)
     settings: Settings = request.app.state.settings
-    map_refresh.refresh_pending(session, settings.mu_threshold, budget_s=2.0)
-    report = _report(session, settings, window, route_id, truck_id)
-    query = {"since": window.since.isoformat(), "until": window.until.isoformat()}
-    query.update({k: str(v) for k, v in (("route_id", route_id), ("truck_id", truck_id)) if v})
+    map_refresh.refresh_pending(session, settings.mu_threshold, budget_s=REFRESH_BUDGET_S)
+    query = {"since": q.window.since.isoformat(), "until": q.window.until.isoformat()}
+    query.update({k: str(v) for k, v in (("route_id", q.route_id), ("truck_id", q.truck_id)) if v})
     csv_href = "/api/v1/fleet/shift-report.csv?" + urlencode(query)
     return HTMLResponse(
-        shift_report.report_html(report, settings.units, csv_href),
+        shift_report.report_html(_report(session, settings, q), settings.units, csv_href),
         headers={"Cache-Control": "no-store"},
     )

@@ -135,19 +135,16 @@ def _rate_tables(session: Session, truck_ids: list[int]) -> dict[int, _RateTable
 
 # ---- accounting ----------------------------------------------------------------------------
 
-_SUMS = (
+_LENGTHS = (
     "km_driven",
     "lane_km_driven",
     "lane_km_treated",
     "low_mu_lane_km",
     "low_mu_treated_lane_km",
     "unrated_lane_km",
-    "material_kg",
-    "on_low_mu_kg",
-    "on_segments_kg",
-    "waste_kg",
-    "always_on_kg",
 )
+_MASSES = ("material_kg", "on_low_mu_kg", "on_segments_kg", "waste_kg", "always_on_kg")
+_SUMS = (*_LENGTHS, *_MASSES)
 
 
 @dataclass
@@ -326,22 +323,8 @@ def nothing_laid() -> dict[str, Any]:
 
 # ---- CSV ----------------------------------------------------------------------------------
 
-_CSV_LENGTHS = (
-    "km_driven",
-    "lane_km_driven",
-    "lane_km_treated",
-    "low_mu_lane_km",
-    "low_mu_treated_lane_km",
-    "unrated_lane_km",
-)
-_CSV_MASSES = (
-    "material_kg",
-    "on_low_mu_kg",
-    "on_segments_kg",
-    "waste_kg",
-    "always_on_kg",
-    "saved_kg",
-)
+_CSV_LENGTHS = _LENGTHS
+_CSV_MASSES = (*_MASSES, "saved_kg")
 
 
 def material_csv(report: dict[str, Any], units: UnitSystem) -> str:
