@@ -13,12 +13,12 @@ from typing import Any
 import pytest
 from playwright.sync_api import Page, expect
 
-from edge_agent.control import ManualMode
+from edge_agent.control import LandingModel, ManualMode
 from edge_agent.operator_screen import OperatorScreen
 from edge_agent.runtime.route import package_geojson, parse_package
 from tests.edge_agent.test_operator_screen import browser_type_launch_args  # noqa: F401
 from tests.edge_agent.test_runtime import Rig, drive, rig
-from tests.edge_agent.test_runtime_data import Drive, package
+from tests.edge_agent.test_runtime_data import Drive, meta, package
 
 pytestmark = pytest.mark.browser
 
@@ -188,3 +188,50 @@ def test_map_follows_heading_up_north_up_night_and_new_route(
     expect(page.locator("body")).to_have_attribute("data-route-features", "0")
     assert before != "0"
     assert page.locator("body").get_attribute("data-tracks") == "1"  # one line, no stray
+
+
+def test_advisory_speed_shows_before_the_truck_reaches_known_ice(
+    tmp_path: Path, page: Page
+) -> None:
+    """A slippery spot another truck reported at 480-510 m; this truck comes at 55 mph,
+    faster than its wheel could cover new ice from the first metre. The cab screen shows
+    the advisory speed as soon as the spot is in the look-ahead window (400 m), while the
+    truck is still hundreds of metres short of it; the agent, its screen server and the
+    clock are real, the drive's time is stepped by the test."""
+    spot_start_m = 480.0
+    r = rig(tmp_path, package(segments=[], spots=((spot_start_m, 510.0),), length_m=700.0))
+    s = OperatorScreen(r.agent, port=0, clock=lambda: r.clock.now)
+    s.start()
+    try:
+        problems = _open(page, s)
+        speed_mps = 55 * 0.44704
+        advisory = page.locator("#advisory")
+        seen: dict[str, float] = {}
+
+        def still_out_of_view() -> None:  # 12 m driven: the spot is 468 m ahead
+            expect(page.locator("#speed")).to_have_text("55 mph")
+            expect(advisory).to_be_hidden()
+
+        def in_view() -> None:  # 150 m driven: the spot is 330 m ahead
+            expect(advisory).to_be_visible()
+            seen["at_m"] = speed_mps * (r.clock.now - 0.1)
+            seen["text"] = advisory.inner_text()
+            _fits(page)
+
+        drive(
+            r,
+            Drive(speed_mps=speed_mps, duration_s=8.0),
+            at={0.5: still_out_of_view, 150.0 / speed_mps: in_view},
+        )
+        assert seen["at_m"] < spot_start_m - 300.0  # far before the spot, not after it
+        assert "known slippery spot" in seen["text"] and "slow to" in seen["text"]
+        m = meta()
+        landing = LandingModel(m.wheel_to_applicator_m, m.applicator.kind, m.applicator.delay_s)
+        cover_mps = landing.cover_speed_mps(r.agent.controller.config.detection_delay_s)
+        assert cover_mps < speed_mps
+        cover_mph = cover_mps / 0.44704
+        assert f"slow to {cover_mph:.0f} mph" in seen["text"]
+        assert r.applicator.landed() == []  # nothing spread yet: the truck is not there
+        assert problems == []
+    finally:
+        s.stop()
