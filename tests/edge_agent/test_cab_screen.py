@@ -13,6 +13,7 @@ from typing import Any
 import pytest
 from playwright.sync_api import Page, expect
 
+from domain.units import MPS_PER_MPH
 from edge_agent.control import LandingModel, ManualMode
 from edge_agent.operator_screen import OperatorScreen
 from edge_agent.runtime.route import package_geojson, parse_package
@@ -204,7 +205,7 @@ def test_advisory_speed_shows_before_the_truck_reaches_known_ice(
     s.start()
     try:
         problems = _open(page, s)
-        speed_mps = 55 * 0.44704
+        speed_mps = 55 * MPS_PER_MPH
         advisory = page.locator("#advisory")
         seen: dict[str, float] = {}
 
@@ -229,7 +230,7 @@ def test_advisory_speed_shows_before_the_truck_reaches_known_ice(
         landing = LandingModel(m.wheel_to_applicator_m, m.applicator.kind, m.applicator.delay_s)
         cover_mps = landing.cover_speed_mps(r.agent.controller.config.detection_delay_s)
         assert cover_mps < speed_mps
-        cover_mph = cover_mps / 0.44704
+        cover_mph = cover_mps / MPS_PER_MPH
         assert f"slow to {cover_mph:.0f} mph" in seen["text"]
         assert r.applicator.landed() == []  # nothing spread yet: the truck is not there
         assert problems == []
