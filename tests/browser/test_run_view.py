@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import re
+
 import pytest
 from playwright.sync_api import Page, expect
 
+from domain.display import mu_classes
 from tests.browser.conftest import LiveServer, log_in
 from tests.browser.seed import Seeded, road_track
 
@@ -22,6 +25,16 @@ def test_run_view_plots_mu_and_applicator(
     expect(page.locator("body")).to_have_attribute("data-plotted", str(len(road_track())))
     # the applicator was on over the treated icy stretch only: one band
     expect(page.locator("#plot rect.applicator-on")).to_have_count(1)
+    # one definition of the μ classes: the legend is the served one (domain/display.py),
+    # and distances speak the page's units (US customary by default)
+    classes = [c["key"] for c in mu_classes(live_server.settings.mu_threshold)]
+    legend = page.locator(".legend [data-class]")
+    expect(legend).to_have_count(len(classes) + 1)  # and "no data"
+    assert legend.evaluate_all("ds => ds.map(d => d.dataset.class)") == [*classes, "none"]
+    expect(page.locator(".legend")).to_contain_text("good grip")
+    expect(page.locator("#run-facts")).to_contain_text(re.compile(r"length\s*[\d.]+ (ft|mi)"))
+    ticks = page.locator("#plot text.tick-d").all_text_contents()
+    assert ticks and all(re.fullmatch(r"[\d.]+ (ft|mi)", t) for t in ticks), ticks
     for fmt in ("geojson", "csv", "gpx"):
         link = page.locator(f'#exports a[data-format="{fmt}"]')
         expect(link).to_have_attribute("href", f"/api/v1/maps/runs/{run_id}/export.{fmt}")

@@ -1,26 +1,9 @@
-// Shared page pieces: the header, messages, μ colours, time and distance formatting, the base map.
+// Shared page pieces: the header, messages, time formatting, the base map. The μ classes,
+// legend and units are in display.js (served by the server from domain/display.py).
 import { api, config } from "./api.js";
 import { paths } from "./paths.js";
 
-export const MU_THRESHOLD = Number(config.mu_threshold ?? 0.4);
-
-/** Road surface classes of the legend, by μ (report §3.1: applicator on below the threshold). */
-export const MU_CLASSES = [
-  { key: "dry", label: "dry", min: 0.6, color: "#1a9850" },
-  { key: "wet", label: "wet", min: MU_THRESHOLD, color: "#3288bd" },
-  { key: "snow", label: "snow", min: 0.2, color: "#f46d43" },
-  { key: "ice", label: "ice", min: -Infinity, color: "#7b0a2a" },
-];
 export const SEGMENT_COLOR = "#ffd400";
-
-export function muClass(mu) {
-  if (mu === null || mu === undefined || Number.isNaN(mu)) return null;
-  return MU_CLASSES.find((c) => mu >= c.min);
-}
-export function muColor(mu) {
-  const c = muClass(mu);
-  return c ? c.color : "#888888";
-}
 
 export function escapeHtml(s) {
   return String(s ?? "").replace(/[&<>"']/g, (ch) => ({ "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;", "'": "&#39;" })[ch]);
@@ -39,11 +22,6 @@ export function fmtTime(ts) {
   if (!ts) return "–";
   return new Date(ts).toLocaleString(undefined, { month: "short", day: "numeric", hour: "2-digit", minute: "2-digit" });
 }
-export function fmtLength(m) {
-  if (m === null || m === undefined) return "–";
-  return m >= 1000 ? `${(m / 1000).toFixed(2)} km` : `${Math.round(m)} m`;
-}
-
 /** Show a message in a page's live region (role=status or role=alert). */
 export function say(el, text, kind = "info") {
   if (!el) return;
@@ -90,34 +68,4 @@ export function makeMap(el, options = {}) {
   const us = config.display?.units?.system === "us"; // the page's units (FRICTIONMAP_UNITS)
   L.control.scale({ imperial: us, metric: !us }).addTo(map);
   return map;
-}
-
-/** The legend of μ classes, treatment segments and spots, as a Leaflet control. */
-export function legendControl() {
-  const ctl = L.control({ position: "bottomright" });
-  ctl.onAdd = () => {
-    const div = L.DomUtil.create("div", "legend");
-    div.setAttribute("role", "group");
-    div.setAttribute("aria-label", "Legend");
-    const rows = MU_CLASSES.map((c, i) => {
-      const hi = i === 0 ? "" : ` – ${MU_CLASSES[i - 1].min.toFixed(2)}`;
-      const range = c.min === -Infinity ? `μ < ${MU_CLASSES[i - 1].min.toFixed(2)}` : (i === 0 ? `μ ≥ ${c.min.toFixed(2)}` : `μ ${c.min.toFixed(2)}${hi}`);
-      return `<div><span class="sw" style="background:${c.color}"></span>${c.label} <span class="muted">${range}</span></div>`;
-    }).join("");
-    div.innerHTML = `<h3>Road friction μ</h3>${rows}
-      <div><span class="sw segment"></span>treatment segment</div>
-      <div><span class="sw spot"></span>untreated slippery spot</div>`;
-    return div;
-  };
-  return ctl;
-}
-
-/** Distance in metres between two [lat, lon] (haversine). */
-export function distanceM(a, b) {
-  const R = 6371008.8;
-  const toR = Math.PI / 180;
-  const dLat = (b[0] - a[0]) * toR;
-  const dLon = (b[1] - a[1]) * toR;
-  const h = Math.sin(dLat / 2) ** 2 + Math.cos(a[0] * toR) * Math.cos(b[0] * toR) * Math.sin(dLon / 2) ** 2;
-  return 2 * R * Math.asin(Math.sqrt(h));
 }

@@ -1,5 +1,6 @@
 // A small SVG plot of μ against distance, with the applicator on/off as a band under it
-// (the layout of the report's Figure 3.5). No chart library.
+// (the layout of the report's Figure 3.5). No chart library. Distances in the page's units.
+import { UNITS } from "./display.js";
 
 const NS = "http://www.w3.org/2000/svg";
 function el(name, attrs = {}, parent = null) {
@@ -35,9 +36,12 @@ export function plotMuProfile(svg, samples, { threshold = 0.4, colorOf = () => "
     el("line", { x1: m.l, x2: W - m.r, y1: y(v), y2: y(v), stroke: "#e3e7ea" }, axis);
     el("text", { x: m.l - 6, y: y(v) + 4, "text-anchor": "end" }, axis).textContent = v.toFixed(1);
   }
-  const step = niceStep(maxD / 8);
-  for (let d = 0; d <= maxD; d += step) {
-    el("text", { x: x(d), y: H - 6, "text-anchor": "middle" }, axis).textContent = d >= 1000 ? `${(d / 1000).toFixed(1)} km` : `${d} m`;
+  // ticks in the long unit (mi, km) for a long run, else the short one (ft, m)
+  const { unit, m_per: mPer } = maxD >= UNITS.long_from_m ? UNITS.long : UNITS.short;
+  const step = niceStep(maxD / mPer / 8);
+  const decimals = Math.max(0, -Math.floor(Math.log10(step)));
+  for (let v = 0; v * mPer <= maxD + 1e-9; v += step) {
+    el("text", { x: x(v * mPer), y: H - 6, "text-anchor": "middle", class: "tick-d" }, axis).textContent = `${v.toFixed(decimals)} ${unit}`;
   }
   el("text", { x: 12, y: m.t + plotH / 2, transform: `rotate(-90 12 ${m.t + plotH / 2})`, "text-anchor": "middle" }, axis).textContent = "μ";
 
@@ -72,7 +76,7 @@ export function plotMuProfile(svg, samples, { threshold = 0.4, colorOf = () => "
 }
 
 function niceStep(raw) {
-  const p = 10 ** Math.floor(Math.log10(Math.max(raw, 1)));
+  const p = 10 ** Math.floor(Math.log10(raw > 0 ? raw : 1));
   for (const f of [1, 2, 5, 10]) if (raw <= f * p) return f * p;
   return 10 * p;
 }

@@ -1,10 +1,8 @@
 // A run: its track coloured by μ, μ against distance with the applicator under it, exports.
 import { api } from "./api.js";
 import { paths } from "./paths.js";
-import {
-  MU_THRESHOLD, distanceM, escapeHtml, fmtLength, fmtTime, legendControl, makeMap, muColor,
-  renderHeader, say,
-} from "./common.js";
+import { escapeHtml, fmtTime, makeMap, renderHeader, say } from "./common.js";
+import { MU_THRESHOLD, fmtLength, legendControl, muColor } from "./display.js";
 import { plotMuProfile } from "./plot.js";
 
 renderHeader("map");
@@ -42,7 +40,7 @@ export function samplesFromTrack(track) {
   let d = 0;
   out.forEach((s, i) => {
     if (s.distance_m === undefined || s.distance_m === null) {
-      if (i > 0) d += distanceM([out[i - 1].lat, out[i - 1].lon], [s.lat, s.lon]);
+      if (i > 0) d += L.CRS.Earth.distance(L.latLng(out[i - 1].lat, out[i - 1].lon), L.latLng(s.lat, s.lon));
       s.distance_m = d;
     }
   });
