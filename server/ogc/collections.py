@@ -8,57 +8,43 @@ the request's bbox and time interval. :mod:`server.ogc.service` pages over it.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from datetime import timedelta
+from typing import Any
+
+from domain.display import mu_classes
 
 DEFAULT_WINDOW = timedelta(hours=24)
 """without ``datetime``, road conditions and spots of the 24 hours before the cutoff"""
 
 
-@dataclass(frozen=True)
-class MuClass:
-    """A road-surface class: μ at or above ``min_mu`` (and below the next class up)."""
-
-    key: str
-    label: str
-    min_mu: float | None
-    """``None`` for the class that takes the threshold setting as its lower bound"""
-    color: str
-
-
-MU_CLASSES = (
-    MuClass("dry", "dry", 0.6, "#1a9850"),
-    MuClass("wet", "wet", None, "#3288bd"),
-    MuClass("snow", "snow", 0.2, "#f46d43"),
-    MuClass("ice", "ice", float("-inf"), "#7b0a2a"),
-)
-"""The legend of the supervisor map (web/js/common.js ``MU_CLASSES``; a test keeps the two
-equal): ``wet`` starts at the server's μ threshold (report §3.1)."""
+def _classes_with_threshold_param() -> list[dict[str, Any]]:
+    """domain/display.py's μ classes with NaN where the threshold setting goes."""
+    return mu_classes(math.nan)
 
 
 def mu_class_sql(column: str) -> str:
-    """A SQL CASE naming the μ class of ``column`` (the threshold is the ``:thr`` parameter)."""
+    """A SQL CASE naming the μ class of ``column`` (domain/display.py's classes: good,
+    reduced, slippery, ice); the threshold is the ``:thr`` parameter."""
     arms = []
-    for c in MU_CLASSES:
-        if c.min_mu == float("-inf"):
-            arms.append(f"ELSE '{c.key}'")
+    for c in _classes_with_threshold_param():
+        if c["min_mu"] is None:
+            arms.append(f"ELSE '{c['key']}'")
         else:
-            bound = ":thr" if c.min_mu is None else repr(c.min_mu)
-            arms.append(f"WHEN {column} >= {bound} THEN '{c.key}'")
+            bound = ":thr" if math.isnan(c["min_mu"]) else repr(float(c["min_mu"]))
+            arms.append(f"WHEN {column} >= {bound} THEN '{c['key']}'")
     return "CASE " + " ".join(arms) + " END"
 
 
-def legend(threshold: float) -> list[dict[str, object]]:
-    """The classes with their bounds filled in, for pages and collection descriptions."""
-    return [
-        {
-            "key": c.key,
-            "label": c.label,
-            "min_mu": threshold if c.min_mu is None else (None if c.min_mu < 0 else c.min_mu),
-            "color": c.color,
-        }
-        for c in MU_CLASSES
-    ]
+def legend(threshold: float) -> list[dict[str, Any]]:
+    """The classes (key, label, min_mu, color; the last has no ``min_mu``), for pages and
+    collection descriptions: the supervisor map's legend, defined once in domain/display.py."""
+    return [{k: c[k] for k in ("key", "label", "min_mu", "color")} for c in mu_classes(threshold)]
+
+
+CLASS_COLORS = {c["key"]: c["color"] for c in _classes_with_threshold_param()}
+"""colour by class key (the colours do not depend on the threshold)"""
 
 
 _BBOX = """(CAST(:w AS float8) IS NULL
@@ -163,8 +149,8 @@ COLLECTIONS: dict[str, FeedCollection] = {
             "road_conditions",
             "Road conditions",
             "Road pieces (at most 50 m of a plow route) with the road-surface class of their "
-            "latest friction measurement (mu_class: dry, wet, snow, ice), when it was "
-            "measured and whether de-icing material landed on that pass.",
+            "latest friction measurement (mu_class: good, reduced, slippery, ice), when "
+            "it was measured and whether de-icing material landed on that pass.",
             _ROAD_CONDITIONS,
             "measured_at: each piece's latest measurement within the interval",
             True,

@@ -14,7 +14,7 @@ from typing import Any
 
 from jinja2 import Environment, FileSystemLoader, select_autoescape
 
-from server.ogc.collections import MU_CLASSES
+from server.ogc.collections import CLASS_COLORS
 
 TEMPLATES = Path(__file__).resolve().parent / "templates"
 
@@ -77,7 +77,7 @@ def render(
             crumbs=crumbs,
             json_href=json_href,
             delay_text=delay_text(delay_s),
-            colors={c.key: c.color for c in MU_CLASSES},
+            colors=CLASS_COLORS,
             **extra,
         )
     )

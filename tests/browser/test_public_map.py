@@ -67,7 +67,7 @@ def test_public_map_draws_the_feed_without_log_in(
         assert roads > 0
         assert page.locator(".leaflet-overlay-pane path, .leaflet-overlay-pane canvas").count()
         legend = page.locator("#legend li").all_inner_texts()
-        assert [t.split(" ")[0] for t in legend] == ["dry", "wet", "snow", "ice"]
+        assert [t.split(" ")[0] for t in legend] == ["good", "reduced", "slippery", "ice"]
         spots = page.locator("#spots li button")
         assert spots.count() == 1 and "untreated" in spots.first.inner_text()
         text = page.locator("body").inner_text()

@@ -7,17 +7,19 @@ import json
 import re
 from collections.abc import Iterator
 from datetime import timedelta
-from pathlib import Path
 from typing import Any
 
 import pytest
 import shapely
 from fastapi.testclient import TestClient
 from openapi_spec_validator import validate
+from sqlalchemy import text
+from sqlalchemy.orm import Session
 
+from domain.display import mu_classes
 from server.app import create_app
 from server.models import Role
-from server.ogc.collections import MU_CLASSES
+from server.ogc.collections import CLASS_COLORS, legend, mu_class_sql
 from server.ogc.html import show
 from server.ogc.params import ITEMS_PARAMS, MAX_LIMIT
 from server.ogc.router import router as ogc_router
@@ -129,7 +131,7 @@ def test_road_conditions_have_mu_class_time_and_treatment(feed: Feed) -> None:
     assert doc["numberMatched"] == doc["numberReturned"] == PIECES
     by_seq = {f["properties"]["seq"]: f["properties"] for f in doc["features"]}
     assert by_seq[6]["mu_class"] == "ice"  # 300-350 m: the ice patch (μ 0.15)
-    assert by_seq[0]["mu_class"] == by_seq[19]["mu_class"] == "dry"  # μ 0.8
+    assert by_seq[0]["mu_class"] == by_seq[19]["mu_class"] == "good"  # μ 0.8
     assert not any(p["treated"] for p in by_seq.values())  # the applicator stayed off
     times = [p["measured_at"] for _, p in sorted(by_seq.items())]
     assert times == sorted(times)  # driven north, piece after piece
@@ -317,8 +319,7 @@ def test_items_html_lists_the_features_with_paging(feed: Feed) -> None:
     assert html.count('href="/ogc/collections/road_conditions/items/') == 5
     assert 'rel="next"' in html and "offset=5" in html
     html = feed.client.get(RC, params={"f": "html", "limit": 20}).text
-    ice = next(c for c in MU_CLASSES if c.key == "ice")
-    assert f'fill="{ice.color}"' in html  # the ice pieces carry the legend's colour
+    assert f'fill="{CLASS_COLORS["ice"]}"' in html  # the ice pieces carry the legend's colour
     first = road(feed, limit=1)["features"][0]["properties"]["measured_at"]
     shown = show(first)
     assert shown.endswith(" UTC") and len(shown) == 23 and shown in html  # UTC, to the second
@@ -399,7 +400,7 @@ def test_road_conditions_tile_has_the_feeds_pieces_and_classes(feed: Feed) -> No
     )
     feats = decode(r.content)["road_conditions"]
     classes = {f["mu_class"] for f in feats}
-    assert {"ice", "dry"} <= classes and len(feats) <= PIECES
+    assert {"ice", "good"} <= classes and len(feats) <= PIECES
     feed.at(feed.t0 + timedelta(seconds=feed.delay_s + 30))  # the delay applies
     assert feed.client.get(f"/ogc/tiles/road_conditions/14/{x}/{y}.mvt").content == b""
 
@@ -508,22 +509,28 @@ def test_the_ogc_routes_stay_out_of_the_main_schema(feed: Feed) -> None:
 # ---- one definition of the μ classes --------------------------------------------------------
 
 
-def test_mu_classes_match_the_supervisor_maps_legend() -> None:
-    js = (Path(__file__).resolve().parents[2] / "web/js/common.js").read_text()
-    block = js[js.index("export const MU_CLASSES") :]
-    block = block[: block.index("];")]
-    rows = re.findall(r'key: "(\w+)".*?min: ([\w.\-]+).*?color: "(#\w+)"', block)
-    expect = [
-        (
-            c.key,
-            "MU_THRESHOLD"
-            if c.min_mu is None
-            else ("-Infinity" if c.min_mu < 0 else repr(c.min_mu)),
-            c.color,
-        )
-        for c in MU_CLASSES
+def test_mu_classes_are_the_supervisor_maps_legend(session: Session) -> None:
+    """The feed names μ as the supervisor map's legend does (domain/display.py): 0.4-0.6
+    is reduced grip, not "wet" (the report: wet asphalt reads like dry)."""
+    thr = 0.4
+    assert legend(thr) == [
+        {k: c[k] for k in ("key", "label", "min_mu", "color")} for c in mu_classes(thr)
     ]
-    assert rows == expect
+    sql = text(f"SELECT {mu_class_sql('CAST(:mu AS float8)')}")
+    got = {
+        mu: session.execute(sql, {"mu": mu, "thr": thr}).scalar()
+        for mu in (0.85, 0.6, 0.5, 0.4, 0.39, 0.2, 0.1)
+    }
+    assert got == {
+        0.85: "good",
+        0.6: "good",
+        0.5: "reduced",
+        0.4: "reduced",
+        0.39: "slippery",
+        0.2: "slippery",
+        0.1: "ice",
+    }
+    assert session.execute(sql, {"mu": 0.45, "thr": 0.5}).scalar() == "slippery"  # the setting
 
 
 def test_feed_settings_come_from_the_environment(monkeypatch: pytest.MonkeyPatch) -> None:
