@@ -7,26 +7,20 @@ from __future__ import annotations
 
 import html
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
 from datetime import datetime
 from typing import Any
 
 import folium
 from branca.element import Element, Figure
 
+from domain.display import NO_DATA_COLOR, mu_classes
+from domain.units import UnitSystem, display_units
 from server.services.inline_assets import inline_assets
 from server.settings import Settings
 from server.web_assets import offline_folium_map
 
 SEGMENT_COLOR = "#ffd400"
 """Treatment segments are yellow, as in the report's Figure 3.24."""
-
-
-@dataclass(frozen=True)
-class MuClass:
-    name: str
-    min_mu: float
-    color: str
 
 
 _TEMPLATE_LITERAL = str.maketrans({"`": "&#96;", "$": "&#36;", "\\": "&#92;"})
@@ -41,27 +35,23 @@ def tooltip_text(text: str) -> str:
     return html.escape(text, quote=True).translate(_TEMPLATE_LITERAL)
 
 
-def mu_classes(threshold: float) -> list[MuClass]:
-    """The legend's surface classes (same as web/js/common.js): dry, wet, snow, ice."""
-    return [
-        MuClass("dry", 0.6, "#1a9850"),
-        MuClass("wet", threshold, "#3288bd"),
-        MuClass("snow", 0.2, "#f46d43"),
-        MuClass("ice", float("-inf"), "#7b0a2a"),
-    ]
-
-
 def mu_color(mu: float | None, threshold: float) -> str:
+    """The legend's colour for ``mu`` (domain/display.py's classes; grey for no reading)."""
     if mu is None:
-        return "#888888"
-    return next(c.color for c in mu_classes(threshold) if mu >= c.min_mu)
+        return NO_DATA_COLOR
+    return next(
+        c["color"] for c in mu_classes(threshold) if c["min_mu"] is None or mu >= c["min_mu"]
+    )
 
 
 def _legend_html(threshold: float, extra: Sequence[tuple[str, str]] = ()) -> str:
+    """The supervisor map's legend (domain/display.py), as a fixed box on the page."""
+    classes = mu_classes(threshold)
     rows = "".join(
-        f'<div><span style="display:inline-block;width:22px;height:9px;background:{c.color};'
-        f'margin-right:6px"></span>{c.name} ({_range_text(c)})</div>'
-        for c in mu_classes(threshold)
+        f'<div data-class="{c["key"]}"><span style="display:inline-block;width:22px;height:9px;'
+        f'background:{c["color"]};margin-right:6px"></span>{html.escape(c["label"])} '
+        f"({_range_text(c, classes[i - 1] if i else None)})</div>"
+        for i, c in enumerate(classes)
     )
     rows += "".join(
         f'<div><span style="display:inline-block;width:22px;height:9px;background:{color};'
@@ -75,8 +65,16 @@ def _legend_html(threshold: float, extra: Sequence[tuple[str, str]] = ()) -> str
     )
 
 
-def _range_text(c: MuClass) -> str:
-    return f"μ ≥ {c.min_mu:.2f}" if c.min_mu > float("-inf") else "μ < 0.20"
+def _range_text(c: dict[str, Any], above: dict[str, Any] | None) -> str:
+    if c["min_mu"] is None:
+        return f"μ < {above['min_mu']:.2f}" if above else "any μ"
+    return f"μ ≥ {c['min_mu']:.2f}"
+
+
+def _length_text(length_m: float, units: UnitSystem) -> str:
+    """A run's length in the long unit of the page's units (mi or km)."""
+    long = display_units(units)["long"]
+    return f"{length_m / long['m_per']:.2f} {long['unit']}"
 
 
 def _title_html(title: str, subtitle: str) -> str:
@@ -136,7 +134,7 @@ def run_report_html(
     started = _fmt_time(run.get("started_at"))
     lowest = "–" if props["mu_min"] is None else f"{props['mu_min']:.2f}"
     subtitle = (
-        f"{started} · {props['length_m'] / 1000:.2f} km · "
+        f"{started} · {_length_text(props['length_m'], settings.units)} · "
         f"{props['observation_count']} observations · lowest μ {lowest}"
     )
     if coords:

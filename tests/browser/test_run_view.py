@@ -60,4 +60,11 @@ def test_run_report_is_a_folium_page_served_offline(
     assert strokes.count("#7b0a2a") == 2  # the two icy stretches, in the ice colour
     assert strokes.count("#1a9850") == 3  # dry before, between and after
     expect(page.get_by_role("heading", name="Run run-001 of Plow 12")).to_be_visible()
+    # the legend is the supervisor map's (domain/display.py), the length in the page's units
+    classes = [c["key"] for c in mu_classes(live_server.settings.mu_threshold)]
+    keys = page.locator("[aria-label=Legend] [data-class]").evaluate_all(
+        "ds => ds.map(d => d.dataset.class)"
+    )
+    assert keys == classes
+    expect(page.locator("body")).to_contain_text(re.compile(r"· [\d.]+ mi ·"))
     page.screenshot(path="/tmp/run-report.png")
