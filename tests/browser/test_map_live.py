@@ -65,10 +65,24 @@ def test_far_zoom_draws_vector_tiles_instead_of_pieces(
 ) -> None:
     _open_map(page, live_server, seeded_with_route)
     assert page.evaluate("fm.summary().pieces") > 0
+    assert page.evaluate("fm.summary().treated") >= 1  # close up: GeoJSON /maps/treated
     with page.expect_response(re.compile(r"/api/v1/maps/tiles/\d+/\d+/\d+\.mvt")) as tile:
         page.evaluate("void fm.map.setZoom(10, {animate: false})")
     assert tile.value.status == 200
+    assert "layers=treated%2Cpieces" in tile.value.url
     page.wait_for_function("() => fm.summary().tiles && fm.summary().pieces === 0")
+    # far out, where material landed comes in the tiles' treated layer and is drawn
+    page.wait_for_function("() => fm.summary().treated_in_tiles >= 1")
+    assert page.evaluate("fm.summary().treated") == 0  # no GeoJSON copy on top
+    # the layer switch hides it in the tiles too: redrawn without it, then with it again
+    switch = page.get_by_label("Where material landed")
+    for on in (False, True):
+        page.evaluate("fm.state.tileDrawn = {pieces: 0, treated: 0}")
+        page.locator(".leaflet-control-layers").hover()
+        switch.set_checked(on)
+        page.wait_for_function("() => fm.state.tileDrawn.pieces > 0")  # the tiles redrawn
+        drawn = page.evaluate("fm.summary().treated_in_tiles")
+        assert (drawn >= 1) if on else (drawn == 0), (on, drawn)
     page.evaluate("void fm.map.setZoom(16, {animate: false})")
     page.wait_for_function("() => !fm.summary().tiles && fm.summary().pieces > 0")
 

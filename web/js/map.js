@@ -53,6 +53,7 @@ const state = {
   spots: [],
   trucks: [],
   selectedTruck: null,
+  tileDrawn: { pieces: 0, treated: 0 }, // features styled in the tiles, for tests
   fitted: false,
   timer: null,
   inflight: null,
@@ -157,15 +158,29 @@ function drawObservations(fc) {
   }
 }
 
+/** Far out, the tiles carry where material landed too (drawn under the pieces, as the GeoJSON
+ * layer is close up); the "Where material landed" switch hides it in the tiles as well. */
+function treatedTileStyle() {
+  if (!map.hasLayer(layers.treated)) return [];
+  state.tileDrawn.treated += 1;
+  return { color: TREATED_COLOR, weight: 8, opacity: 0.55, lineCap: "butt" };
+}
+map.on("overlayadd overlayremove", (e) => { if (e.layer === layers.treated) layers.tiles?.redraw(); });
+
 function ensureTiles(on) {
   if (on && !layers.tiles && L.vectorGrid) {
-    layers.tiles = L.vectorGrid.protobuf(paths.tiles + qs(windowParams()), {
+    state.tileDrawn = { pieces: 0, treated: 0 };
+    layers.tiles = L.vectorGrid.protobuf(paths.tiles + qs({ ...windowParams(), layers: "treated,pieces" }), {
       rendererFactory: L.canvas.tile,
       interactive: false,
       maxNativeZoom: 14,
       vectorTileLayerStyles: {
+        treated: treatedTileStyle,
         observations: (p) => ({ radius: 2, fill: true, fillColor: muColor(p.mu), fillOpacity: 0.9, stroke: false }),
-        pieces: (p) => ({ color: muColor(p.latest_mu ?? p.mu), weight: pieceWeight(p.latest_mu ?? p.mu, 3), opacity: ageOpacity(p.last_observed_at ?? p.last_t) }),
+        pieces: (p) => {
+          state.tileDrawn.pieces += 1;
+          return { color: muColor(p.latest_mu ?? p.mu), weight: pieceWeight(p.latest_mu ?? p.mu, 3), opacity: ageOpacity(p.last_observed_at ?? p.last_t) };
+        },
       },
     }).on("load", () => {
       if (!performance.getEntriesByName("fm-tiles-loaded").length) performance.mark("fm-tiles-loaded");
@@ -403,7 +418,6 @@ async function loadFleet(signal) {
   const { got, errors, aborted } = await fetchAll({
     trucks: api(paths.trucks, { signal }),
     spots: api(paths.spotPlaces + qs(win), { signal }),
-    treated: api(paths.treated + qs(win), { signal }),
     segments: api(paths.routeSegmentsGeojson, { signal }),
     runs: api(paths.runs + qs({ ...win, limit: 20 }), { signal }),
     ...(state.routeNames ? {} : { routes: api(paths.routes, { signal }) }),
@@ -414,24 +428,29 @@ async function loadFleet(signal) {
   errors.push(...first.errors);
   if (got.trucks) { state.trucks = (got.trucks.items ?? got.trucks).map(truckView); drawTrucks(state.trucks); }
   if (got.spots) drawSpots(got.spots);
-  if (got.treated) drawTreated(got.treated);
   if (got.figures) drawFigures(got.figures);
   if (got.segments) drawSegments(got.segments);
   if (got.runs) drawRuns(got.runs);
   return errors;
 }
 
-/** The layers of the current view: pieces (close), vector tiles (far), observations (closest). */
+/** The layers of the current view: pieces and where material landed (GeoJSON, close; vector
+ * tiles' pieces and treated layers, far), observations (closest). */
 async function loadView(signal) {
   const zoom = map.getZoom();
   const win = windowParams();
   const jobs = {};
-  if (zoom >= ZOOM_TILES_BELOW) jobs.pieces = api(paths.pieces + qs({ ...win, bbox: bboxParam() }), { signal });
+  if (zoom >= ZOOM_TILES_BELOW) {
+    jobs.pieces = api(paths.pieces + qs({ ...win, bbox: bboxParam() }), { signal });
+    jobs.treated = api(paths.treated + qs({ ...win, bbox: bboxParam() }), { signal });
+  }
   if (zoom >= ZOOM_OBSERVATIONS) jobs.observations = api(paths.observations + qs({ ...win, bbox: bboxParam(), limit: 5000 }), { signal });
   const { got, errors, aborted } = await fetchAll(jobs, signal);
   if (aborted) return null;
   if (got.pieces) drawPieces(got.pieces);
   else if (zoom < ZOOM_TILES_BELOW) layers.pieces.clearLayers();
+  if (got.treated) drawTreated(got.treated);
+  else if (zoom < ZOOM_TILES_BELOW) drawTreated(null);
   if (got.observations) drawObservations(got.observations);
   else if (zoom < ZOOM_OBSERVATIONS) layers.observations.clearLayers();
   ensureTiles(zoom < ZOOM_TILES_BELOW);
@@ -579,6 +598,7 @@ function summary() {
     trucks: leaves(layers.trucks).length,
     trail: leaves(layers.trail).length,
     tiles: Boolean(layers.tiles),
+    treated_in_tiles: state.tileDrawn.treated,
     zoom: map.getZoom(),
   };
 }
