@@ -7,7 +7,7 @@ from typing import Any
 from fastapi import APIRouter, Response
 
 from server.auth import Reader
-from server.deps import ReadSessionDep
+from server.deps import ReadSessionDep, SettingsDep
 from server.errors import problem_responses
 from server.routers.maps import BBoxDep, Fresh, WindowDep
 from server.schemas.fields import BigId
@@ -49,20 +49,23 @@ def _file(body: str, fmt: ExportFormat, name: str) -> Response:
 @router.get(
     "/runs/{run_id}/export.{fmt}",
     summary="A run's observations as GeoJSON points, CSV rows or a GPX track (μ as extension)",
+    description="CSV speaks the server's display units (FRICTIONMAP_UNITS): `speed_mph`, "
+    "`alt_ft` (us) or `speed_kmh`, `alt_m` (metric); GeoJSON and GPX are SI (m, m/s).",
     response_class=Response,
     responses={**_CONTENT, **problem_responses(401, 403, 404, 422)},
 )
 def get_run_export(
-    run_id: BigId, fmt: ExportFormat, _: Reader, session: ReadSessionDep
+    run_id: BigId, fmt: ExportFormat, _: Reader, session: ReadSessionDep, settings: SettingsDep
 ) -> Response:
-    return _file(export_run(session, run_id, fmt), fmt, f"run-{run_id}")
+    return _file(export_run(session, run_id, fmt, settings.units), fmt, f"run-{run_id}")
 
 
 @router.get(
     "/export.{fmt}",
     summary="The friction map's pieces in a window (and bbox) as GeoJSON, CSV or GPX",
-    description="CSV has one row per piece at its middle; GPX one track per route, one "
-    "track segment per piece, with the latest μ as extension.",
+    description="CSV has one row per piece at its middle, `start_ft`/`end_ft` (us) or "
+    "`start_m`/`end_m` (metric) along the route (FRICTIONMAP_UNITS); GPX one track per "
+    "route, one track segment per piece, with the latest μ as extension; GeoJSON is SI.",
     response_class=Response,
     responses={**_CONTENT, **problem_responses(401, 403, 422)},
 )
@@ -73,5 +76,6 @@ def get_map_export(
     session: ReadSessionDep,
     window: WindowDep,
     bbox: BBoxDep,
+    settings: SettingsDep,
 ) -> Response:
-    return _file(export_map(session, window, bbox, fmt), fmt, "friction-map")
+    return _file(export_map(session, window, bbox, fmt, settings.units), fmt, "friction-map")

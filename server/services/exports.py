@@ -1,7 +1,10 @@
 """Writers for exports of runs and friction-map windows: GeoJSON, CSV and GPX 1.1.
 
-Pure functions from plain rows to text or dicts. μ rides in GPX as an extension element
-``<fm:mu>`` in the frictionmap namespace, so GPX readers that do not know it skip it.
+Pure functions from plain rows to text or dicts. CSV, read by people in spreadsheets,
+speaks the display units (``FRICTIONMAP_UNITS``: ``speed_mph``/``alt_ft`` or
+``speed_kmh``/``alt_m``); GeoJSON and GPX stay SI (GPX's ``<ele>`` is metres by its
+spec). μ rides in GPX as an extension element ``<fm:mu>`` in the frictionmap namespace,
+so GPX readers that do not know it skip it.
 """
 
 from __future__ import annotations
@@ -14,6 +17,8 @@ from dataclasses import dataclass, field
 from datetime import datetime
 from typing import Any
 from xml.etree import ElementTree as ET
+
+from domain.units import UnitSystem, display_units
 
 GPX_NS = "http://www.topografix.com/GPX/1/1"
 FM_NS = "https://frictionmap.example/gpx/1"
@@ -66,15 +71,65 @@ def csv_cell(value: Any) -> Any:
     return _clean(value)
 
 
-def csv_text(rows: Iterable[Mapping[str, Any]], columns: Sequence[str]) -> str:
+def csv_text(
+    rows: Iterable[Mapping[str, Any]],
+    columns: Sequence[str],
+    headers: Sequence[str] | None = None,
+) -> str:
     """CSV (RFC 4180: CRLF line ends, so a CR or LF inside a cell is quoted) with a header
-    line, one ``csv_cell`` per column."""
+    line (``headers``, else the column keys), one ``csv_cell`` per column."""
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\r\n")
-    w.writerow(columns)
+    w.writerow(headers if headers is not None else columns)
     for r in rows:
         w.writerow([csv_cell(r.get(c)) for c in columns])
     return buf.getvalue()
+
+
+@dataclass(frozen=True)
+class UnitColumn:
+    """A CSV column in the display units: the SI value in ``key`` divided by ``si_per``,
+    under the header ``header`` (e.g. ``speed_mps`` -> ``speed_mph``)."""
+
+    key: str
+    header: str
+    si_per: float = 1.0
+
+
+_SUFFIX = {"mph": "mph", "km/h": "kmh", "ft": "ft", "m": "m"}
+
+
+def unit_columns(columns: Sequence[str], units: UnitSystem) -> list[UnitColumn]:
+    """``columns`` (SI names: ``*_mps`` speeds, ``*_m`` lengths) in ``units`` (domain/units):
+    speeds in mph or km/h, lengths in feet or metres; the others as they are."""
+    u = display_units(units)
+    out = []
+    for c in columns:
+        if c.endswith("_mps"):
+            speed = u["speed"]
+            out.append(UnitColumn(c, c[:-4] + "_" + _SUFFIX[speed["unit"]], speed["mps_per"]))
+        elif c.endswith("_m"):
+            short = u["short"]
+            out.append(UnitColumn(c, c[:-2] + "_" + _SUFFIX[short["unit"]], short["m_per"]))
+        else:
+            out.append(UnitColumn(c, c))
+    return out
+
+
+def csv_in_units(rows: Iterable[Mapping[str, Any]], columns: Sequence[UnitColumn]) -> str:
+    """``csv_text`` with each unit column converted (to 3 decimals) and renamed."""
+
+    def convert(r: Mapping[str, Any]) -> dict[str, Any]:
+        out = dict(r)
+        for c in columns:
+            v = r.get(c.key)
+            if c.si_per != 1.0 and isinstance(v, int | float) and not isinstance(v, bool):
+                out[c.key] = round(v / c.si_per, 3) if math.isfinite(v) else v
+        return out
+
+    return csv_text(
+        (convert(r) for r in rows), [c.key for c in columns], [c.header for c in columns]
+    )
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,5 @@
-"""Exports of a run and of a friction-map window as GeoJSON, CSV or GPX."""
+"""Exports of a run and of a friction-map window as GeoJSON, CSV or GPX (CSV in the
+display units, FRICTIONMAP_UNITS: see :mod:`server.services.exports`)."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ from typing import Any
 from sqlalchemy import text
 from sqlalchemy.orm import Session
 
+from domain.units import UnitSystem
 from server.errors import NotFoundError
 from server.services import exports
 from server.services.friction_map import BBox, Window, pieces_features_json
@@ -84,11 +86,13 @@ def _run_rows(session: Session, run_id: int) -> tuple[Any, list[dict[str, Any]]]
     return run, [dict(r) for r in rows]
 
 
-def export_run(session: Session, run_id: int, fmt: ExportFormat) -> str:
-    """A run's observations in time order."""
+def export_run(
+    session: Session, run_id: int, fmt: ExportFormat, units: UnitSystem = UnitSystem.US
+) -> str:
+    """A run's observations in time order (CSV in ``units``)."""
     run, rows = _run_rows(session, run_id)
     if fmt is ExportFormat.CSV:
-        return exports.csv_text(rows, RUN_COLUMNS)
+        return exports.csv_in_units(rows, exports.unit_columns(RUN_COLUMNS, units))
     if fmt is ExportFormat.GPX:
         points = [exports.GpxPoint(r["lat"], r["lon"], r["t"], r["alt_m"], r["mu"]) for r in rows]
         name = f"run {run.id} ({run.client_run_id}) of {run.truck}"
@@ -102,8 +106,14 @@ def export_run(session: Session, run_id: int, fmt: ExportFormat) -> str:
     return json.dumps(fc, allow_nan=False)
 
 
-def export_map(session: Session, window: Window, bbox: BBox | None, fmt: ExportFormat) -> str:
-    """The road friction map's pieces in a window (and bbox)."""
+def export_map(
+    session: Session,
+    window: Window,
+    bbox: BBox | None,
+    fmt: ExportFormat,
+    units: UnitSystem = UnitSystem.US,
+) -> str:
+    """The road friction map's pieces in a window (and bbox) (CSV in ``units``)."""
     features = json.loads(pieces_features_json(session, window, bbox))
     if fmt is ExportFormat.GEOJSON:
         return json.dumps(exports.feature_collection(features, **window.members()))
@@ -120,7 +130,7 @@ def export_map(session: Session, window: Window, bbox: BBox | None, fmt: ExportF
                 ]
             )
             rows.append({**f["properties"], "lon": mid[0], "lat": mid[1]})
-        return exports.csv_text(rows, PIECE_COLUMNS)
+        return exports.csv_in_units(rows, exports.unit_columns(PIECE_COLUMNS, units))
     tracks: dict[int, exports.GpxTrack] = {}
     for f in features:
         p = f["properties"]

@@ -8,16 +8,23 @@ import json
 from datetime import UTC, datetime, timedelta
 from xml.etree import ElementTree as ET
 
+import pytest
+from fastapi.testclient import TestClient
+
+from domain.units import M_PER_FT, MPS_PER_MPH, UnitSystem
+from server.app import create_app
 from server.models import Role
 from server.services.exports import (
     FM_NS,
     GPX_NS,
     GpxPoint,
     GpxTrack,
+    csv_in_units,
     csv_text,
     feature_collection,
     gpx_text,
     point_features,
+    unit_columns,
 )
 from tests.server.map_seed import RunPlan, create_route, upload_run
 
@@ -89,6 +96,11 @@ def test_run_exports_in_three_formats(client, accounts) -> None:
         )
     )
     assert len(rows) == 1000 and rows[0]["t"] < rows[-1]["t"]
+    # CSV speaks the display units (US customary by default): mph and feet, not m/s and m
+    assert "speed_mph" in rows[0] and "alt_ft" in rows[0] and "speed_mps" not in rows[0]
+    by_t = {f["properties"]["t"]: f["properties"] for f in fc["features"]}
+    si = by_t[rows[500]["t"]]  # GeoJSON stays SI
+    assert float(rows[500]["speed_mph"]) == pytest.approx(si["speed_mps"] / MPS_PER_MPH, abs=1e-3)
     gpx = client.get(f"/api/v1/maps/runs/{run_id}/export.gpx", headers=sup)
     root = ET.fromstring(gpx.text.split("\n", 1)[1])
     ns = {"g": GPX_NS, "fm": FM_NS}
@@ -108,6 +120,11 @@ def test_map_window_exports_pieces(client, accounts) -> None:
         csv.DictReader(io.StringIO(client.get("/api/v1/maps/export.csv", headers=sup).text))
     )
     assert len(rows) == 20 and float(min(r["min_mu"] for r in rows)) < 0.3
+    si = {f["properties"]["piece_id"]: f["properties"] for f in fc["features"]}
+    for r in rows:  # along the route in feet (US default), the GeoJSON in metres
+        p = si[int(r["piece_id"])]
+        assert float(r["end_ft"]) == pytest.approx(p["end_m"] / M_PER_FT, abs=1e-3)
+        assert float(r["start_ft"]) == pytest.approx(p["start_m"] / M_PER_FT, abs=1e-3)
     assert all(-93.27 < float(r["lon"]) < -93.26 for r in rows)
     root = ET.fromstring(client.get("/api/v1/maps/export.gpx", headers=sup).text.split("\n", 1)[1])
     ns = {"g": GPX_NS}
@@ -139,3 +156,26 @@ def test_run_csv_export_neutralises_a_hostile_calibration_id(client, accounts) -
     rows = list(csv.DictReader(io.StringIO(text)))
     assert [r["calibration_id"] for r in rows] == ["'=cmd|' /C calc'!A0"] * 3
     assert all(float(r["lon"]) == -93.265 for r in rows)
+
+
+def test_csv_headers_and_values_follow_the_unit_setting() -> None:
+    rows = [{"t": T0, "speed_mps": 10.0, "alt_m": 100.0, "start_m": 0.0, "mu": 0.31}]
+    cols = ["t", "speed_mps", "alt_m", "start_m", "mu"]
+    us = list(csv.DictReader(io.StringIO(csv_in_units(rows, unit_columns(cols, UnitSystem.US)))))
+    assert list(us[0]) == ["t", "speed_mph", "alt_ft", "start_ft", "mu"]
+    assert float(us[0]["speed_mph"]) == pytest.approx(22.369, abs=1e-3)
+    assert float(us[0]["alt_ft"]) == pytest.approx(328.084, abs=1e-3) and us[0]["mu"] == "0.31"
+    metric = csv_in_units(rows, unit_columns(cols, UnitSystem.METRIC))
+    [m] = list(csv.DictReader(io.StringIO(metric)))
+    assert list(m) == ["t", "speed_kmh", "alt_m", "start_m", "mu"]
+    assert float(m["speed_kmh"]) == pytest.approx(36.0) and float(m["alt_m"]) == 100.0
+
+
+def test_metric_setting_gives_metric_csv_headers(settings, accounts) -> None:
+    with TestClient(create_app(settings.model_copy(update={"units": UnitSystem.METRIC}))) as c:
+        run_id = _seed(c, accounts)
+        sup = accounts.headers(Role.SUPERVISOR)
+        run = c.get(f"/api/v1/maps/runs/{run_id}/export.csv", headers=sup).text
+        assert run.splitlines()[0].split(",")[6:9] == ["speed_kmh", "heading_deg", "alt_m"]
+        pieces = c.get("/api/v1/maps/export.csv", headers=sup).text
+        assert pieces.splitlines()[0].split(",")[3:5] == ["start_m", "end_m"]
