@@ -14,6 +14,7 @@ from fastapi import APIRouter, Request, Response
 from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse
 from sqlalchemy.orm import Session
 
+from domain.units import display_units
 from server.deps import SessionDep, SettingsDep
 from server.errors import BadRequestError, FieldProblem, NotFoundError
 from server.ogc import documents as docs
@@ -360,6 +361,7 @@ def public_page(request: Request, settings: SettingsDep) -> Response:
         "static": STATIC_PREFIX,
         "tile_url": settings.tile_url,
         "mu_classes": legend(settings.mu_threshold),
+        "units": display_units(settings.units),
         "delay_s": settings.public_feed_delay_s,
         "delay_text": html_views.delay_text(settings.public_feed_delay_s),
         "window_h": DEFAULT_WINDOW.total_seconds() / 3600,

@@ -8,6 +8,7 @@ With FRICTIONMAP_SCREENSHOT_DIR set it saves the screenshots of docs/ogc.md.
 from __future__ import annotations
 
 import os
+import re
 from collections.abc import Iterator
 
 import pytest
@@ -70,6 +71,10 @@ def test_public_map_draws_the_feed_without_log_in(
         assert [t.split(" ")[0] for t in legend] == ["good", "reduced", "slippery", "ice"]
         spots = page.locator("#spots li button")
         assert spots.count() == 1 and "untreated" in spots.first.inner_text()
+        assert re.search(r", \d+ ft, untreated", spots.first.inner_text())  # US units default
+        assert re.fullmatch(
+            r"\d+ (ft|mi)", page.locator(".leaflet-control-scale-line").inner_text()
+        )
         text = page.locator("body").inner_text()
         for name in seeded.truck_names:
             assert name not in text and name not in page.content()

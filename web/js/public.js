@@ -9,6 +9,9 @@ const REFRESH_MS = 60_000;
 const colorOf = (key) => (CLASSES.find((c) => c.key === key) || { color: "#888888" }).color;
 const labelOf = (key) => (CLASSES.find((c) => c.key === key) || { label: key }).label;
 const escapeHtml = (s) => String(s ?? "").replace(/[&<>"']/g, (ch) => ({ "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;", "'": "&#39;" })[ch]);
+const UNITS = config.units ?? { system: "metric", short: { unit: "m", m_per: 1 } };
+/** A spot's length in the page's short unit (ft or m: FRICTIONMAP_UNITS). */
+const fmtShort = (m) => `${Math.round(m / UNITS.short.m_per)} ${UNITS.short.unit}`;
 const fmtTime = (ts) => (ts ? new Date(ts).toLocaleString(undefined, { month: "short", day: "numeric", hour: "2-digit", minute: "2-digit" }) : "–");
 
 function say(text, kind = "info") {
@@ -61,7 +64,7 @@ function renderSpots(map, spots) {
     const btn = document.createElement("button");
     btn.type = "button";
     btn.className = "linkish";
-    btn.textContent = `${labelOf(p.severity)}, ${Math.round(p.length_m)} m, ${p.treatment === "not" ? "untreated" : "partly treated"} · ${fmtTime(p.seen_from)}`;
+    btn.textContent = `${labelOf(p.severity)}, ${fmtShort(p.length_m)}, ${p.treatment === "not" ? "untreated" : "partly treated"} · ${fmtTime(p.seen_from)}`;
     btn.addEventListener("click", () => map.fitBounds(L.geoJSON(f).getBounds(), { maxZoom: 17 }));
     li.append(btn);
     list.append(li);
@@ -74,6 +77,7 @@ function start() {
   if (config.tile_url) {
     L.tileLayer(config.tile_url, { maxZoom: 19, attribution: "&copy; OpenStreetMap contributors" }).addTo(map);
   }
+  L.control.scale({ imperial: UNITS.system === "us", metric: UNITS.system !== "us" }).addTo(map);
   const roads = L.geoJSON(null, {
     style: (f) => ({ color: colorOf(f.properties.mu_class), weight: 6, opacity: 0.9 }),
     onEachFeature: (f, layer) => layer.bindTooltip(`${labelOf(f.properties.mu_class)} · measured ${fmtTime(f.properties.measured_at)}${f.properties.treated ? " · treated" : ""}`),
