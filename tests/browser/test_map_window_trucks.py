@@ -95,3 +95,10 @@ def test_phone_header_and_log_out_fit(
     assert page.evaluate("document.documentElement.scrollWidth") <= 390
     box = page.locator("#map").bounding_box()
     assert box is not None and box["height"] >= 300 and box["width"] >= 380
+    # the legend starts folded so that it does not cover the map; a tap opens it
+    legend = page.locator(".legend")
+    folded = legend.bounding_box()
+    assert folded is not None and folded["height"] * folded["width"] < 0.1 * box["height"] * 380
+    expect(legend.locator("[data-class=ice]")).to_be_hidden()
+    legend.get_by_text("Road friction μ").click()
+    expect(legend.locator("[data-class=ice]")).to_be_visible()
