@@ -50,8 +50,9 @@ export function legendControl({ treated = false } = {}) {
       const range = c.min === -Infinity ? `μ < ${hi.toFixed(2)}` : (hi === null ? `μ ≥ ${c.min.toFixed(2)}` : `μ ${c.min.toFixed(2)} – ${hi.toFixed(2)}`);
       return `<div data-class="${c.key}"><span class="sw mu-${c.key}" style="background:${c.color}"></span>${c.label} <span class="muted">${range}</span></div>`;
     }).join("");
-    // folded on a phone, so that the legend does not cover the map; a tap opens it
-    const open = !window.matchMedia("(max-width: 600px)").matches;
+    // folded on a phone or a short screen (the 800×480 panel), so that the legend does not
+    // cover the map; a tap opens it
+    const open = !window.matchMedia("(max-width: 600px), (max-height: 600px)").matches;
     div.innerHTML = `<details${open ? " open" : ""}><summary><h3>Road friction μ</h3></summary>${rows}
       <div data-class="none"><span class="sw" style="background:${NO_DATA_COLOR}"></span>no data in this window</div>
       <div class="muted">older readings are drawn fainter</div>
