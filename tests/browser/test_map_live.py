@@ -74,6 +74,8 @@ def test_far_zoom_draws_vector_tiles_instead_of_pieces(
     # far out, where material landed comes in the tiles' treated layer and is drawn
     page.wait_for_function("() => fm.summary().treated_in_tiles >= 1")
     assert page.evaluate("fm.summary().treated") == 0  # no GeoJSON copy on top
+    # readings 20 min old are drawn near full strength (the tiles give Unix seconds)
+    assert page.evaluate("fm.state.tileDrawn.maxOpacity") > 0.85
     # the layer switch hides it in the tiles too: redrawn without it, then with it again
     switch = page.get_by_label("Where material landed")
     for on in (False, True):

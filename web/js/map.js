@@ -142,7 +142,9 @@ function pieceWeight(mu, base) {
 const FADE_H = 6;
 function ageOpacity(ts) {
   if (!ts) return 0.9;
-  const h = (Date.now() - new Date(ts).getTime()) / 3600e3;
+  // GeoJSON gives ISO 8601 text, the vector tiles Unix seconds
+  const ms = typeof ts === "number" ? ts * 1000 : new Date(ts).getTime();
+  const h = (Date.now() - ms) / 3600e3;
   return Math.max(0.35, Math.min(0.95, 0.95 - (0.6 * h) / FADE_H));
 }
 
@@ -178,8 +180,10 @@ function ensureTiles(on) {
         treated: treatedTileStyle,
         observations: (p) => ({ radius: 2, fill: true, fillColor: muColor(p.mu), fillOpacity: 0.9, stroke: false }),
         pieces: (p) => {
+          const opacity = ageOpacity(p.last_observed_at ?? p.last_t);
           state.tileDrawn.pieces += 1;
-          return { color: muColor(p.latest_mu ?? p.mu), weight: pieceWeight(p.latest_mu ?? p.mu, 3), opacity: ageOpacity(p.last_observed_at ?? p.last_t) };
+          state.tileDrawn.maxOpacity = Math.max(state.tileDrawn.maxOpacity ?? 0, opacity);
+          return { color: muColor(p.latest_mu ?? p.mu), weight: pieceWeight(p.latest_mu ?? p.mu, 3), opacity };
         },
       },
     }).on("load", () => {
