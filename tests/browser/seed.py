@@ -175,7 +175,7 @@ def spot_centre(seeded: Seeded) -> tuple[float, float]:
 
 
 ICE_COLOR = "#7b0a2a"
-"""the legend's colour for μ < 0.2 (web/js/common.js)"""
+"""the legend's colour for μ < 0.2 (domain/display.py)"""
 
 
 def _users(session: Session, seeded: Seeded) -> None:
