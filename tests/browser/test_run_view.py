@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import re
+
 import pytest
 from playwright.sync_api import Page, expect
 
+from domain.display import mu_classes
 from tests.browser.conftest import LiveServer, log_in
 from tests.browser.seed import Seeded, road_track
 
@@ -22,10 +25,16 @@ def test_run_view_plots_mu_and_applicator(
     expect(page.locator("body")).to_have_attribute("data-plotted", str(len(road_track())))
     # the applicator was on over the treated icy stretch only: one band
     expect(page.locator("#plot rect.applicator-on")).to_have_count(1)
-    # the legend is the served one (domain.display), as on the supervisor map
-    legend = page.get_by_role("group", name="Legend")
-    expect(legend.locator("[data-class]")).to_have_count(5)
-    expect(legend).to_contain_text("good grip (bare road, dry or wet)")
+    # one definition of the μ classes: the legend is the served one (domain/display.py),
+    # and distances speak the page's units (US customary by default)
+    classes = [c["key"] for c in mu_classes(live_server.settings.mu_threshold)]
+    legend = page.locator(".legend [data-class]")
+    expect(legend).to_have_count(len(classes) + 1)  # and "no data"
+    assert legend.evaluate_all("ds => ds.map(d => d.dataset.class)") == [*classes, "none"]
+    expect(page.locator(".legend")).to_contain_text("good grip")
+    expect(page.locator("#run-facts")).to_contain_text(re.compile(r"length\s*[\d.]+ (ft|mi)"))
+    ticks = page.locator("#plot text.tick-d").all_text_contents()
+    assert ticks and all(re.fullmatch(r"[\d.]+ (ft|mi)", t) for t in ticks), ticks
     for fmt in ("geojson", "csv", "gpx"):
         link = page.locator(f'#exports a[data-format="{fmt}"]')
         expect(link).to_have_attribute("href", f"/api/v1/maps/runs/{run_id}/export.{fmt}")
@@ -51,4 +60,11 @@ def test_run_report_is_a_folium_page_served_offline(
     assert strokes.count("#7b0a2a") == 2  # the two icy stretches, in the ice colour
     assert strokes.count("#1a9850") == 3  # dry before, between and after
     expect(page.get_by_role("heading", name="Run run-001 of Plow 12")).to_be_visible()
+    # the legend is the supervisor map's (domain/display.py), the length in the page's units
+    classes = [c["key"] for c in mu_classes(live_server.settings.mu_threshold)]
+    keys = page.locator("[aria-label=Legend] [data-class]").evaluate_all(
+        "ds => ds.map(d => d.dataset.class)"
+    )
+    assert keys == classes
+    expect(page.locator("body")).to_contain_text(re.compile(r"· [\d.]+ mi ·"))
     page.screenshot(path="/tmp/run-report.png")

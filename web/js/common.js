@@ -1,5 +1,5 @@
-// Shared page pieces: the header, messages, time formatting, the base map (μ classes, units
-// and the legend are served in the page config: display.js).
+// Shared page pieces: the header, messages, time formatting, the base map. The μ classes,
+// legend and units are in display.js (served by the server from domain/display.py).
 import { api, config } from "./api.js";
 import { paths } from "./paths.js";
 
@@ -22,7 +22,6 @@ export function fmtTime(ts) {
   if (!ts) return "–";
   return new Date(ts).toLocaleString(undefined, { month: "short", day: "numeric", hour: "2-digit", minute: "2-digit" });
 }
-
 /** Show a message in a page's live region (role=status or role=alert). */
 export function say(el, text, kind = "info") {
   if (!el) return;
@@ -69,14 +68,4 @@ export function makeMap(el, options = {}) {
   const us = config.display?.units?.system === "us"; // the page's units (FRICTIONMAP_UNITS)
   L.control.scale({ imperial: us, metric: !us }).addTo(map);
   return map;
-}
-
-/** Distance in metres between two [lat, lon] (haversine). */
-export function distanceM(a, b) {
-  const R = 6371008.8;
-  const toR = Math.PI / 180;
-  const dLat = (b[0] - a[0]) * toR;
-  const dLon = (b[1] - a[1]) * toR;
-  const h = Math.sin(dLat / 2) ** 2 + Math.cos(a[0] * toR) * Math.cos(b[0] * toR) * Math.sin(dLon / 2) ** 2;
-  return 2 * R * Math.asin(Math.sqrt(h));
 }
