@@ -20,8 +20,9 @@ Errors carry the record's index: in ``loc`` for per-record checks, and in ``ctx`
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
-from typing import Literal
+from typing import Any, Literal
 from uuid import UUID
 
 from pydantic import (
@@ -191,21 +192,34 @@ class UploadBatch(_Strict):
             ("events", self.events),
         )
         for name, records in groups:
-            previous: datetime | None = None
-            for i, record in enumerate(records):
-                t, fix_time = record.t, getattr(record, "fix_time", None)
-                if not _plausible(t, latest):
-                    raise _time_error(name, i, "t", t, received_at)
-                if fix_time is not None and not _plausible(fix_time, latest):
-                    raise _time_error(name, i, "fix_time", fix_time, received_at)
-                if previous is not None and t <= previous:
-                    raise _order_error(name, i, t, previous)
-                previous = t
-        firsts = [r[0].t for _, r in groups if r]
-        lasts = [r[-1].t for _, r in groups if r]
-        if max(lasts) - min(firsts) > timedelta(seconds=MAX_BATCH_SPAN_S):
-            raise _span_error(min(firsts), max(lasts))
+            check_record_times(name, records, received_at, latest)
+        check_span([r[0].t for _, r in groups if r], [r[-1].t for _, r in groups if r])
         return self
+
+
+def check_record_times(
+    name: str,
+    records: Sequence[ObservationIn | ApplicatorEventIn],
+    received_at: datetime | None,
+    latest: datetime | None,
+) -> None:
+    """Times of one list of records plausible and strictly increasing (one pass)."""
+    previous: datetime | None = None
+    for i, record in enumerate(records):
+        t, fix_time = record.t, getattr(record, "fix_time", None)
+        if not _plausible(t, latest):
+            raise _time_error(name, i, "t", t, received_at)
+        if fix_time is not None and not _plausible(fix_time, latest):
+            raise _time_error(name, i, "fix_time", fix_time, received_at)
+        if previous is not None and t <= previous:
+            raise _order_error(name, i, t, previous)
+        previous = t
+
+
+def check_span(firsts: Sequence[datetime], lasts: Sequence[datetime]) -> None:
+    """The batch's records (first and last of each list) lie within ``MAX_BATCH_SPAN_S``."""
+    if max(lasts) - min(firsts) > timedelta(seconds=MAX_BATCH_SPAN_S):
+        raise _span_error(min(firsts), max(lasts))
 
 
 class UploadAck(BaseModel):
@@ -219,3 +233,123 @@ class UploadAck(BaseModel):
         description="true when this batch was already stored (a retry); nothing was added"
     )
     received_at: datetime = Field(description="server receipt time of the stored batch")
+
+
+# --- upload-batch/2: the columnar format -------------------------------------------------
+
+UPLOAD_V1_MEDIA_TYPE = "application/json"
+"""``upload-batch/1``: an :class:`UploadBatch`, one JSON object per record."""
+UPLOAD_V2_MEDIA_TYPE = "application/vnd.frictionmap.upload-batch.v2+json"
+"""``upload-batch/2``: an :class:`UploadBatchV2`, the observations as one array per field.
+A server that does not know it answers 415; the truck then sends ``upload-batch/1``."""
+UPLOAD_MEDIA_TYPES = {
+    "upload-batch/1": UPLOAD_V1_MEDIA_TYPE,
+    "upload-batch/2": UPLOAD_V2_MEDIA_TYPE,
+}
+
+
+@dataclass(frozen=True)
+class ColumnSpec:
+    """One v2 observation column: its wire name, the ``ObservationIn`` field it carries
+    (whose bounds it keeps: one definition for both formats), and whether it may be left
+    out (then every value is the field's default) or hold ``null``."""
+
+    name: str
+    attr: str
+    required: bool
+    ge: float | None = None
+    le: float | None = None
+    lt: float | None = None
+
+
+def _column(name: str, attr: str) -> ColumnSpec:
+    info = ObservationIn.model_fields[attr]
+    bounds = {k: getattr(m, k) for m in info.metadata for k in ("ge", "le", "lt") if hasattr(m, k)}
+    return ColumnSpec(name, attr, info.is_required(), **bounds)
+
+
+TIME_COLUMNS = ("t_us", "fix_time_us")
+NUMBER_COLUMNS = ("lat", "lon", "mu", "speed_mps", "heading_deg", "alt_m")
+OBSERVATION_COLUMNS_V2: dict[str, ColumnSpec] = {
+    spec.name: spec
+    for spec in (
+        _column("t_us", "t"),
+        _column("fix_time_us", "fix_time"),
+        *(_column(name, name) for name in NUMBER_COLUMNS),
+        _column("applicator_on", "applicator_on"),
+        _column("applicator_reason", "applicator_reason"),
+        _column("quality", "quality"),
+    )
+}
+"""The columns of ``observations`` in ``upload-batch/2``, in wire order."""
+
+
+class ObservationColumns(_Strict):
+    """The observations of a v2 batch: one array per field, all of one length, index i of
+    every array being observation i. Bounds and meanings are :class:`ObservationIn`'s;
+    optional columns may be left out or hold ``null``. (Documentation and the truck's
+    side: the server checks these arrays with numpy, see server/services/columnar.py.)"""
+
+    t_us: list[int] = Field(description="device time, µs since 1970-01-01T00:00:00Z")
+    fix_time_us: list[int | None] | None = Field(
+        default=None, description="GPS fix time, µs since 1970-01-01T00:00:00Z"
+    )
+    lat: list[float] = Field(description="WGS 84 latitude, degrees")
+    lon: list[float] = Field(description="WGS 84 longitude, degrees")
+    mu: list[float] = Field(description="estimated tire-road friction coefficient")
+    speed_mps: list[float | None] | None = None
+    heading_deg: list[float | None] | None = None
+    alt_m: list[float | None] | None = None
+    applicator_on: list[bool] | None = None
+    applicator_reason: list[ApplicatorReason] | None = None
+    quality: list[list[QualityFlag]] | None = None
+
+
+class BatchHeaderV2(_Strict):
+    """Everything of a v2 batch but its observations (the events stay one object each:
+    a handful per batch)."""
+
+    batch_id: UUID = Field(description="client-made id; retries reuse it")
+    run_id: Text = Field(min_length=1, max_length=64, description="the truck's id for this run")
+    calibration_id: Text | None = Field(default=None, max_length=64)
+    events: list[ApplicatorEventIn] = Field(default_factory=list, max_length=MAX_RECORDS_PER_BATCH)
+
+
+class UploadBatchV2(BatchHeaderV2):
+    """``upload-batch/2``: the same batch as :class:`UploadBatch`, observations columnar.
+    The same content sent in either format has the same digest (a retry may switch)."""
+
+    observations: ObservationColumns | None = None
+
+
+_UNIX_EPOCH = datetime(1970, 1, 1, tzinfo=UTC)
+
+
+def unix_us(t: datetime) -> int:
+    """A timezone-aware time as integer microseconds since the Unix epoch (exact)."""
+    return (t - _UNIX_EPOCH) // timedelta(microseconds=1)
+
+
+def columnar_from_v1(batch: dict[str, Any]) -> dict[str, Any]:
+    """The ``upload-batch/2`` form of a v1 batch (a parsed ``UploadBatch`` JSON object):
+    deterministic, so a retry of the same batch sends the same bytes."""
+    out = {k: v for k, v in batch.items() if k != "observations"}
+    records = batch.get("observations") or []
+    if not records:
+        return out
+    cols: dict[str, list[Any]] = {}
+    for name in ("t", "fix_time"):
+        values = [r.get(name) for r in records]
+        if any(v is not None for v in values):
+            cols[f"{name}_us"] = [
+                None if v is None else unix_us(datetime.fromisoformat(v)) for v in values
+            ]
+    for name in (*NUMBER_COLUMNS, "applicator_on", "applicator_reason", "quality"):
+        values = [r.get(name) for r in records]
+        if any(v is not None for v in values):
+            default = ObservationIn.model_fields[name].get_default(call_default_factory=True)
+            cols[name] = [
+                default if v is None and name not in NUMBER_COLUMNS else v for v in values
+            ]
+    out["observations"] = cols
+    return out

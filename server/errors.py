@@ -92,6 +92,14 @@ class PayloadTooLargeError(DomainError):
 class UnsupportedMediaTypeError(DomainError):
     status, title, slug = 415, "Unsupported media type", "unsupported-media-type"
 
+    def __init__(self, detail: str, accept_post: str | None = None) -> None:
+        super().__init__(detail)
+        self.accept_post = accept_post
+
+    def headers(self) -> dict[str, str] | None:
+        """``Accept-Post`` (RFC 9110): the media types the endpoint takes, when known."""
+        return {"Accept-Post": self.accept_post} if self.accept_post else None
+
 
 class InvalidInputError(DomainError):
     status, title, slug = 422, "Invalid input", "invalid-input"

@@ -15,11 +15,11 @@ from fastapi.openapi.utils import get_openapi
 from pydantic import BaseModel
 from pydantic.json_schema import models_json_schema
 
-from domain.upload import UploadBatch
+from domain.upload import UploadBatch, UploadBatchV2
 from server.errors import PROBLEM_DESCRIPTIONS, PROBLEM_MEDIA_TYPE
 from server.schemas.users import LoginRequest
 
-EXTRA_SCHEMAS: tuple[type[BaseModel], ...] = (UploadBatch, LoginRequest)
+EXTRA_SCHEMAS: tuple[type[BaseModel], ...] = (UploadBatch, UploadBatchV2, LoginRequest)
 """Request bodies that routes read and validate themselves (gzip, form-or-JSON)."""
 
 _PROBLEM_REF = "#/components/schemas/Problem"

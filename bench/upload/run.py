@@ -163,10 +163,10 @@ def http_batches(seed: int, n_batches: int, size: int, start: datetime) -> list[
     ]
 
 
-def copy_data(run_id: int, batch: dict) -> bytes:
+def copy_data(run_id: int, truck_id: int, batch: dict) -> bytes:
     """The binary COPY stream the server writes for ``batch``, formatted before timing."""
     rows = observation_rows(UploadBatch.model_validate(batch))
-    return rows.copy_data(run_id, datetime.now(UTC))
+    return rows.copy_data(run_id, truck_id, datetime.now(UTC))
 
 
 COPY_SQL = f"COPY observations ({OBSERVATION_COLUMNS}) FROM STDIN (FORMAT BINARY)"
@@ -309,7 +309,7 @@ def main() -> None:  # noqa: C901 - a linear script
                 ).fetchone()
                 assert run is not None
                 batches = http_batches(1000 + i, args.batches, args.batch_size, start)
-                copy_payloads.append([copy_data(run[0], b) for b in batches])
+                copy_payloads.append([copy_data(run[0], truck_id, b) for b in batches])
 
         encode = (lambda b: b) if args.no_gzip else (lambda b: gzip.compress(b, 6))
         warm, timed = [], []

@@ -6,7 +6,15 @@ from datetime import datetime
 from enum import StrEnum
 
 from geoalchemy2 import Geometry, WKBElement
-from sqlalchemy import BigInteger, DateTime, ForeignKey, Identity, Index, String
+from sqlalchemy import (
+    BigInteger,
+    DateTime,
+    ForeignKeyConstraint,
+    Identity,
+    Index,
+    Integer,
+    String,
+)
 from sqlalchemy.orm import Mapped, mapped_column
 
 from domain.vocabulary import ApplicatorReason
@@ -27,10 +35,20 @@ class ApplicatorEvent(Base):
         one_of("reason", ApplicatorReason, "reason"),
         one_of("event", ApplicatorEventKind, "event"),
         Index("ix_applicator_events_run_t", "run_id", "t"),
+        ForeignKeyConstraint(
+            ["truck_id", "run_id"],
+            ["runs.truck_id", "runs.id"],
+            ondelete="CASCADE",
+        ),
     )
 
+    truck_id: Mapped[int] = mapped_column(
+        Integer,
+        primary_key=True,
+        doc="the run's truck: the distribution column under Citus (docs/scaling.md)",
+    )
     id: Mapped[int] = mapped_column(BigInteger, Identity(), primary_key=True)
-    run_id: Mapped[int] = mapped_column(BigInteger, ForeignKey("runs.id", ondelete="CASCADE"))
+    run_id: Mapped[int] = mapped_column(BigInteger)
     t: Mapped[datetime] = mapped_column(DateTime(timezone=True), doc="device time of the command")
     received_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
     event: Mapped[str] = mapped_column(String(16), doc="applicator_on or applicator_off")

@@ -17,8 +17,9 @@ from sqlalchemy import (
     BigInteger,
     Boolean,
     DateTime,
-    ForeignKey,
+    ForeignKeyConstraint,
     Index,
+    Integer,
     String,
     false,
     text,
@@ -39,12 +40,20 @@ class Observation(Base):
     __table_args__ = (
         one_of("applicator_reason", ApplicatorReason, "applicator_reason"),
         Index("ix_observations_t_brin", "t", postgresql_using="brin"),
+        ForeignKeyConstraint(
+            ["truck_id", "run_id"],
+            ["runs.truck_id", "runs.id"],
+            ondelete="CASCADE",
+        ),
         {"postgresql_partition_by": "RANGE (t)"},
     )
 
-    run_id: Mapped[int] = mapped_column(
-        BigInteger, ForeignKey("runs.id", ondelete="CASCADE"), primary_key=True
+    truck_id: Mapped[int] = mapped_column(
+        Integer,
+        primary_key=True,
+        doc="the run's truck: the distribution column under Citus (docs/scaling.md)",
     )
+    run_id: Mapped[int] = mapped_column(BigInteger, primary_key=True)
     t: Mapped[datetime] = mapped_column(
         DateTime(timezone=True), primary_key=True, doc="device time of the sample"
     )

@@ -25,7 +25,11 @@ class Run(Base):
     """A truck's run, named by the truck (``client_run_id``); spans the device times seen."""
 
     __tablename__ = "runs"
-    __table_args__ = (UniqueConstraint("truck_id", "client_run_id", name="uq_runs_truck_client"),)
+    __table_args__ = (
+        UniqueConstraint("truck_id", "client_run_id", name="uq_runs_truck_client"),
+        # the key the distributed tables refer to (docs/scaling.md: Citus by truck_id)
+        UniqueConstraint("truck_id", "id", name="uq_runs_truck_id"),
+    )
 
     id: Mapped[int] = mapped_column(BigInteger, Identity(), primary_key=True)
     truck_id: Mapped[int] = mapped_column(ForeignKey("trucks.id", ondelete="CASCADE"), index=True)

@@ -2,24 +2,36 @@
 
 from __future__ import annotations
 
+import json
 import threading
 from datetime import UTC, datetime
 
+import pytest
 from fastapi import FastAPI
 from sqlalchemy.orm import Session
 
-from domain.upload import UploadAck, UploadBatch
+from domain.upload import UploadAck, UploadBatch, columnar_from_v1
 from server.models import Role
-from server.services.ingest import store_batch
+from server.services.columnar import parse_v2
+from server.services.copy_format import PreparedBatch, prepare_v1
+from server.services.ingest import POSITION_CLOCK_TOLERANCE_S, store_batch
 from tests.server.fleet import Accounts, counts, make_batch
 
 
+def _prepared(fmt: int) -> PreparedBatch:
+    doc, now = make_batch(200), datetime.now(UTC)
+    if fmt == 1:
+        return prepare_v1(UploadBatch.model_validate(doc), now, POSITION_CLOCK_TOLERANCE_S)
+    return parse_v2(json.dumps(columnar_from_v1(doc)).encode(), now, POSITION_CLOCK_TOLERANCE_S)
+
+
+@pytest.mark.parametrize("fmt", [1, 2], ids=["upload-batch/1", "upload-batch/2"])
 def test_concurrent_copies_of_one_batch_store_it_once(
-    app: FastAPI, accounts: Accounts, session: Session
+    app: FastAPI, accounts: Accounts, session: Session, fmt: int
 ) -> None:
     accounts.headers(Role.TRUCK)  # makes the truck
     truck_id = accounts.truck_ids["plow-1"]
-    batch = UploadBatch.model_validate(make_batch(200))
+    batch = _prepared(fmt)
     barrier = threading.Barrier(4)
     acks: list[UploadAck] = []
     errors: list[BaseException] = []
