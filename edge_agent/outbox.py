@@ -5,9 +5,11 @@ them once the server has stored them.
 
 * **Batches are made once.** :meth:`Outbox.next_batch` returns the oldest pending batch;
   only when there is none does it move the oldest records into a new one, in one
-  transaction, with a fresh ``batch_id`` and the exact JSON body that will be sent. The
+  transaction, with a fresh ``batch_id`` and its exact ``upload-batch/1`` JSON body. The
   batch survives restarts unchanged, so a retry after a timeout, a crash or a reboot
-  re-sends the same id with the same bytes, which the server stores once (issue 5).
+  re-sends the same id with the same content, which the server stores once (issue 5);
+  the uplink may send it in its columnar ``upload-batch/2`` form, derived from these
+  bytes deterministically (``domain.upload.columnar_from_v1``).
 * **Size bound.** At most ``max_observations`` observations wait outside batches. When a
   put would exceed it, the *oldest* waiting observations are dropped and counted
   (``dropped_observations``, persisted); applicator events are never dropped (they are a

@@ -1,7 +1,14 @@
 """The uplink: sends outbox batches to the fleet server, retries with back-off and jitter.
 
-``POST {base_url}/api/v1/uploads`` with the truck's bearer token and a gzip body (the
-batch's frozen JSON from :class:`edge_agent.outbox.Outbox`). What the answer means:
+``POST {base_url}/api/v1/uploads`` with the truck's bearer token and a gzip body: the
+batch's frozen JSON from :class:`edge_agent.outbox.Outbox` (``upload-batch/1``), sent as
+``upload-batch/2`` (``domain.upload.columnar_from_v1``, deterministic, so a retry sends
+the same bytes) unless the server does not take it. Negotiation: a server that does not
+know ``upload-batch/2`` answers 415; the uplink then sends the same batch at once as
+``upload-batch/1`` and keeps to it, trying ``/2`` again after ``format_retry_batches``
+acknowledged batches (the server may have been upgraded). The server stores the same
+content under the same digest in either format, so switching between retries is safe.
+What the answer means:
 
 ===========================  ============================================================
 2xx                          stored (or a retry of a stored batch): ack, delete it
@@ -20,6 +27,7 @@ coverage at once does not hammer the server in step.
 from __future__ import annotations
 
 import gzip
+import json
 import logging
 import random
 import threading
@@ -30,11 +38,13 @@ from enum import StrEnum
 
 import httpx
 
-from edge_agent.outbox import Outbox
+from domain.upload import UPLOAD_MEDIA_TYPES, columnar_from_v1
+from edge_agent.outbox import Outbox, PendingBatch
 
 log = logging.getLogger(__name__)
 
 UPLOAD_PATH = "/api/v1/uploads"
+V1, V2 = "upload-batch/1", "upload-batch/2"
 
 
 class Outcome(StrEnum):
@@ -64,6 +74,10 @@ class UplinkConfig:
     backoff_max_s: float = 60.0
     idle_s: float = 1.0
     """How long to wait when the outbox is empty."""
+    upload_format: str = V2
+    """The newest format to send (``V1`` for a truck that must never try ``/2``)."""
+    format_retry_batches: int = 500
+    """After falling back to ``V1``, try ``upload_format`` again after this many acks."""
 
 
 class Backoff:
@@ -121,6 +135,13 @@ class Uplink:
         self.last: UploadResult | None = None
         self.last_ack_t: float | None = None
         self.acked_batches = 0
+        if config.upload_format not in UPLOAD_MEDIA_TYPES:
+            raise ValueError(
+                f"upload_format {config.upload_format!r}: one of {list(UPLOAD_MEDIA_TYPES)}"
+            )
+        self.format = config.upload_format
+        """The format being sent now (negotiated, see the module docstring)."""
+        self._fallback_acks = 0
 
     @property
     def url(self) -> str:
@@ -132,15 +153,12 @@ class Uplink:
         if batch is None:
             self.last = UploadResult(Outcome.IDLE)
             return self.last
-        headers = {
-            "Authorization": f"Bearer {self.config.token}",
-            "Content-Type": "application/json",
-            "Content-Encoding": "gzip",
-        }
         try:
-            response = self._client.post(
-                self.url, content=gzip.compress(batch.body, 6), headers=headers
-            )
+            response = self._post(batch)
+            if response.status_code == 415 and self.format != V1:
+                log.info("server does not take %s (415): sending %s", self.format, V1)
+                self.format, self._fallback_acks = V1, 0
+                response = self._post(batch)
         except httpx.TransportError as exc:
             detail = f"{type(exc).__name__}: {exc}"
             self.outbox.failed_attempt(batch.batch_id, detail)
@@ -152,6 +170,7 @@ class Uplink:
             self.outbox.ack(batch.batch_id)
             self.acked_batches += 1
             self.last_ack_t = time.time()
+            self._maybe_retry_format()
         elif outcome is Outcome.QUARANTINED:
             log.error(
                 "server refused batch %s for good (%s): %s",
@@ -170,6 +189,24 @@ class Uplink:
             outcome, batch.batch_id, response.status_code, detail, _retry_after_s(response)
         )
         return self.last
+
+    def _post(self, batch: PendingBatch) -> httpx.Response:
+        body = batch.body
+        if self.format == V2:
+            body = json.dumps(columnar_from_v1(json.loads(body)), separators=(",", ":")).encode()
+        headers = {
+            "Authorization": f"Bearer {self.config.token}",
+            "Content-Type": UPLOAD_MEDIA_TYPES[self.format],
+            "Content-Encoding": "gzip",
+        }
+        return self._client.post(self.url, content=gzip.compress(body, 6), headers=headers)
+
+    def _maybe_retry_format(self) -> None:
+        if self.format == self.config.upload_format:
+            return
+        self._fallback_acks += 1
+        if self._fallback_acks >= self.config.format_retry_batches:
+            self.format = self.config.upload_format
 
     def wait_s(self, result: UploadResult) -> float:
         """How long to wait before the next attempt after ``result``."""

@@ -14,12 +14,13 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
+from typing import Any
 
 import pytest
 
-from domain.upload import ObservationIn, UploadBatch
+from domain.upload import UPLOAD_V1_MEDIA_TYPE, UPLOAD_V2_MEDIA_TYPE, ObservationIn, UploadBatch
 from edge_agent.outbox import Outbox
-from edge_agent.uplink import Backoff, Outcome, Uplink, UplinkConfig
+from edge_agent.uplink import V1, V2, Backoff, Outcome, Uplink, UplinkConfig
 
 T0 = 1_765_620_000.0
 
@@ -30,6 +31,22 @@ class Script:
     delay_s: float = 0.0
     requests: list[tuple[dict[str, str], UploadBatch]] = field(default_factory=list)
     headers: dict[str, str] = field(default_factory=dict)
+    takes_v2: bool = False
+    """False: an old server, which answers 415 to upload-batch/2 (and records nothing)."""
+    refused_v2: int = 0
+
+
+def _from_columns(doc: dict[str, Any]) -> UploadBatch:
+    """A v2 body read back as v1 records (the test server's own, independent reading)."""
+    cols = doc.pop("observations", {})
+    names = {"t_us": "t", "fix_time_us": "fix_time"}
+    records = [dict(zip(cols, values, strict=True)) for values in zip(*cols.values(), strict=True)]
+    for r in records:
+        for wire, attr in names.items():
+            if r.get(wire) is not None:
+                r[attr] = datetime.fromtimestamp(r[wire] / 1e6, UTC).isoformat()
+            r.pop(wire, None)
+    return UploadBatch.model_validate({**doc, "observations": records})
 
 
 @pytest.fixture()
@@ -41,7 +58,18 @@ def server() -> Iterator[tuple[str, Script]]:
             raw = self.rfile.read(int(self.headers["Content-Length"]))
             if self.headers.get("Content-Encoding") == "gzip":
                 raw = gzip.decompress(raw)
-            script.requests.append((dict(self.headers), UploadBatch.model_validate_json(raw)))
+            if self.headers["Content-Type"] == UPLOAD_V2_MEDIA_TYPE:
+                if not script.takes_v2:
+                    script.refused_v2 += 1
+                    self.send_response(415)
+                    self.send_header("Content-Length", "0")
+                    self.end_headers()
+                    return
+                batch = _from_columns(json.loads(raw))
+            else:
+                assert self.headers["Content-Type"] == UPLOAD_V1_MEDIA_TYPE
+                batch = UploadBatch.model_validate_json(raw)
+            script.requests.append((dict(self.headers), batch))
             time.sleep(script.delay_s)
             code = script.statuses.pop(0) if script.statuses else 201
             body = json.dumps({"detail": f"status {code}"}).encode()
@@ -190,3 +218,49 @@ def test_backoff_grows_exponentially_with_bounded_jitter() -> None:
     assert b.next_delay_s() <= 1.0
     with pytest.raises(ValueError, match="base_s"):
         Backoff(0.0, 1.0)
+
+
+def test_an_old_server_gets_v1_after_one_415_and_nothing_is_lost(
+    tmp_path: Path, server: tuple[str, Script]
+) -> None:
+    url, script = server
+    box = filled_outbox(tmp_path, n=30, batch=10)
+    up = uplink(box, url)
+    assert up.format == V2
+    outcomes = [up.upload_once().outcome for _ in range(3)]
+    assert outcomes == [Outcome.ACKED] * 3 and up.format == V1
+    assert script.refused_v2 == 1  # asked once, then kept to v1
+    assert [h["Content-Type"] for h, _ in script.requests] == [UPLOAD_V1_MEDIA_TYPE] * 3
+    assert sum(len(b.observations) for _, b in script.requests) == 30
+    assert not box.quarantined()
+
+
+def test_a_new_server_gets_v2_with_the_same_content(
+    tmp_path: Path, server: tuple[str, Script]
+) -> None:
+    url, script = server
+    script.takes_v2 = True
+    box = filled_outbox(tmp_path, n=12)
+    pending = box.next_batch()
+    assert pending is not None
+    res = uplink(box, url).upload_once()
+    assert res.outcome is Outcome.ACKED
+    [(headers, batch)] = script.requests
+    assert headers["Content-Type"] == UPLOAD_V2_MEDIA_TYPE
+    assert batch == UploadBatch.model_validate_json(pending.body)
+
+
+def test_after_a_fallback_v2_is_tried_again_later(
+    tmp_path: Path, server: tuple[str, Script]
+) -> None:
+    url, script = server
+    box = filled_outbox(tmp_path, n=40, batch=10)
+    cfg = UplinkConfig(base_url=url, token="t", format_retry_batches=2)
+    up = Uplink(box, cfg)
+    up.upload_once()  # 415, then v1
+    up.upload_once()  # second v1 ack: time to ask again
+    assert up.format == V2
+    script.takes_v2 = True  # the server was upgraded meanwhile
+    up.upload_once()
+    assert script.requests[-1][0]["Content-Type"] == UPLOAD_V2_MEDIA_TYPE
+    assert script.refused_v2 == 1 and up.format == V2

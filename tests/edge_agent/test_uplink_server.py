@@ -26,7 +26,7 @@ from sqlalchemy import Engine, text
 from domain.upload import ApplicatorEventIn, ObservationIn
 from domain.vocabulary import ApplicatorKind, ApplicatorReason
 from edge_agent.outbox import Outbox
-from edge_agent.uplink import Uplink, UplinkConfig
+from edge_agent.uplink import V1, V2, Outcome, Uplink, UplinkConfig
 from server.db import make_session_factory
 from server.schemas.trucks import TruckCreate
 from server.services import trucks as truck_service
@@ -67,7 +67,7 @@ class FleetServer:
             cwd=REPO,
             env=env,
         )
-        deadline = time.monotonic() + 30
+        deadline = time.monotonic() + 120  # importing the app takes 25 s on a loaded 2-core machine
         while time.monotonic() < deadline:
             try:
                 if httpx.get(self.base_url + "/health", timeout=0.5).status_code == 200:
@@ -218,3 +218,28 @@ def test_agent_killed_mid_upload_loses_and_duplicates_nothing(
     assert stored(engine) == (n, n, 0)
     box = Outbox(path)
     assert box.backlog().records == 0 and not box.quarantined()
+
+
+def test_old_and_new_trucks_store_the_same_rows(
+    tmp_path: Path, engine: Engine, fleet_server: FleetServer
+) -> None:
+    """A v1 truck (old) and a v2 truck (new) send the same drive to the real server."""
+    t0 = time.time() - 600
+    rows = [observation(t0 + 0.1 * i, i) for i in range(1200)]
+    for i in range(0, len(rows), 7):
+        rows[i] = rows[i].model_copy(update={"alt_m": 260.0 + i, "speed_mps": 11.5})
+    for fmt in (V1, V2):
+        box = Outbox(tmp_path / f"{fmt[-1]}.sqlite", batch_max_records=500)
+        box.put(f"run-{fmt[-1]}", rows)
+        cfg = UplinkConfig(base_url=fleet_server.base_url, token=make_truck(engine, f"p{fmt[-1]}"))
+        up = Uplink(box, UplinkConfig(**{**cfg.__dict__, "upload_format": fmt}))
+        while (res := up.upload_once()).outcome is not Outcome.IDLE:
+            assert res.outcome is Outcome.ACKED, res
+        assert up.format == fmt and up.acked_batches == 3
+    query = text(
+        "SELECT o.t, ST_AsText(o.geom), o.mu, o.speed_mps, o.alt_m, o.quality FROM observations o "
+        "JOIN runs r ON r.id = o.run_id WHERE r.client_run_id = :run ORDER BY o.t"
+    )
+    with engine.connect() as conn:
+        old, new = (conn.execute(query, {"run": run}).all() for run in ("run-1", "run-2"))
+    assert len(new) == 1200 and old == new
