@@ -8,9 +8,11 @@ the same run, into the same ``observations`` table:
    the server's own binary COPY format, one transaction per batch (the database's own
    ceiling for this table and its indexes);
 2. HTTP: ``--uploaders`` threads each POSTing pre-serialised batches (gzip by default)
-   to ``/api/v1/uploads`` with their truck's token, one request at a time.
+   to ``/api/v1/uploads`` with their truck's token, one request at a time, in
+   ``upload-batch/2`` (columnar, the default) or ``upload-batch/1`` (``--format 1``).
 
-Usage: ``.venv/bin/python bench/upload/run.py [--batches 60] [--workers 1]``.
+Usage: ``.venv/bin/python bench/upload/run.py [--batches 60] [--workers 1] [--format 2]``.
+The 1-minute load average is recorded before and after (the machine may be shared).
 Prints a Markdown results table and writes ``bench/upload/results/<stamp>.json``.
 """
 
@@ -40,7 +42,7 @@ import psycopg
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
-from domain.upload import UploadBatch  # noqa: E402
+from domain.upload import UPLOAD_MEDIA_TYPES, UploadBatch, columnar_from_v1  # noqa: E402
 from domain.vocabulary import ApplicatorKind  # noqa: E402
 from server.db import libpq_conninfo, make_engine, make_session_factory  # noqa: E402
 from server.localdb import LocalCluster  # noqa: E402
@@ -195,12 +197,14 @@ def run_copy(conninfo: str, payloads: list[list[bytes]], rows_per_payload: int) 
     return phase
 
 
-def run_http(base: str, tokens: list[str], payloads: list[list[bytes]], use_gzip: bool) -> Phase:
+def run_http(
+    base: str, tokens: list[str], payloads: list[list[bytes]], use_gzip: bool, media_type: str
+) -> Phase:
     phase = Phase("HTTP upload")
     lock = threading.Lock()
 
     def worker(token: str, bodies: list[bytes]) -> None:
-        headers = {"Authorization": f"Bearer {token}", "Content-Type": "application/json"}
+        headers = {"Authorization": f"Bearer {token}", "Content-Type": media_type}
         if use_gzip:
             headers["Content-Encoding"] = "gzip"
         with httpx.Client(base_url=base, headers=headers, timeout=60) as client:
@@ -231,7 +235,7 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def wait_healthy(base: str, proc: subprocess.Popen[bytes], timeout_s: float = 60) -> None:
+def wait_healthy(base: str, proc: subprocess.Popen[bytes], timeout_s: float = 240) -> None:
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         if proc.poll() is not None:
@@ -245,7 +249,7 @@ def wait_healthy(base: str, proc: subprocess.Popen[bytes], timeout_s: float = 60
     raise RuntimeError("server did not become healthy")
 
 
-def table(rows: list[Phase], ratio: float) -> str:
+def table(rows: list[Phase], ratio: float, load_before: float) -> str:
     out = [
         "| path | observations | seconds | obs/s | p50 ms | p99 ms "
         "| CPU µs/obs (db + server + client) |",
@@ -260,7 +264,8 @@ def table(rows: list[Phase], ratio: float) -> str:
             f"| {p.name} | {p.observations} | {p.seconds:.2f} | {p.obs_per_s:,.0f} | "
             f"{p.pct_ms(50):.1f} | {p.pct_ms(99):.1f} | {p.cpu_us_per_obs():.0f} ({parts}) |"
         )
-    out.append(f"\nHTTP / raw COPY = {ratio:.2f}; 1-min load average {os.getloadavg()[0]:.2f}")
+    load = f"{load_before:.2f} before, {os.getloadavg()[0]:.2f} after"
+    out.append(f"\nHTTP / raw COPY = {ratio:.2f}; 1-min load average {load}")
     return "\n".join(out)
 
 
@@ -273,7 +278,11 @@ def main() -> None:  # noqa: C901 - a linear script
     ap.add_argument("--workers", type=int, default=1, help="uvicorn worker processes")
     ap.add_argument("--no-gzip", action="store_true", help="send plain JSON bodies")
     ap.add_argument("--unsafe-fast", action="store_true", help="fsync=off (not durable)")
+    ap.add_argument("--format", choices=("1", "2"), default="2", help="upload-batch/N")
     args = ap.parse_args()
+    load_before = os.getloadavg()[0]
+    media_type = UPLOAD_MEDIA_TYPES[f"upload-batch/{args.format}"]
+    as_wire = columnar_from_v1 if args.format == "2" else (lambda b: b)
 
     base_dir = Path(tempfile.mkdtemp(prefix="fm-bench-"))
     os.chmod(base_dir, 0o755)
@@ -315,7 +324,7 @@ def main() -> None:  # noqa: C901 - a linear script
         warm, timed = [], []
         for i in range(args.uploaders):
             batches = http_batches(i, args.warmup + args.batches, args.batch_size, start)
-            bodies = [encode(json.dumps(b).encode()) for b in batches]
+            bodies = [encode(json.dumps(as_wire(b)).encode()) for b in batches]
             warm.append(bodies[: args.warmup])
             timed.append(bodies[args.warmup :])
         session.close()
@@ -336,13 +345,13 @@ def main() -> None:  # noqa: C901 - a linear script
         proc = subprocess.Popen(cmd, cwd=ROOT, env=env)
         base = f"http://127.0.0.1:{port}"
         wait_healthy(base, proc)
-        run_http(base, tokens, warm, not args.no_gzip)
+        run_http(base, tokens, warm, not args.no_gzip, media_type)
         with CpuMeter(postmaster, proc.pid) as meter:
-            http_phase = run_http(base, tokens, timed, not args.no_gzip)
+            http_phase = run_http(base, tokens, timed, not args.no_gzip, media_type)
         http_phase.cpu_s = meter.used
 
         ratio = http_phase.obs_per_s / copy_phase.obs_per_s if copy_phase.obs_per_s else 0.0
-        print(table([copy_phase, http_phase], ratio))
+        print(table([copy_phase, http_phase], ratio, load_before))
         if http_phase.errors:
             print(f"{len(http_phase.errors)} failed uploads, first: {http_phase.errors[0]}")
         result = {
@@ -366,6 +375,7 @@ def main() -> None:  # noqa: C901 - a linear script
                 for p in (copy_phase, http_phase)
             },
             "http_over_copy": round(ratio, 3),
+            "load_average_1min_at_start": round(load_before, 2),
             "load_average_1min_at_end": round(os.getloadavg()[0], 2),
         }
         out_dir = Path(__file__).parent / "results"

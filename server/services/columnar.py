@@ -167,14 +167,14 @@ def _increasing(t_us: np.ndarray) -> None:
 def _categories(spec: ColumnSpec, values: list[Any], vocabulary: Sequence[str]) -> np.ndarray:
     """Index of each value in ``vocabulary`` (an enum column)."""
     _types_ok(spec.name, values, frozenset({str}), "string")
-    found, codes = np.unique(np.array(values, dtype=object), return_inverse=True)
     lookup = {v: i for i, v in enumerate(vocabulary)}
-    unknown = [v for v in found if v not in lookup]
-    if unknown:
-        i = values.index(unknown[0])
+    codes = np.array([lookup.get(v, -1) for v in values], dtype=np.int64)
+    if (codes < 0).any():
         expected = ", ".join(repr(v) for v in vocabulary)
-        raise ColumnError(spec.name, i, "enum", f"Input should be {expected}")
-    return np.array([lookup[v] for v in found], dtype=np.int64)[codes]
+        raise ColumnError(
+            spec.name, int((codes < 0).argmax()), "enum", f"Input should be {expected}"
+        )
+    return codes
 
 
 def _quality(values: list[Any]) -> tuple[list[tuple[str, ...]], np.ndarray]:

@@ -15,8 +15,16 @@ from fastapi.testclient import TestClient
 from sqlalchemy import text
 from sqlalchemy.orm import Session
 
-from domain.upload import UPLOAD_V1_MEDIA_TYPE, UPLOAD_V2_MEDIA_TYPE, columnar_from_v1, unix_us
+from domain.upload import (
+    UPLOAD_V1_MEDIA_TYPE,
+    UPLOAD_V2_MEDIA_TYPE,
+    UploadBatch,
+    columnar_from_v1,
+    unix_us,
+)
 from server.models import Role
+from server.services.columnar import parse_v2
+from server.services.copy_format import prepare_v1
 from tests.server.fleet import Accounts, body, counts, make_batch
 
 URL = "/api/v1/uploads"
@@ -235,3 +243,18 @@ def test_unknown_media_type_is_415_listing_both(client: TestClient, accounts: Ac
     r = client.post(URL, content=body(make_batch(3)), headers=_headers(accounts, "text/csv"))
     assert r.status_code == 415
     assert r.headers["accept-post"] == f"{UPLOAD_V2_MEDIA_TYPE}, {UPLOAD_V1_MEDIA_TYPE}"
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_v2_rows_and_digest_are_v1s_byte_for_byte(seed: int) -> None:
+    """The numpy formatter against the per-record one, on batches with every kind of gap."""
+    batch = _varied(57, f"run-{seed}")
+    batch["observations"] = batch["observations"][seed:]
+    now = datetime.now(UTC)
+    one = prepare_v1(UploadBatch.model_validate(batch), now, 60.0)
+    two = parse_v2(_v2(batch), now, 60.0)
+    assert two.digest == one.digest
+    assert two.copy_rows(12, 3, now) == one.copy_rows(12, 3, now)
+    assert two.newest_position == one.newest_position
+    assert (two.first_t, two.last_t, two.months) == (one.first_t, one.last_t, one.months)
+    assert two.observation_times() == one.observation_times()
