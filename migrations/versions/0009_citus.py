@@ -44,6 +44,17 @@ END $$
 """
 
 
+_RUN_ONLY_REFERENCES = """
+SELECT DISTINCT c.conrelid::regclass::text FROM pg_constraint c
+WHERE c.contype = 'f' AND c.confrelid = 'runs'::regclass
+  AND NOT c.conrelid::regclass::text = ANY(:distributed)
+  AND NOT EXISTS (SELECT 1 FROM pg_attribute a WHERE a.attrelid = c.conrelid
+                  AND a.attnum = ANY(c.conkey) AND a.attname = 'truck_id')
+ORDER BY 1
+"""
+"""Tables whose foreign key names a run by its id alone: Citus cannot co-locate them."""
+
+
 def _citus() -> bool:
     bind = op.get_bind()
     return bool(
@@ -71,6 +82,14 @@ def upgrade() -> None:
             ondelete="CASCADE",
         )
     if _citus():
+        blocking = op.get_bind().execute(
+            sa.text(_RUN_ONLY_REFERENCES), {"distributed": list(DISTRIBUTED_TABLES)}
+        )
+        if names := list(blocking.scalars()):
+            raise RuntimeError(
+                f"cannot distribute runs by truck_id yet: {', '.join(names)} refer to a run "
+                "by its id alone; give them truck_id first (docs/scaling.md)"
+            )
         for table in REFERENCE_TABLES:
             op.execute(f"SELECT create_reference_table('{table}')")
         op.execute("SELECT create_distributed_table('runs', 'truck_id')")
