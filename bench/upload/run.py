@@ -23,6 +23,7 @@ import gzip
 import json
 import os
 import shutil
+import signal
 import socket
 import statistics
 import subprocess
@@ -229,6 +230,39 @@ def run_http(
     return phase
 
 
+SPY_STAGES = (
+    ("upload-batch/2 checks and COPY rows (numpy)", ("columnar.py",)),
+    ("upload-batch/1 checks (pydantic) and COPY rows", ("_parse (", "copy_format.py")),
+    ("gunzip and body reading", ("server/services/body.py", "gzip.py", "zlib")),
+    ("database driver (psycopg, statements, COPY)", ("psycopg",)),
+    ("SQLAlchemy session, auth query", ("sqlalchemy", "auth.py")),
+    ("web stack (uvicorn, starlette, FastAPI, pydantic response)", ("uvicorn", "h11",
+     "httptools", "starlette", "fastapi", "anyio", "asyncio", "pydantic")),
+)  # fmt: skip
+"""Where the server's samples fall: the first stage (in this order) a stack's frames name."""
+
+
+def start_py_spy(pid: int, out: Path) -> subprocess.Popen[bytes]:
+    spy = str(Path(sys.executable).parent / "py-spy")
+    cmd = [spy, "record", "--pid", str(pid), "--format", "raw", "--rate", "250",
+           "--output", str(out), "--nonblocking"]  # fmt: skip
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    time.sleep(1.0)  # let it attach
+    return proc
+
+
+def spy_table(path: Path) -> str:
+    """py-spy's collapsed stacks summed by ``SPY_STAGES`` (share of the busy samples)."""
+    counts: dict[str, int] = {}
+    for line in path.read_text().splitlines():
+        stack, _, n = line.rpartition(" ")
+        stage = next((name for name, keys in SPY_STAGES if any(k in stack for k in keys)), "other")
+        counts[stage] = counts.get(stage, 0) + int(n)
+    total = sum(counts.values()) or 1
+    rows = [f"| {k} | {v / total:.0%} |" for k, v in sorted(counts.items(), key=lambda kv: -kv[1])]
+    return "\n".join(["| server stage (py-spy samples) | share |", "| --- | ---: |", *rows])
+
+
 def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -279,6 +313,7 @@ def main() -> None:  # noqa: C901 - a linear script
     ap.add_argument("--no-gzip", action="store_true", help="send plain JSON bodies")
     ap.add_argument("--unsafe-fast", action="store_true", help="fsync=off (not durable)")
     ap.add_argument("--format", choices=("1", "2"), default="2", help="upload-batch/N")
+    ap.add_argument("--py-spy", action="store_true", help="sample the server (py-spy)")
     args = ap.parse_args()
     load_before = os.getloadavg()[0]
     media_type = UPLOAD_MEDIA_TYPES[f"upload-batch/{args.format}"]
@@ -346,9 +381,16 @@ def main() -> None:  # noqa: C901 - a linear script
         base = f"http://127.0.0.1:{port}"
         wait_healthy(base, proc)
         run_http(base, tokens, warm, not args.no_gzip, media_type)
+        spy_out = Path(tempfile.gettempdir()) / f"fm-bench-spy-{os.getpid()}.txt"
+        spy = start_py_spy(proc.pid, spy_out) if args.py_spy else None
         with CpuMeter(postmaster, proc.pid) as meter:
             http_phase = run_http(base, tokens, timed, not args.no_gzip, media_type)
         http_phase.cpu_s = meter.used
+        if spy is not None:
+            spy.send_signal(signal.SIGINT)
+            spy.wait(timeout=60)
+            print(spy_table(spy_out))
+            print(f"(py-spy's collapsed stacks: {spy_out})")
 
         ratio = http_phase.obs_per_s / copy_phase.obs_per_s if copy_phase.obs_per_s else 0.0
         print(table([copy_phase, http_phase], ratio, load_before))
