@@ -330,6 +330,11 @@ def unix_us(t: datetime) -> int:
     return (t - _UNIX_EPOCH) // timedelta(microseconds=1)
 
 
+def from_unix_us(us: int) -> datetime:
+    """The UTC time ``us`` microseconds after the Unix epoch (inverse of ``unix_us``)."""
+    return _UNIX_EPOCH + timedelta(microseconds=us)
+
+
 def columnar_from_v1(batch: dict[str, Any]) -> dict[str, Any]:
     """The ``upload-batch/2`` form of a v1 batch (a parsed ``UploadBatch`` JSON object):
     deterministic, so a retry of the same batch sends the same bytes."""

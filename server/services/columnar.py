@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from datetime import UTC, datetime, timedelta
+from datetime import datetime, timedelta
 from typing import Any
 
 import numpy as np
@@ -29,6 +29,8 @@ from domain.upload import (
     ColumnSpec,
     check_record_times,
     check_span,
+    from_unix_us,
+    unix_us,
 )
 from domain.vocabulary import ApplicatorReason, QualityFlag
 from server.errors import FieldProblem, InvalidInputError, invalid_from_validation
@@ -48,9 +50,8 @@ from server.services.copy_format import (
     varchar_array,
 )
 
-_UNIX_EPOCH = datetime(1970, 1, 1, tzinfo=UTC)
-_PG_EPOCH_US = (PG_EPOCH - _UNIX_EPOCH) // timedelta(microseconds=1)
-_EARLIEST_US = (EARLIEST_TIME - _UNIX_EPOCH) // timedelta(microseconds=1)
+_PG_EPOCH_US = unix_us(PG_EPOCH)
+_EARLIEST_US = unix_us(EARLIEST_TIME)
 _NUMBERS = frozenset({int, float})
 _REASONS = tuple(r.value for r in ApplicatorReason)
 _QUALITY = frozenset(q.value for q in QualityFlag)
@@ -134,7 +135,7 @@ def _times_us(
     bad = mask & ((t < _EARLIEST_US) | (t > latest_us if latest_us is not None else False))
     if bad.any():
         i = int(bad.argmax())
-        when = _UNIX_EPOCH + timedelta(microseconds=int(t[i])) if abs(t[i]) < 2**52 else None
+        when = from_unix_us(int(t[i])) if abs(t[i]) < 2**52 else None
         if when is None:
             raise ColumnError(spec.name, i, "time_too_late", "time is out of range")
         kind = "time_too_early" if t[i] < _EARLIEST_US else "time_in_future"
@@ -312,7 +313,7 @@ class Columns:
     def newest_position(self, received_at: datetime, tolerance_s: float) -> Position | None:
         """The newest observation by position time (fix, else device), as v1's rule."""
         pt = np.where(self.fix_present, self.fix_us, self.t_us)
-        horizon = (received_at - _UNIX_EPOCH) // timedelta(microseconds=1) + int(tolerance_s * 1e6)
+        horizon = unix_us(received_at) + int(tolerance_s * 1e6)
         usable = np.flatnonzero(pt <= horizon)
         if not len(usable):
             return None
@@ -323,7 +324,7 @@ class Columns:
             return float(x[i]) if present[i] else None
 
         return Position(
-            time=_UNIX_EPOCH + timedelta(microseconds=int(pt[i])),
+            time=from_unix_us(int(pt[i])),
             lon=float(self.numbers["lon"][0][i]),
             lat=float(self.numbers["lat"][0][i]),
             mu=float(self.numbers["mu"][0][i]),
@@ -359,9 +360,7 @@ def check_columns(raw: Any, received_at: datetime | None) -> Columns:
             )
     latest_us = None
     if received_at is not None:
-        latest_us = (received_at - _UNIX_EPOCH) // timedelta(microseconds=1) + int(
-            MAX_FUTURE_S * 1e6
-        )
+        latest_us = unix_us(received_at) + int(MAX_FUTURE_S * 1e6)
     specs = OBSERVATION_COLUMNS_V2
     t_us, _ = _times_us(specs["t_us"], raw["t_us"], latest_us, received_at)
     _increasing(t_us)
@@ -441,8 +440,8 @@ def parse_v2(raw: bytes, received_at: datetime, tolerance_s: float) -> PreparedB
         firsts = [e.t for e in header.events[:1]]
         lasts = [e.t for e in header.events[-1:]]
         if columns is not None and len(columns):
-            firsts.append(_UNIX_EPOCH + timedelta(microseconds=int(columns.t_us[0])))
-            lasts.append(_UNIX_EPOCH + timedelta(microseconds=int(columns.t_us[-1])))
+            firsts.append(from_unix_us(int(columns.t_us[0])))
+            lasts.append(from_unix_us(int(columns.t_us[-1])))
         if not firsts:
             raise _invalid(
                 FieldProblem(
@@ -471,7 +470,7 @@ def _prepare(
     months: list[tuple[int, int]] = []
     obs_bytes = b""
     if columns is not None:
-        ends = [_UNIX_EPOCH + timedelta(microseconds=int(columns.t_us[i])) for i in (0, -1)]
+        ends = [from_unix_us(int(columns.t_us[i])) for i in (0, -1)]
         times += ends
         months = sorted({(t.year, t.month) for t in ends})
         body = columns.body_fields(header.calibration_id)
@@ -488,7 +487,7 @@ def _prepare(
     def observation_times() -> list[datetime]:
         if cols is None:
             return []
-        return [_UNIX_EPOCH + timedelta(microseconds=int(t)) for t in cols.t_us]
+        return [from_unix_us(int(t)) for t in cols.t_us]
 
     return PreparedBatch(
         batch_id=header.batch_id,
