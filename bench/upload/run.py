@@ -314,6 +314,12 @@ def main() -> None:  # noqa: C901 - a linear script
     ap.add_argument("--unsafe-fast", action="store_true", help="fsync=off (not durable)")
     ap.add_argument("--format", choices=("1", "2"), default="2", help="upload-batch/N")
     ap.add_argument("--py-spy", action="store_true", help="sample the server (py-spy)")
+    ap.add_argument(
+        "--map-worker",
+        action="store_true",
+        help="keep the server's in-process map-refresh thread on (it then refreshes the "
+        "raw-COPY phase's runs during the HTTP phase, on the server's CPU)",
+    )
     args = ap.parse_args()
     load_before = os.getloadavg()[0]
     media_type = UPLOAD_MEDIA_TYPES[f"upload-batch/{args.format}"]
@@ -372,6 +378,8 @@ def main() -> None:  # noqa: C901 - a linear script
 
         port = free_port()
         env = {**os.environ, "DATABASE_URL": url, "FRICTIONMAP_SECRET_KEY": "bench"}
+        if not args.map_worker:  # the map is refreshed on read (or by a worker elsewhere)
+            env["FRICTIONMAP_MAP_REFRESH_INTERVAL_S"] = "0"
         cmd = [
             sys.executable, "-m", "uvicorn", "server.app:create_app", "--factory",
             "--host", "127.0.0.1", "--port", str(port), "--workers", str(args.workers),
