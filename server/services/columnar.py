@@ -63,7 +63,8 @@ class ColumnError(Exception):
     def __init__(
         self, column: str, index: int | None, kind: str, message: str, item: int | None = None
     ) -> None:
-        where = f"observations.{column}" + ("" if index is None else f"[{index}]")
+        where = f"observations.{column}" if column else "observations"
+        where += "" if index is None else f"[{index}]"
         where += "" if item is None else f"[{item}]"
         super().__init__(f"{where}: {message}")
         self.problem = FieldProblem(field=where, index=index, message=message, type=kind)

@@ -196,6 +196,7 @@ CASES: list[tuple[str, Mutation, str, int | None, str]] = [
     ("column-missing", lambda d: d["observations"].pop("mu"), "observations.mu", None, "missing"),
     ("event-reason", lambda d: d["events"][1].update(reason="whim"), "events[1].reason", 1, "enum"),
     ("batch-id", lambda d: d.update(batch_id="nope"), "batch_id", None, "uuid_parsing"),
+    ("not-columns", lambda d: d.update(observations=[1]), "observations", None, "dict_type"),
 ]
 
 
