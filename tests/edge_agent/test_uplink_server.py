@@ -74,6 +74,7 @@ class FleetServer:
                     return
             except httpx.TransportError:
                 time.sleep(0.05)
+        self.stop()  # do not leave it running behind a failed test
         raise RuntimeError("fleet server did not start")
 
     def stop(self) -> None:
