@@ -8,9 +8,11 @@ the same run, into the same ``observations`` table:
    the server's own binary COPY format, one transaction per batch (the database's own
    ceiling for this table and its indexes);
 2. HTTP: ``--uploaders`` threads each POSTing pre-serialised batches (gzip by default)
-   to ``/api/v1/uploads`` with their truck's token, one request at a time.
+   to ``/api/v1/uploads`` with their truck's token, one request at a time, in
+   ``upload-batch/2`` (columnar, the default) or ``upload-batch/1`` (``--format 1``).
 
-Usage: ``.venv/bin/python bench/upload/run.py [--batches 60] [--workers 1]``.
+Usage: ``.venv/bin/python bench/upload/run.py [--batches 60] [--workers 1] [--format 2]``.
+The 1-minute load average is recorded before and after (the machine may be shared).
 Prints a Markdown results table and writes ``bench/upload/results/<stamp>.json``.
 """
 
@@ -21,6 +23,7 @@ import gzip
 import json
 import os
 import shutil
+import signal
 import socket
 import statistics
 import subprocess
@@ -40,7 +43,7 @@ import psycopg
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
-from domain.upload import UploadBatch  # noqa: E402
+from domain.upload import UPLOAD_MEDIA_TYPES, UploadBatch, columnar_from_v1  # noqa: E402
 from domain.vocabulary import ApplicatorKind  # noqa: E402
 from server.db import libpq_conninfo, make_engine, make_session_factory  # noqa: E402
 from server.localdb import LocalCluster  # noqa: E402
@@ -163,10 +166,10 @@ def http_batches(seed: int, n_batches: int, size: int, start: datetime) -> list[
     ]
 
 
-def copy_data(run_id: int, batch: dict) -> bytes:
+def copy_data(run_id: int, truck_id: int, batch: dict) -> bytes:
     """The binary COPY stream the server writes for ``batch``, formatted before timing."""
     rows = observation_rows(UploadBatch.model_validate(batch))
-    return rows.copy_data(run_id, datetime.now(UTC))
+    return rows.copy_data(run_id, truck_id, datetime.now(UTC))
 
 
 COPY_SQL = f"COPY observations ({OBSERVATION_COLUMNS}) FROM STDIN (FORMAT BINARY)"
@@ -195,12 +198,14 @@ def run_copy(conninfo: str, payloads: list[list[bytes]], rows_per_payload: int) 
     return phase
 
 
-def run_http(base: str, tokens: list[str], payloads: list[list[bytes]], use_gzip: bool) -> Phase:
+def run_http(
+    base: str, tokens: list[str], payloads: list[list[bytes]], use_gzip: bool, media_type: str
+) -> Phase:
     phase = Phase("HTTP upload")
     lock = threading.Lock()
 
     def worker(token: str, bodies: list[bytes]) -> None:
-        headers = {"Authorization": f"Bearer {token}", "Content-Type": "application/json"}
+        headers = {"Authorization": f"Bearer {token}", "Content-Type": media_type}
         if use_gzip:
             headers["Content-Encoding"] = "gzip"
         with httpx.Client(base_url=base, headers=headers, timeout=60) as client:
@@ -225,13 +230,46 @@ def run_http(base: str, tokens: list[str], payloads: list[list[bytes]], use_gzip
     return phase
 
 
+SPY_STAGES = (
+    ("upload-batch/2 checks and COPY rows (numpy)", ("columnar.py",)),
+    ("upload-batch/1 checks (pydantic) and COPY rows", ("_parse (", "copy_format.py")),
+    ("gunzip and body reading", ("server/services/body.py", "gzip.py", "zlib")),
+    ("database driver (psycopg, statements, COPY)", ("psycopg",)),
+    ("SQLAlchemy session, auth query", ("sqlalchemy", "auth.py")),
+    ("web stack (uvicorn, starlette, FastAPI, pydantic response)", ("uvicorn", "h11",
+     "httptools", "starlette", "fastapi", "anyio", "asyncio", "pydantic")),
+)  # fmt: skip
+"""Where the server's samples fall: the first stage (in this order) a stack's frames name."""
+
+
+def start_py_spy(pid: int, out: Path) -> subprocess.Popen[bytes]:
+    spy = str(Path(sys.executable).parent / "py-spy")
+    cmd = [spy, "record", "--pid", str(pid), "--format", "raw", "--rate", "250",
+           "--output", str(out), "--nonblocking"]  # fmt: skip
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    time.sleep(1.0)  # let it attach
+    return proc
+
+
+def spy_table(path: Path) -> str:
+    """py-spy's collapsed stacks summed by ``SPY_STAGES`` (share of the busy samples)."""
+    counts: dict[str, int] = {}
+    for line in path.read_text().splitlines():
+        stack, _, n = line.rpartition(" ")
+        stage = next((name for name, keys in SPY_STAGES if any(k in stack for k in keys)), "other")
+        counts[stage] = counts.get(stage, 0) + int(n)
+    total = sum(counts.values()) or 1
+    rows = [f"| {k} | {v / total:.0%} |" for k, v in sorted(counts.items(), key=lambda kv: -kv[1])]
+    return "\n".join(["| server stage (py-spy samples) | share |", "| --- | ---: |", *rows])
+
+
 def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
 
 
-def wait_healthy(base: str, proc: subprocess.Popen[bytes], timeout_s: float = 60) -> None:
+def wait_healthy(base: str, proc: subprocess.Popen[bytes], timeout_s: float = 240) -> None:
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         if proc.poll() is not None:
@@ -245,7 +283,7 @@ def wait_healthy(base: str, proc: subprocess.Popen[bytes], timeout_s: float = 60
     raise RuntimeError("server did not become healthy")
 
 
-def table(rows: list[Phase], ratio: float) -> str:
+def table(rows: list[Phase], ratio: float, load_before: float) -> str:
     out = [
         "| path | observations | seconds | obs/s | p50 ms | p99 ms "
         "| CPU µs/obs (db + server + client) |",
@@ -260,7 +298,8 @@ def table(rows: list[Phase], ratio: float) -> str:
             f"| {p.name} | {p.observations} | {p.seconds:.2f} | {p.obs_per_s:,.0f} | "
             f"{p.pct_ms(50):.1f} | {p.pct_ms(99):.1f} | {p.cpu_us_per_obs():.0f} ({parts}) |"
         )
-    out.append(f"\nHTTP / raw COPY = {ratio:.2f}; 1-min load average {os.getloadavg()[0]:.2f}")
+    load = f"{load_before:.2f} before, {os.getloadavg()[0]:.2f} after"
+    out.append(f"\nHTTP / raw COPY = {ratio:.2f}; 1-min load average {load}")
     return "\n".join(out)
 
 
@@ -273,7 +312,18 @@ def main() -> None:  # noqa: C901 - a linear script
     ap.add_argument("--workers", type=int, default=1, help="uvicorn worker processes")
     ap.add_argument("--no-gzip", action="store_true", help="send plain JSON bodies")
     ap.add_argument("--unsafe-fast", action="store_true", help="fsync=off (not durable)")
+    ap.add_argument("--format", choices=("1", "2"), default="2", help="upload-batch/N")
+    ap.add_argument("--py-spy", action="store_true", help="sample the server (py-spy)")
+    ap.add_argument(
+        "--map-worker",
+        action="store_true",
+        help="keep the server's in-process map-refresh thread on (it then refreshes the "
+        "raw-COPY phase's runs during the HTTP phase, on the server's CPU)",
+    )
     args = ap.parse_args()
+    load_before = os.getloadavg()[0]
+    media_type = UPLOAD_MEDIA_TYPES[f"upload-batch/{args.format}"]
+    as_wire = columnar_from_v1 if args.format == "2" else (lambda b: b)
 
     base_dir = Path(tempfile.mkdtemp(prefix="fm-bench-"))
     os.chmod(base_dir, 0o755)
@@ -309,13 +359,13 @@ def main() -> None:  # noqa: C901 - a linear script
                 ).fetchone()
                 assert run is not None
                 batches = http_batches(1000 + i, args.batches, args.batch_size, start)
-                copy_payloads.append([copy_data(run[0], b) for b in batches])
+                copy_payloads.append([copy_data(run[0], truck_id, b) for b in batches])
 
         encode = (lambda b: b) if args.no_gzip else (lambda b: gzip.compress(b, 6))
         warm, timed = [], []
         for i in range(args.uploaders):
             batches = http_batches(i, args.warmup + args.batches, args.batch_size, start)
-            bodies = [encode(json.dumps(b).encode()) for b in batches]
+            bodies = [encode(json.dumps(as_wire(b)).encode()) for b in batches]
             warm.append(bodies[: args.warmup])
             timed.append(bodies[args.warmup :])
         session.close()
@@ -328,6 +378,8 @@ def main() -> None:  # noqa: C901 - a linear script
 
         port = free_port()
         env = {**os.environ, "DATABASE_URL": url, "FRICTIONMAP_SECRET_KEY": "bench"}
+        if not args.map_worker:  # the map is refreshed on read (or by a worker elsewhere)
+            env["FRICTIONMAP_MAP_REFRESH_INTERVAL_S"] = "0"
         cmd = [
             sys.executable, "-m", "uvicorn", "server.app:create_app", "--factory",
             "--host", "127.0.0.1", "--port", str(port), "--workers", str(args.workers),
@@ -336,13 +388,20 @@ def main() -> None:  # noqa: C901 - a linear script
         proc = subprocess.Popen(cmd, cwd=ROOT, env=env)
         base = f"http://127.0.0.1:{port}"
         wait_healthy(base, proc)
-        run_http(base, tokens, warm, not args.no_gzip)
+        run_http(base, tokens, warm, not args.no_gzip, media_type)
+        spy_out = Path(tempfile.gettempdir()) / f"fm-bench-spy-{os.getpid()}.txt"
+        spy = start_py_spy(proc.pid, spy_out) if args.py_spy else None
         with CpuMeter(postmaster, proc.pid) as meter:
-            http_phase = run_http(base, tokens, timed, not args.no_gzip)
+            http_phase = run_http(base, tokens, timed, not args.no_gzip, media_type)
         http_phase.cpu_s = meter.used
+        if spy is not None:
+            spy.send_signal(signal.SIGINT)
+            spy.wait(timeout=60)
+            print(spy_table(spy_out))
+            print(f"(py-spy's collapsed stacks: {spy_out})")
 
         ratio = http_phase.obs_per_s / copy_phase.obs_per_s if copy_phase.obs_per_s else 0.0
-        print(table([copy_phase, http_phase], ratio))
+        print(table([copy_phase, http_phase], ratio, load_before))
         if http_phase.errors:
             print(f"{len(http_phase.errors)} failed uploads, first: {http_phase.errors[0]}")
         result = {
@@ -366,6 +425,7 @@ def main() -> None:  # noqa: C901 - a linear script
                 for p in (copy_phase, http_phase)
             },
             "http_over_copy": round(ratio, 3),
+            "load_average_1min_at_start": round(load_before, 2),
             "load_average_1min_at_end": round(os.getloadavg()[0], 2),
         }
         out_dir = Path(__file__).parent / "results"

@@ -23,6 +23,7 @@ from domain.upload import ObservationIn, UploadBatch
 from server.demo.seed import SeededTruck
 from server.demo.world import GEOD
 from server.services import ingest
+from server.services.copy_format import prepare_v1
 
 DRIFTING_TRUCK = "plow-103"
 DRIFT_MU = 0.07
@@ -91,6 +92,7 @@ def seed_wheel_history(
         for k, truck in enumerate(seeded):
             start = t0 + timedelta(hours=round_no, seconds=k * TRUCK_GAP_S)
             batch = _pass(truck, road, start, round_no, k)
-            ingest.store_batch(session, engine, truck.truck_db_id, batch, now)
+            prepared = prepare_v1(batch, now, ingest.POSITION_CLOCK_TOLERANCE_S)
+            ingest.store_batch(session, engine, truck.truck_db_id, prepared, now)
             stored += 1
     return stored
