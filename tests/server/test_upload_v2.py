@@ -30,6 +30,7 @@ from tests.server.fleet import Accounts, body, counts, make_batch
 URL = "/api/v1/uploads"
 ROW = (
     "SELECT o.t, o.fix_time, ST_AsText(o.geom), o.mu, o.speed_mps, o.heading_deg, o.alt_m, "
+    "o.spread_rate_kg_per_lane_km, "
     "o.applicator_on, o.applicator_reason, o.quality, o.calibration_id, o.truck_id = r.truck_id "
     "FROM observations o JOIN runs r ON r.id = o.run_id WHERE r.client_run_id = :run ORDER BY o.t"
 )
@@ -45,7 +46,8 @@ def _v2(batch: dict[str, Any]) -> bytes:
 
 
 def _varied(n: int, run_id: str) -> dict[str, Any]:
-    """A batch with every optional field sometimes missing, altitudes on some rows."""
+    """A batch with every optional field sometimes missing, altitudes and spread rates on
+    some rows."""
     batch = make_batch(n, run_id=run_id)
     for i, o in enumerate(batch["observations"]):
         if i % 3 == 0:
@@ -54,6 +56,8 @@ def _varied(n: int, run_id: str) -> dict[str, Any]:
         if i % 4 == 1:
             o["alt_m"] = 250.5 + i
             o["quality"] = ["calibrated", "dead_reckoned"]
+        if i % 7 == 3:
+            o["spread_rate_kg_per_lane_km"] = 70.5 + i
         if i % 5 == 2:
             o.pop("heading_deg")
             o["quality"] = []
@@ -75,7 +79,8 @@ def test_v2_stores_the_same_rows_as_v1(
     rows2 = session.execute(text(ROW), {"run": "run-v2"}).all()
     assert len(rows2) == 40 and rows1 == rows2
     assert {r[-1] for r in rows2} == {True}  # truck_id (the Citus key) is the run's
-    assert rows2[0][1] is None and rows2[1][6] == 251.5 and rows2[2][9] == []
+    assert rows2[0][1] is None and rows2[1][6] == 251.5 and rows2[2][10] == []
+    assert rows2[3][7] == 73.5 and rows2[0][7] is None  # spread rate where the controller knew it
     assert counts(session)["applicator_events"] == 4
 
 
