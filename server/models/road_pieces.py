@@ -5,6 +5,13 @@ piece: count, min μ, the latest μ and when, and whether material landed there.
 incrementally by ``server.services.map_refresh``: a statement trigger on ``observations``
 and ``applicator_events`` queues the runs that got new rows in ``map_refresh_queue``, and a
 refresh recomputes exactly those runs (idempotent, so late batches just re-queue a run).
+
+The map reads the *current state* derived from it, kept in the same refresh: per piece and
+hour, and per piece and UTC day, the observations of all runs together
+(``road_piece_hours``, ``road_piece_days``), and per piece its latest observation
+(``road_piece_latest``). A window reads at most one row per piece and day, however many
+runs drove there. ``road_piece_shapes`` holds each piece's line in web Mercator, simplified
+for each far zoom, so a tile does not transform and simplify thousands of lines per read.
 """
 
 from __future__ import annotations
@@ -22,6 +29,8 @@ from sqlalchemy import (
     Identity,
     Index,
     Integer,
+    PrimaryKeyConstraint,
+    SmallInteger,
     Text,
     UniqueConstraint,
 )
@@ -85,3 +94,67 @@ class MapRefreshQueue(Base):
         BigInteger, ForeignKey("runs.id", ondelete="CASCADE"), primary_key=True
     )
     queued_at: Mapped[datetime] = utc_now_column()
+
+
+class _PieceBucket:
+    """What a window needs of one piece in one time bucket, over every run that drove it."""
+
+    piece_id: Mapped[int] = mapped_column(
+        BigInteger, ForeignKey("road_pieces.id", ondelete="CASCADE")
+    )
+
+    n: Mapped[int] = mapped_column(Integer, doc="observations snapped to the piece")
+    min_mu: Mapped[float] = mapped_column(REAL)
+    treated: Mapped[bool] = mapped_column(Boolean, doc="material landed on the piece")
+    last_t: Mapped[datetime] = mapped_column(DateTime(timezone=True))
+
+
+class RoadPieceHour(_PieceBucket, Base):
+    """All runs' observations on one piece within one UTC hour; with the latest of them
+    (μ and truck), which a window ending mid-history looks up here."""
+
+    __tablename__ = "road_piece_hours"
+    __table_args__ = (
+        PrimaryKeyConstraint("hour", "piece_id"),
+        Index("ix_road_piece_hours_piece_id_last_t", "piece_id", "last_t"),
+    )
+
+    hour: Mapped[datetime] = mapped_column(DateTime(timezone=True))
+    last_mu: Mapped[float] = mapped_column(REAL)
+    last_truck_id: Mapped[int] = mapped_column(Integer)
+
+
+class RoadPieceDay(_PieceBucket, Base):
+    """The daily roll-up of ``road_piece_hours`` (a UTC day), for windows of days."""
+
+    __tablename__ = "road_piece_days"
+    __table_args__ = (PrimaryKeyConstraint("day", "piece_id"),)
+
+    day: Mapped[datetime] = mapped_column(DateTime(timezone=True))
+
+
+class RoadPieceLatest(Base):
+    """A piece's latest observation over all time: the live map's "latest μ"."""
+
+    __tablename__ = "road_piece_latest"
+
+    piece_id: Mapped[int] = mapped_column(
+        BigInteger, ForeignKey("road_pieces.id", ondelete="CASCADE"), primary_key=True
+    )
+    last_t: Mapped[datetime] = mapped_column(DateTime(timezone=True))
+    last_mu: Mapped[float] = mapped_column(REAL)
+    last_truck_id: Mapped[int] = mapped_column(Integer)
+
+
+class RoadPieceShape(Base):
+    """A piece's line in web Mercator (EPSG:3857) for tiles of zoom ``zoom``: simplified
+    to a quarter of that zoom's tile unit below ``server.services.piece_state.FULL_ZOOM``,
+    as it is from there on. Filled by a trigger when pieces are inserted."""
+
+    __tablename__ = "road_piece_shapes"
+
+    zoom: Mapped[int] = mapped_column(SmallInteger, primary_key=True)
+    piece_id: Mapped[int] = mapped_column(
+        BigInteger, ForeignKey("road_pieces.id", ondelete="CASCADE"), primary_key=True
+    )
+    geom: Mapped[WKBElement] = mapped_column(Geometry("LINESTRING", srid=3857), nullable=False)

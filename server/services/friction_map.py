@@ -1,7 +1,8 @@
 """The road friction map, raw observations, slippery spots and fleet figures, from PostGIS.
 
 Time windows are half-open ``[since, until)``. The aggregated products (pieces, figures)
-are kept per UTC hour, so for them the window is widened to whole hours: from the hour
+are kept per UTC hour (pieces also per UTC day: ``piece_state``), so for them the window is
+widened to whole hours: from the hour
 ``since`` falls in up to the end of the hour ``until`` falls in. Raw observations and
 spots use the exact window. JSON for large answers is built in SQL.
 """
@@ -18,6 +19,7 @@ from sqlalchemy.orm import Session
 
 from server.errors import FieldProblem, InvalidInputError
 from server.schemas.fields import INT8_MAX
+from server.services.piece_state import PIECE_AGG_SQL, window_buckets
 
 BBox = tuple[float, float, float, float]
 
@@ -35,21 +37,9 @@ def _bbox_params(bbox: BBox | None) -> dict[str, float | None]:
     return dict(zip("wsen", bbox or (None, None, None, None), strict=True))
 
 
-PIECE_AGG_SQL = """
-agg AS (
-    SELECT st.piece_id,
-           min(st.min_mu) AS min_mu,
-           sum(st.n) AS n,
-           bool_or(st.treated) AS treated,
-           (array_agg(st.last_mu ORDER BY st.last_t DESC))[1] AS latest_mu,
-           max(st.last_t) AS last_t,
-           (array_agg(st.truck_id ORDER BY st.last_t DESC))[1] AS truck_id
-    FROM road_piece_stats st JOIN pcs ON pcs.id = st.piece_id
-    WHERE st.hour >= date_trunc('hour', CAST(:since AS timestamptz), 'UTC')
-      AND st.hour < :until
-    GROUP BY st.piece_id
-)"""
-
+_PIECE_FILTER = """
+(CAST(:w AS float8) IS NULL OR p.geom && ST_MakeEnvelope(:w, :s, :e, :n, 4326))
+  AND (CAST(:route AS int) IS NULL OR p.route_id = :route)"""
 
 _UNOBSERVED = (
     ',"latest_mu":null,"min_mu":null,"observations":0,"last_observed_at":null,'
@@ -57,26 +47,24 @@ _UNOBSERVED = (
 )
 
 _PIECES_SQL = f"""
-WITH pcs AS (
-    SELECT p.id, p.route_id, p.seq, p.feature_head FROM road_pieces p
-    WHERE (CAST(:w AS float8) IS NULL OR p.geom && ST_MakeEnvelope(:w, :s, :e, :n, 4326))
-      AND (CAST(:route AS int) IS NULL OR p.route_id = :route)
-), {PIECE_AGG_SQL}
+WITH pcs AS (SELECT p.id FROM road_pieces p WHERE {_PIECE_FILTER}),
+{PIECE_AGG_SQL}
 SELECT '[' || coalesce(string_agg(
-    pcs.feature_head || CASE WHEN agg.piece_id IS NULL THEN CAST(:unobserved AS text) ELSE concat(
+    p.feature_head || CASE WHEN agg.piece_id IS NULL THEN CAST(:unobserved AS text) ELSE concat(
         ',"latest_mu":', agg.latest_mu, ',"min_mu":', agg.min_mu,
         ',"observations":', agg.n,
         ',"last_observed_at":', to_json(agg.last_t),
         ',"last_truck_id":', agg.truck_id,
         ',"last_truck":', to_json(t.name),
         ',"treated":', CASE WHEN agg.treated THEN 'true' ELSE 'false' END, '}}}}')
-    END, ',' ORDER BY pcs.route_id, pcs.seq), '') || ']'
-FROM pcs LEFT JOIN agg ON agg.piece_id = pcs.id LEFT JOIN trucks t ON t.id = agg.truck_id
-WHERE (NOT :observed_only OR agg.piece_id IS NOT NULL)
+    END, ',' ORDER BY p.route_id, p.seq), '') || ']'
+FROM road_pieces p LEFT JOIN agg ON agg.piece_id = p.id LEFT JOIN trucks t ON t.id = agg.truck_id
+WHERE {_PIECE_FILTER} AND (NOT :observed_only OR agg.piece_id IS NOT NULL)
 """
-"""Every value in the observed branch is non-null (aggregates over at least one row, and
-the truck exists), so plain concatenation is valid JSON; the piece's static part comes
-precomputed from ``road_pieces.feature_head``."""
+"""Every value in the observed branch is non-null (aggregates over at least one bucket,
+and the truck exists), so plain concatenation is valid JSON; the piece's static part
+comes precomputed from ``road_pieces.feature_head``, and the window's values from the
+current state (``piece_state``), not from the history."""
 
 
 def pieces_features_json(
@@ -93,8 +81,7 @@ def pieces_features_json(
             text(_PIECES_SQL),
             {
                 **_bbox_params(bbox),
-                "since": window.since,
-                "until": window.until,
+                **window_buckets(window.since, window.until).params(),
                 "route": route_id,
                 "observed_only": observed_only,
                 "unobserved": _UNOBSERVED,

@@ -12,7 +12,9 @@ queues its run again:
 * km driven and km below the threshold per UTC hour (``run_hour_stats``);
 * its observations snapped to the road pieces of every route within ``SNAP_TOLERANCE_M``
   (the nearest piece per route, found with a shapely STRtree in a local metric
-  projection), aggregated per piece and hour (``road_piece_stats``).
+  projection), aggregated per piece and hour (``road_piece_stats``), and from those the
+  map's current state of every piece-hour the run had or has (``piece_state``: all runs
+  per piece and hour, per day, and the latest).
 
 The queue row is deleted *before* the run is read, in the same transaction, so an upload
 that commits meanwhile queues the run again instead of being lost.
@@ -38,6 +40,7 @@ from domain.vocabulary import (
     CONVENTIONAL_DROP_HEIGHT_M_DEFAULT,
     ApplicatorKind,
 )
+from server.services import piece_state
 from server.services import slippery_spots as spots_logic
 from server.services.route_geometry import LocalProjection
 
@@ -209,18 +212,25 @@ def run_landing(run: RunData) -> tuple[np.ndarray, list[tuple[float, float]]]:
 
 
 def refresh_run(session: Session, run_id: int, threshold: float) -> None:
-    """Recompute the run's spots, hourly figures and piece aggregates (in the caller's
-    transaction)."""
-    for table in ("slippery_spots", "run_hour_stats", "road_piece_stats"):
+    """Recompute the run's spots, hourly figures and piece aggregates, and the map's current
+    state of the piece-hours it had or has (in the caller's transaction)."""
+    for table in ("slippery_spots", "run_hour_stats"):
         session.execute(text(f"DELETE FROM {table} WHERE run_id = :r"), {"r": run_id})
+    touched: list[tuple[int, datetime]] = [
+        (int(p), h)
+        for p, h in session.execute(
+            text("DELETE FROM road_piece_stats WHERE run_id = :r RETURNING piece_id, hour"),
+            {"r": run_id},
+        ).all()
+    ]
     run = load_run(session, run_id)
-    if run is None or run.t_s.size == 0:
-        return
-    s, landed = run_landing(run)
-    stretches = spots_logic.find_stretches(s, run.mu, threshold, max_sample_gap_m=MAX_STEP_M)
-    low_by_hour = _store_spots(session, run_id, run, s, stretches, landed, threshold)
-    _store_hour_stats(session, run_id, run, s, low_by_hour)
-    _store_piece_stats(session, run_id, run, spots_logic.treated_mask(s, landed))
+    if run is not None and run.t_s.size:
+        s, landed = run_landing(run)
+        stretches = spots_logic.find_stretches(s, run.mu, threshold, max_sample_gap_m=MAX_STEP_M)
+        low_by_hour = _store_spots(session, run_id, run, s, stretches, landed, threshold)
+        _store_hour_stats(session, run_id, run, s, low_by_hour)
+        touched += _store_piece_stats(session, run_id, run, spots_logic.treated_mask(s, landed))
+    piece_state.update(session, touched)
 
 
 def _hour(t: datetime) -> datetime:
@@ -392,15 +402,16 @@ def _run_pieces(
 
 def _store_piece_stats(
     session: Session, run_id: int, run: RunData, treated: NDArray[np.bool_]
-) -> None:
+) -> list[tuple[int, datetime]]:
     """Snap the run's observations to pieces and store per piece and UTC hour: count,
-    min μ, first/last time, the last μ, and whether material landed there."""
+    min μ, first/last time, the last μ, and whether material landed there. Returns the
+    (piece, hour) pairs stored."""
     proj = LocalProjection.centred_on(run.lon, run.lat)
     ids, routes, geoms = _run_pieces(session, run, proj)
     x, y = proj.forward(run.lon, run.lat)
     obs_i, piece_i = snap_to_pieces(x, y, geoms, routes, SNAP_TOLERANCE_M)
     if not obs_i.size:
-        return
+        return []
     epoch0 = run.t[0].timestamp()
     t_abs = epoch0 + run.t_s[obs_i]
     hour = np.floor(t_abs / 3600.0).astype(np.int64)
@@ -434,3 +445,7 @@ def _store_piece_stats(
         )
     ]
     session.execute(_INSERT_STATS, rows)
+    return [
+        (int(p), datetime.fromtimestamp(int(h) * 3600, UTC))
+        for p, h in zip(piece[start], hour[start], strict=True)
+    ]

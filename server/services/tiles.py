@@ -22,7 +22,8 @@ from sqlalchemy.orm import Session
 
 from server.errors import FieldProblem, InvalidInputError
 from server.services import treated
-from server.services.friction_map import PIECE_AGG_SQL, BBox, Window
+from server.services.friction_map import BBox, Window
+from server.services.piece_state import PIECE_AGG_SQL, shape_zoom, window_buckets
 
 EXTENT = 4096
 RAW_ZOOM = 15
@@ -38,17 +39,22 @@ env AS (SELECT ST_TileEnvelope(:z, :x, :y) AS e3857,
 
 _PIECES_TILE = f"""
 WITH {_ENV},
-pcs AS (SELECT p.id, p.route_id, p.geom FROM road_pieces p, env WHERE p.geom && env.e4326),
+pcs AS (
+    SELECT sh.piece_id AS id, sh.geom FROM road_piece_shapes sh, env
+    WHERE sh.zoom = :shape_zoom AND sh.geom && env.e3857
+),
 {PIECE_AGG_SQL},
 mvt AS (
-    SELECT ST_AsMVTGeom(ST_Transform(pcs.geom, 3857), env.e3857, {EXTENT}, 64, true) AS geom,
-           pcs.id AS piece_id, pcs.route_id, agg.latest_mu, agg.min_mu,
+    SELECT ST_AsMVTGeom(pcs.geom, env.e3857, {EXTENT}, 64, true) AS geom,
+           pcs.id AS piece_id, p.route_id, agg.latest_mu, agg.min_mu,
            extract(epoch FROM agg.last_t)::bigint AS last_observed_at,
            agg.truck_id AS last_truck_id, coalesce(agg.treated, false) AS treated
-    FROM pcs LEFT JOIN agg ON agg.piece_id = pcs.id, env
+    FROM pcs JOIN road_pieces p ON p.id = pcs.id LEFT JOIN agg ON agg.piece_id = pcs.id, env
 )
 SELECT ST_AsMVT(mvt, 'pieces', {EXTENT}, 'geom') FROM mvt
 """
+"""The pieces' lines come pre-transformed to web Mercator, and below ``FULL_ZOOM``
+pre-simplified for the zoom (``road_piece_shapes``); their values from the current state."""
 
 _OBS_RAW_TILE = f"""
 WITH {_ENV},
@@ -164,7 +170,9 @@ def tile(
     params = {"z": z, "x": x, "y": y, "since": window.since, "until": window.until}
     out = b""
     if "pieces" in layers:
-        out += bytes(session.execute(text(_PIECES_TILE), params).scalar_one() or b"")
+        buckets = window_buckets(window.since, window.until).params()
+        piece_params = {**params, **buckets, "shape_zoom": shape_zoom(z)}
+        out += bytes(session.execute(text(_PIECES_TILE), piece_params).scalar_one() or b"")
     if "observations" in layers:
         if z >= RAW_ZOOM:
             sql, extra = _OBS_RAW_TILE, {}

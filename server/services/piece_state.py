@@ -1,0 +1,202 @@
+"""The friction map's current state: what a map window reads instead of the history.
+
+``road_piece_stats`` (per piece, run and hour) grows with every run. The map reads three
+tables derived from it in the same refresh (``map_refresh.refresh_run``), whose size is
+bounded by pieces × hours, not by runs:
+
+* ``road_piece_hours``: per piece and UTC hour, all runs together: count, min μ, whether
+  material landed, and the latest observation (time, μ, truck);
+* ``road_piece_days``: the same per UTC day (count, min μ, treated, latest time), rolled up
+  from the hours, so a 7-30 day window reads one row per piece and day;
+* ``road_piece_latest``: per piece its latest observation over all time, which is the
+  window's latest for every live window (the common case); a window ending in the past
+  looks the latest up in ``road_piece_hours`` by (piece, time).
+
+A window ``[since, until)`` covers the hours from the one ``since`` falls in up to the end
+of the one ``until`` falls in (as before: ``meta.resolution = "hour"``). Its whole UTC days
+are read from the days, the hours before the first and after the last whole day from the
+hours (:func:`window_buckets`). The answers are those of the history query, which
+``tests/server/test_piece_state.py`` keeps as the reference.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+from datetime import UTC, datetime, timedelta
+
+from sqlalchemy import text
+from sqlalchemy.orm import Session
+
+FULL_ZOOM = 13
+"""tiles from this zoom on use the pieces' lines unsimplified (``road_piece_shapes``)"""
+_HOUR = timedelta(hours=1)
+_DAY = timedelta(days=1)
+_LOCK_KEY = 0x464D_0017
+"""advisory lock serialising bucket updates: two runs on one piece-hour must not both
+compute it from a snapshot missing the other's rows"""
+
+
+def shape_zoom(z: int) -> int:
+    """The ``road_piece_shapes`` zoom a tile of zoom ``z`` reads."""
+    return min(z, FULL_ZOOM)
+
+
+@dataclass(frozen=True)
+class Buckets:
+    """A window as bucket ranges (half-open): hours ``[h0, h1)`` and ``[h2, h3)``, days
+    ``[d0, d1)``."""
+
+    h0: datetime
+    h1: datetime
+    h2: datetime
+    h3: datetime
+    d0: datetime
+    d1: datetime
+
+    def params(self) -> dict[str, datetime]:
+        return {k: getattr(self, k) for k in ("h0", "h1", "h2", "h3", "d0", "d1")}
+
+
+def _floor(t: datetime, unit: timedelta) -> datetime:
+    t = t.astimezone(UTC)
+    if unit == _DAY:
+        return t.replace(hour=0, minute=0, second=0, microsecond=0)
+    return t.replace(minute=0, second=0, microsecond=0)
+
+
+def _ceil(t: datetime, unit: timedelta) -> datetime:
+    f = _floor(t, unit)
+    return f if f == t else f + unit
+
+
+def window_buckets(since: datetime, until: datetime) -> Buckets:
+    """The hour and day buckets of the window ``[since, until)`` widened to whole hours."""
+    h_start, h_end = _floor(since, _HOUR), _ceil(until, _HOUR)
+    d_start, d_end = _ceil(h_start, _DAY), _floor(h_end, _DAY)
+    if d_start >= d_end:  # no whole day: hours only
+        return Buckets(h_start, h_end, h_end, h_end, h_end, h_end)
+    return Buckets(h_start, d_start, d_end, h_end, d_start, d_end)
+
+
+PIECE_AGG_SQL = """
+buckets AS (
+    SELECT piece_id, n, min_mu, treated, last_t FROM road_piece_hours
+    WHERE (hour >= :h0 AND hour < :h1) OR (hour >= :h2 AND hour < :h3)
+    UNION ALL
+    SELECT piece_id, n, min_mu, treated, last_t FROM road_piece_days
+    WHERE day >= :d0 AND day < :d1
+),
+grouped AS (
+    SELECT b.piece_id, min(b.min_mu) AS min_mu, sum(b.n) AS n, bool_or(b.treated) AS treated,
+           max(b.last_t) AS last_t
+    FROM buckets b JOIN pcs ON pcs.id = b.piece_id
+    GROUP BY b.piece_id
+),
+agg AS (
+    SELECT g.piece_id, g.min_mu, g.n, g.treated, g.last_t,
+           coalesce(l.last_mu, h.last_mu) AS latest_mu,
+           coalesce(l.last_truck_id, h.last_truck_id) AS truck_id
+    FROM grouped g
+    LEFT JOIN road_piece_latest l ON l.piece_id = g.piece_id AND l.last_t = g.last_t
+    LEFT JOIN LATERAL (
+        SELECT ph.last_mu, ph.last_truck_id FROM road_piece_hours ph
+        WHERE l.piece_id IS NULL AND ph.piece_id = g.piece_id AND ph.last_t = g.last_t
+        LIMIT 1
+    ) h ON true
+)"""
+"""Per piece of the query's ``pcs`` (a CTE with ``id``): min μ, count, treated, and the
+latest observation (time, μ, truck) in the window; parameters from :class:`Buckets`."""
+
+
+# ---- keeping it ------------------------------------------------------------------------------
+
+_KEYS = "unnest(CAST(:pieces AS bigint[]), CAST(:hours AS timestamptz[])) AS k(piece_id, hour)"
+_DAY_KEYS = "unnest(CAST(:pieces AS bigint[]), CAST(:days AS timestamptz[])) AS k(piece_id, day)"
+
+HOURS_FROM_STATS = """
+SELECT st.piece_id, st.hour, sum(st.n), min(st.min_mu), bool_or(st.treated), max(st.last_t),
+       (array_agg(st.last_mu ORDER BY st.last_t DESC, st.run_id DESC))[1],
+       (array_agg(st.truck_id ORDER BY st.last_t DESC, st.run_id DESC))[1]
+FROM road_piece_stats st {join}
+GROUP BY st.piece_id, st.hour
+"""
+DAYS_FROM_HOURS = """
+SELECT h.piece_id, date_trunc('day', h.hour, 'UTC') AS day, sum(h.n), min(h.min_mu),
+       bool_or(h.treated), max(h.last_t)
+FROM road_piece_hours h {join}
+GROUP BY 1, 2
+"""
+LATEST_FROM_HOURS = """
+SELECT DISTINCT ON (h.piece_id) h.piece_id, h.last_t, h.last_mu, h.last_truck_id
+FROM road_piece_hours h {where}
+ORDER BY h.piece_id, h.last_t DESC
+"""
+_INSERT_HOURS = (
+    "INSERT INTO road_piece_hours (piece_id, hour, n, min_mu, treated, last_t, last_mu, "
+    "last_truck_id) "
+)
+_INSERT_DAYS = "INSERT INTO road_piece_days (piece_id, day, n, min_mu, treated, last_t) "
+_INSERT_LATEST = "INSERT INTO road_piece_latest (piece_id, last_t, last_mu, last_truck_id) "
+
+
+def update(session: Session, keys: Iterable[tuple[int, datetime]]) -> None:
+    """Recompute the hours, days and latest of the (piece id, UTC hour) pairs whose
+    ``road_piece_stats`` changed (in the caller's transaction)."""
+    pairs = sorted(set(keys))
+    if not pairs:
+        return
+    session.execute(text("SELECT pg_advisory_xact_lock(:k)"), {"k": _LOCK_KEY})
+    hours = {"pieces": [p for p, _ in pairs], "hours": [h for _, h in pairs]}
+    session.execute(
+        text(
+            f"DELETE FROM road_piece_hours h USING {_KEYS} "
+            "WHERE h.piece_id = k.piece_id AND h.hour = k.hour"
+        ),
+        hours,
+    )
+    session.execute(
+        text(
+            _INSERT_HOURS
+            + HOURS_FROM_STATS.format(
+                join=f"JOIN {_KEYS} ON st.piece_id = k.piece_id AND st.hour = k.hour"
+            )
+        ),
+        hours,
+    )
+    day_pairs = sorted({(p, _floor(h, _DAY)) for p, h in pairs})
+    days = {"pieces": [p for p, _ in day_pairs], "days": [d for _, d in day_pairs]}
+    session.execute(
+        text(
+            f"DELETE FROM road_piece_days d USING {_DAY_KEYS} "
+            "WHERE d.piece_id = k.piece_id AND d.day = k.day"
+        ),
+        days,
+    )
+    session.execute(
+        text(
+            _INSERT_DAYS
+            + DAYS_FROM_HOURS.format(
+                join=f"JOIN {_DAY_KEYS} ON h.piece_id = k.piece_id "
+                "AND h.hour >= k.day AND h.hour < k.day + interval '1 day'"
+            )
+        ),
+        days,
+    )
+    pieces = {"p": sorted({p for p, _ in pairs})}
+    session.execute(text("DELETE FROM road_piece_latest WHERE piece_id = ANY(:p)"), pieces)
+    session.execute(
+        text(_INSERT_LATEST + LATEST_FROM_HOURS.format(where="WHERE h.piece_id = ANY(:p)")),
+        pieces,
+    )
+
+
+def rebuild(session: Session) -> None:
+    """Recompute the whole current state from ``road_piece_stats`` (in the caller's
+    transaction): after a bulk change that bypassed the refresh."""
+    session.execute(text("SELECT pg_advisory_xact_lock(:k)"), {"k": _LOCK_KEY})
+    for table in ("road_piece_latest", "road_piece_days", "road_piece_hours"):
+        session.execute(text(f"DELETE FROM {table}"))
+    session.execute(text(_INSERT_HOURS + HOURS_FROM_STATS.format(join="")))
+    session.execute(text(_INSERT_DAYS + DAYS_FROM_HOURS.format(join="")))
+    session.execute(text(_INSERT_LATEST + LATEST_FROM_HOURS.format(where="")))

@@ -1,0 +1,269 @@
+"""The map's current state (per piece and hour, day, latest) answers what the history did.
+
+The reference is the map's query before the current state existed, which aggregated
+``road_piece_stats`` (per piece, run and hour) for every read; it is kept here verbatim.
+Runs are uploaded over ten days, by three trucks, two of them in the same hour, and the
+pieces map and its tiles are compared for windows of hours, days, weeks, windows ending in
+the past and windows with edges in the middle of hours and days.
+"""
+
+from __future__ import annotations
+
+import json
+from datetime import UTC, datetime, timedelta
+
+import numpy as np
+import pytest
+from fastapi.testclient import TestClient
+from sqlalchemy import text
+from sqlalchemy.orm import Session
+
+from server.models import Role
+from server.services import friction_map, map_refresh, piece_state, tiles
+from server.services.friction_map import Window
+from tests.server.fleet import Accounts
+from tests.server.map_seed import ORIGIN, RunPlan, create_route, lonlat_at, upload_run
+from tests.server.mvt import decode
+from tests.server.test_tiles import tile_of
+
+NOW = datetime.now(UTC).replace(minute=0, second=0, microsecond=0) - timedelta(minutes=10)
+"""50 minutes past an hour, in the past: the runs 1 h and 1.3 h before it share an hour"""
+
+_LEGACY_AGG = """
+agg AS (
+    SELECT st.piece_id,
+           min(st.min_mu) AS min_mu,
+           sum(st.n) AS n,
+           bool_or(st.treated) AS treated,
+           (array_agg(st.last_mu ORDER BY st.last_t DESC))[1] AS latest_mu,
+           max(st.last_t) AS last_t,
+           (array_agg(st.truck_id ORDER BY st.last_t DESC))[1] AS truck_id
+    FROM road_piece_stats st JOIN pcs ON pcs.id = st.piece_id
+    WHERE st.hour >= date_trunc('hour', CAST(:since AS timestamptz), 'UTC')
+      AND st.hour < :until
+    GROUP BY st.piece_id
+)"""
+_LEGACY_PIECES = f"""
+WITH pcs AS (
+    SELECT p.id, p.route_id, p.seq, p.feature_head FROM road_pieces p
+    WHERE (CAST(:w AS float8) IS NULL OR p.geom && ST_MakeEnvelope(:w, :s, :e, :n, 4326))
+      AND (CAST(:route AS int) IS NULL OR p.route_id = :route)
+), {_LEGACY_AGG}
+SELECT '[' || coalesce(string_agg(
+    pcs.feature_head || CASE WHEN agg.piece_id IS NULL THEN CAST(:unobserved AS text) ELSE concat(
+        ',"latest_mu":', agg.latest_mu, ',"min_mu":', agg.min_mu,
+        ',"observations":', agg.n,
+        ',"last_observed_at":', to_json(agg.last_t),
+        ',"last_truck_id":', agg.truck_id,
+        ',"last_truck":', to_json(t.name),
+        ',"treated":', CASE WHEN agg.treated THEN 'true' ELSE 'false' END, '}}}}')
+    END, ',' ORDER BY pcs.route_id, pcs.seq), '') || ']'
+FROM pcs LEFT JOIN agg ON agg.piece_id = pcs.id LEFT JOIN trucks t ON t.id = agg.truck_id
+WHERE (NOT :observed_only OR agg.piece_id IS NOT NULL)
+"""
+_LEGACY_TILE = f"""
+WITH env AS (SELECT ST_TileEnvelope(:z, :x, :y) AS e3857,
+                    ST_Transform(ST_TileEnvelope(:z, :x, :y), 4326) AS e4326),
+pcs AS (SELECT p.id, p.route_id, p.geom FROM road_pieces p, env WHERE p.geom && env.e4326),
+{_LEGACY_AGG},
+mvt AS (
+    SELECT ST_AsMVTGeom(ST_Transform(pcs.geom, 3857), env.e3857, 4096, 64, true) AS geom,
+           pcs.id AS piece_id, pcs.route_id, agg.latest_mu, agg.min_mu,
+           extract(epoch FROM agg.last_t)::bigint AS last_observed_at,
+           agg.truck_id AS last_truck_id, coalesce(agg.treated, false) AS treated
+    FROM pcs LEFT JOIN agg ON agg.piece_id = pcs.id, env
+)
+SELECT ST_AsMVT(mvt, 'pieces', 4096, 'geom') FROM mvt
+"""
+
+RUNS = [  # (hours before NOW, truck, ice (from, to, mu), seed)
+    (1.0, "plow-1", (100.0, 180.0, 0.2), 1),
+    (1.3, "plow-2", (150.0, 260.0, 0.15), 2),  # the same UTC hour as the run above
+    (3.0, "plow-3", (400.0, 450.0, 0.3), 3),
+    (26.0, "plow-1", (0.0, 90.0, 0.25), 4),
+    (49.5, "plow-2", (200.0, 300.0, 0.1), 5),
+    (100.0, "plow-3", (50.0, 120.0, 0.35), 6),
+    (230.0, "plow-1", (300.0, 500.0, 0.05), 7),
+]
+
+
+@pytest.fixture()
+def history(client: TestClient, accounts: Accounts) -> dict:
+    route = create_route(client, accounts)
+    for hours, truck, ice, seed in RUNS:
+        plan = RunPlan(
+            NOW - timedelta(hours=hours),
+            [ice],
+            on_off_m=[(ice[0] + 10, ice[1] + 40)],
+            seed=seed,
+            length_m=600.0,
+        )
+        upload_run(client, accounts.headers(Role.TRUCK, truck), plan, f"run-{seed}")
+    # the map refreshes on read; read once so everything is aggregated
+    r = client.get("/api/v1/maps/pieces", headers=accounts.headers(Role.SUPERVISOR))
+    assert r.status_code == 200
+    return route
+
+
+def _windows() -> list[Window]:
+    m = timedelta(minutes=1)
+    h = timedelta(hours=1)
+    return [
+        Window(NOW - 24 * h, NOW),
+        Window(NOW - 2 * h, NOW),  # hours only
+        Window(NOW - 7 * 24 * h, NOW),
+        Window(NOW - 30 * 24 * h, NOW),
+        Window(NOW - 60 * h, NOW - 20 * h),  # ends in the past: the latest is not the state's
+        Window(NOW - 1.2 * h, NOW - 1.1 * h),  # inside one hour
+        Window(NOW - 5 * 24 * h - 7 * m, NOW - 25 * h - 13 * m),  # edges mid-hour, mid-day
+        Window(NOW - 240 * h, NOW - 48 * h),
+    ]
+
+
+def _legacy(session: Session, window: Window, **kw: object) -> list[dict]:
+    params = {
+        "w": None,
+        "s": None,
+        "e": None,
+        "n": None,
+        "route": None,
+        "observed_only": False,
+        **kw,
+        "since": window.since,
+        "until": window.until,
+        "unobserved": friction_map._UNOBSERVED,
+    }
+    return json.loads(session.execute(text(_LEGACY_PIECES), params).scalar_one())
+
+
+def test_the_pieces_map_equals_the_history_query_for_every_window(
+    session: Session, history: dict
+) -> None:
+    observed = 0
+    for window in _windows():
+        new = json.loads(friction_map.pieces_features_json(session, window, None))
+        old = _legacy(session, window)
+        assert new == old, window
+        observed += sum(f["properties"]["observations"] > 0 for f in new)
+    assert observed > 50  # the windows do hold data
+    # a bbox over the first 300 m, only observed pieces, one route
+    lon, lat = lonlat_at(np.array([0.0, 300.0]))
+    bbox = (float(lon[0]) - 0.001, float(lat[0]) - 0.0001, float(lon[1]) + 0.001, float(lat[1]))
+    for window in _windows()[:3]:
+        new = json.loads(
+            friction_map.pieces_features_json(
+                session, window, bbox, route_id=history["id"], observed_only=True
+            )
+        )
+        old = _legacy(
+            session,
+            window,
+            **dict(zip("wsen", bbox, strict=True)),
+            route=history["id"],
+            observed_only=True,
+        )
+        assert new == old and 0 < len(new) < 20
+
+
+def test_tiles_equal_the_history_query(session: Session, history: dict) -> None:
+    for z in (10, 13, 16):
+        x, y = tile_of(*ORIGIN, z)
+        for window in _windows():
+            new = decode(tiles.tile(session, z, x, y, window, ("pieces",)))
+            old = decode(
+                session.execute(
+                    text(_LEGACY_TILE),
+                    {"z": z, "x": x, "y": y, "since": window.since, "until": window.until},
+                ).scalar_one()
+                or b""
+            )
+            key = lambda f: f["piece_id"]  # noqa: E731
+            assert sorted(new.get("pieces", []), key=key) == sorted(
+                old.get("pieces", []), key=key
+            ), (z, window)
+        # the pre-simplified lines land within one tile unit of the full ones
+        far = session.execute(
+            text(
+                "SELECT max(ST_HausdorffDistance("
+                "  ST_AsMVTGeom(ST_Transform(p.geom, 3857), ST_TileEnvelope(:z, :x, :y)),"
+                "  ST_AsMVTGeom(sh.geom, ST_TileEnvelope(:z, :x, :y)))) "
+                "FROM road_pieces p JOIN road_piece_shapes sh ON sh.piece_id = p.id "
+                "AND sh.zoom = :sz"
+            ),
+            {"z": z, "x": x, "y": y, "sz": piece_state.shape_zoom(z)},
+        ).scalar_one()
+        assert far is not None and far <= 1.0, z
+
+
+def _state(session: Session) -> dict[str, list[tuple]]:
+    return {
+        t: sorted(tuple(r) for r in session.execute(text(f"SELECT * FROM {t}")).all())
+        for t in ("road_piece_hours", "road_piece_days", "road_piece_latest")
+    }
+
+
+def test_refreshing_runs_keeps_the_state_equal_to_a_rebuild(
+    client: TestClient, accounts: Accounts, session: Session, history: dict
+) -> None:
+    # a late batch on an old run, a run re-refreshed, and a route edit that rebuilds pieces
+    upload_run(
+        client,
+        accounts.headers(Role.TRUCK, "plow-2"),
+        RunPlan(NOW - timedelta(hours=49.4), [(10.0, 40.0, 0.01)], seed=11, length_m=200.0),
+        "run-5",
+    )
+    map_refresh.queue_all_runs(session)
+    session.commit()
+    map_refresh.refresh_pending(session, 0.4)
+    kept = _state(session)
+    assert kept["road_piece_hours"] and kept["road_piece_days"] and kept["road_piece_latest"]
+    piece_state.rebuild(session)
+    assert _state(session) == kept
+    session.rollback()
+    # a piece-hour whose only run is gone leaves the state with it
+    run_id = session.execute(text("SELECT id FROM runs ORDER BY started_at LIMIT 1")).scalar_one()
+    before = len(kept["road_piece_hours"])
+    session.execute(text("DELETE FROM observations WHERE run_id = :r"), {"r": run_id})
+    map_refresh.refresh_run(session, run_id, 0.4)
+    after = _state(session)
+    piece_state.rebuild(session)
+    assert _state(session) == after and len(after["road_piece_hours"]) < before
+    session.rollback()
+
+
+def test_a_route_edit_rebuilds_the_shapes(
+    client: TestClient, accounts: Accounts, session: Session, history: dict
+) -> None:
+    count = "SELECT count(*) FROM road_piece_shapes sh JOIN road_pieces p ON p.id = sh.piece_id"
+    assert session.execute(text(count)).scalar_one() == 20 * (piece_state.FULL_ZOOM + 1)
+    lon, lat = lonlat_at(np.array([0.0, 500.0]))
+    r = client.patch(
+        f"/api/v1/routes/{history['id']}",
+        json={
+            "geometry": {
+                "type": "LineString",
+                "coordinates": [[float(lon[0]), float(lat[0])], [float(lon[1]), float(lat[1])]],
+            }
+        },
+        headers=accounts.headers(Role.OPERATOR),
+    )
+    assert r.status_code == 200, r.text
+    session.rollback()
+    assert session.execute(text(count)).scalar_one() == 10 * (piece_state.FULL_ZOOM + 1)
+    assert session.execute(text("SELECT count(*) FROM road_piece_shapes")).scalar_one() == 10 * (
+        piece_state.FULL_ZOOM + 1
+    )
+
+
+def test_window_buckets_cover_the_hours_once() -> None:
+    t = datetime(2026, 12, 14, 22, 40, tzinfo=UTC)
+    b = piece_state.window_buckets(t, t + timedelta(days=3, hours=2))
+    assert (b.h0, b.h1) == (t.replace(minute=0), datetime(2026, 12, 15, tzinfo=UTC))
+    assert (b.d0, b.d1) == (datetime(2026, 12, 15, tzinfo=UTC), datetime(2026, 12, 18, tzinfo=UTC))
+    assert (b.h2, b.h3) == (
+        datetime(2026, 12, 18, tzinfo=UTC),
+        datetime(2026, 12, 18, 1, tzinfo=UTC),
+    )
+    short = piece_state.window_buckets(t, t + timedelta(hours=5))
+    assert (short.h0, short.h1) == (t.replace(minute=0), datetime(2026, 12, 15, 4, tzinfo=UTC))
+    assert short.h2 == short.h3 and short.d0 == short.d1
