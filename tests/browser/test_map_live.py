@@ -8,7 +8,7 @@ from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
 import pytest
-from playwright.sync_api import Page, expect
+from playwright.sync_api import Browser, Page, expect
 
 from tests.browser.conftest import LiveServer, log_in
 from tests.browser.seed import Seeded, upload_run
@@ -152,3 +152,63 @@ def test_time_window_and_a_trucks_trail(
     # a truck's trail: its latest run in the window
     page.locator("#trucks li", has_text="Plow 12").get_by_role("button").click()
     page.wait_for_function("() => fm.summary().trail === 1")
+
+
+def test_live_refresh_with_nothing_new_is_answered_304(
+    browser: Browser, live_server: LiveServer, seeded_with_route: Seeded
+) -> None:
+    """Refreshes of a live window ask the same question (its start moves in 5-minute steps),
+    so the browser revalidates its copy of the pieces by ETag and the server answers 304.
+
+    Its own browser context: the network guard's request routing turns the browser's
+    HTTP cache off (Playwright), so here every request is checked to stay on the server."""
+    context = browser.new_context(viewport={"width": 1366, "height": 850})
+    try:
+        page = context.new_page()
+        elsewhere: list[str] = []
+        page.on(
+            "request",
+            lambda r: (
+                None
+                if r.url.startswith((live_server.base_url, "data:", "blob:"))
+                else elsewhere.append(r.url)
+            ),
+        )
+        # what went over the wire, as Chromium's network log has it (a fetch() of a
+        # revalidated copy reads 200 from the cache; the wire had the 304)
+        cdp = context.new_cdp_session(page)
+        cdp.send("Network.enable")
+        urls: dict[str, str] = {}
+        cdp.on(
+            "Network.requestWillBeSent",
+            lambda e: urls.__setitem__(e["requestId"], e["request"]["url"]),
+        )
+        sent: dict[str, str | None] = {}
+
+        def on_sent(event: dict) -> None:
+            headers = {k.lower(): v for k, v in event["headers"].items()}
+            sent[event["requestId"]] = headers.get("if-none-match")
+
+        cdp.on("Network.requestWillBeSentExtraInfo", on_sent)
+        pieces: list[tuple[int, str | None]] = []
+
+        def on_wire_response(event: dict) -> None:
+            if "/api/v1/maps/pieces" in urls.get(event["requestId"], ""):
+                pieces.append((int(event["statusCode"]), sent.get(event["requestId"])))
+
+        cdp.on("Network.responseReceivedExtraInfo", on_wire_response)
+        # the page's clock stands still inside one 5-minute step (timers still run), so
+        # every refresh falls in the step of the first load
+        now = datetime.now(UTC).replace(second=0, microsecond=0)
+        page.clock.set_fixed_time(now.replace(minute=now.minute - now.minute % 5, second=30))
+        _open_map(page, live_server, seeded_with_route, "&refresh_s=2")
+        page.wait_for_function("() => Number(document.body.dataset.loads) >= 3", timeout=15000)
+        assert pieces[0] == (200, None)
+        revalidated = [status for status, tag in pieces[1:] if tag]
+        assert revalidated and all(status == 304 for status in revalidated), pieces
+        assert page.evaluate("fm.summary().pieces") > 0  # drawn from the browser's copy
+        since = page.evaluate("fm.state.range.since.toISOString()")
+        assert since.endswith(":00.000Z") and int(since[14:16]) % 5 == 0
+        assert not elsewhere
+    finally:
+        context.close()

@@ -16,13 +16,26 @@ export function shiftStart(now = new Date()) {
   return d;
 }
 
+/**
+ * A live window's start moves in steps of 5 minutes, not with every tick of the clock:
+ * the refreshes within one step ask the very same question (same `since`, no `until`), so
+ * the server answers 304 Not Modified by its ETag while no new data came in. The window is
+ * at most one step longer than its name says.
+ */
+export const LIVE_STEP_MS = 5 * 60e3;
+
+/** The last whole step at or before t (a Date or milliseconds). */
+export function floorToStep(t, stepMs = LIVE_STEP_MS) {
+  return new Date(Math.floor(Number(t) / stepMs) * stepMs);
+}
+
 /** {since, until} Dates of a window; until = null means "up to now" (live). */
 export function windowRange(kind, stormFrom, stormTo, now = new Date()) {
   switch (kind) {
-    case "hour": return { since: new Date(now - 3600e3), until: null };
-    case "day": return { since: new Date(now - 86400e3), until: null };
+    case "hour": return { since: floorToStep(now - 3600e3), until: null };
+    case "day": return { since: floorToStep(now - 86400e3), until: null };
     case "storm": {
-      const since = stormFrom ? new Date(stormFrom) : new Date(now - 86400e3);
+      const since = stormFrom ? new Date(stormFrom) : floorToStep(now - 86400e3);
       const until = stormTo ? new Date(stormTo) : null;
       return { since, until };
     }
