@@ -207,7 +207,15 @@ def counts(url: str) -> dict:
     with psycopg.connect(libpq_conninfo(url)) as conn:
         return {
             t: conn.execute(f"SELECT count(*) FROM {t}").fetchone()[0]
-            for t in ("observations", "road_pieces", "road_piece_stats", "slippery_spots", "runs")
+            for t in (
+                "observations",
+                "road_pieces",
+                "road_piece_stats",
+                "road_piece_hours",
+                "road_piece_days",
+                "slippery_spots",
+                "runs",
+            )
         }
 
 
@@ -430,6 +438,7 @@ def main() -> None:
     url = cluster.url("bench")
     try:
         if args.reuse:
+            upgrade(url)  # a cluster kept by older code gets the newer tables, filled
             trucks, token = _existing(url)
             results["steps"].append(
                 {"reused": str(base_dir), **measure_step(url, base_dir, trucks, token, args)}
