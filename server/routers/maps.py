@@ -2,7 +2,9 @@
 
 Query parsing (time window, bbox) is written once here, as dependencies, and used by the
 tile and export routers too. Each map read first brings the aggregates up to date for
-runs that got data since (within a small time budget).
+runs that got data since (within a small time budget). The pieces map and tiles are
+answered with an ETag (304 when the caller's copy holds) and kept by it in memory
+(``answer_cache``), so the same question at the same data version is computed once.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from server.schemas.maps import (
 )
 from server.schemas.spot_places import SpotAcknowledgement, SpotAcknowledgementIn
 from server.services import (
+    answer_cache,
     fleet_figures,
     friction_map,
     http_cache,
@@ -94,10 +97,12 @@ def fresh_maps(session: SessionDep, settings: SettingsDep) -> None:
 WindowDep = Annotated[Window, Depends(time_window)]
 BBoxDep = Annotated[BBox | None, Depends(bounding_box)]
 Fresh = Annotated[None, Depends(fresh_maps)]
+Answers = Annotated[answer_cache.AnswerCache, Depends(answer_cache.for_app)]
+"""answers kept by ETag: the same question at the same data version is answered once"""
 
 
-def geojson_response(body: str | dict[str, Any]) -> Response:
-    if isinstance(body, str):
+def geojson_response(body: bytes | str | dict[str, Any]) -> Response:
+    if isinstance(body, bytes | str):
         return Response(content=body, media_type=GEOJSON)
     return JSONResponse(content=body, media_type=GEOJSON)
 
@@ -120,6 +125,7 @@ def get_pieces(
     __: Fresh,
     session: ReadSessionDep,
     cache: MapConditional,
+    answers: Answers,
     settings: SettingsDep,
     window: WindowDep,
     bbox: BBoxDep,
@@ -128,9 +134,17 @@ def get_pieces(
 ) -> Response:
     if cache.current:
         return cache.not_modified()
-    body = friction_map.pieces_geojson(
-        session, window, bbox, settings.mu_threshold, route_id=route_id, observed_only=observed_only
-    )
+    body = answers.get(cache.etag)
+    if body is None:
+        body = friction_map.pieces_geojson(
+            session,
+            window,
+            bbox,
+            settings.mu_threshold,
+            route_id=route_id,
+            observed_only=observed_only,
+        ).encode()
+        answers.put(cache.etag, body)
     return cache.tag(geojson_response(body))
 
 

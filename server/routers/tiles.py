@@ -9,7 +9,7 @@ from fastapi import APIRouter, Path, Query, Response
 from server.auth import Reader
 from server.deps import MapConditional, ReadSessionDep
 from server.errors import problem_responses
-from server.routers.maps import Fresh, WindowDep
+from server.routers.maps import Answers, Fresh, WindowDep
 from server.services import http_cache
 from server.services import tiles as tile_service
 
@@ -41,6 +41,7 @@ def get_tile(
     __: Fresh,
     session: ReadSessionDep,
     cache: MapConditional,
+    answers: Answers,
     window: WindowDep,
     z: Annotated[int, Path(ge=0, le=22)],
     x: Annotated[int, Path(ge=0, le=MAX_TILE_INDEX, description="column, 0..2^z - 1")],
@@ -55,5 +56,8 @@ def get_tile(
 ) -> Response:
     if cache.current:
         return cache.not_modified(TILE_CACHE)
-    body = tile_service.tile(session, z, x, y, window, tile_service.parse_layers(layers, z))
+    body = answers.get(cache.etag)
+    if body is None:
+        body = tile_service.tile(session, z, x, y, window, tile_service.parse_layers(layers, z))
+        answers.put(cache.etag, body)
     return cache.tag(Response(content=body, media_type=MVT), TILE_CACHE)
