@@ -297,12 +297,13 @@ def timed(
     client: httpx.Client, requests: list[tuple[str, dict]], cpu: Any, warmup: int = 3
 ) -> dict:
     """Sequential requests: wall-clock p50/p95/max, and the server's CPU per request (app
-    plus database backends), which on an idle machine is close to the latency."""
+    plus database backends), which on an idle machine is close to the latency. Distinct
+    requests miss the server's answer cache; the same one again hits it."""
     for path, params in requests[:warmup]:
         client.get(path, params=params).raise_for_status()
     ms, sizes = [], []
     cpu0 = cpu()
-    for path, params in requests:
+    for path, params in requests[warmup:]:
         t0 = time.perf_counter()
         r = client.get(path, params=params)
         ms.append((time.perf_counter() - t0) * 1000)
@@ -320,14 +321,42 @@ def timed(
     }
 
 
+def timed_304(client: httpx.Client, requests: list[tuple[str, dict]], cpu: Any) -> dict:
+    """As ``timed``, each request with the ETag of the first answer (a browser's refresh
+    when nothing changed): every one must be a 304."""
+    path, params = requests[0]
+    etag = client.get(path, params=params).raise_for_status().headers["ETag"]
+    ms = []
+    cpu0 = cpu()
+    for path, params in requests:
+        t0 = time.perf_counter()
+        r = client.get(path, params=params, headers={"If-None-Match": etag})
+        ms.append((time.perf_counter() - t0) * 1000)
+        if r.status_code != 304:
+            raise RuntimeError(f"expected 304, got {r.status_code}")
+    cpu_ms = (cpu() - cpu0) * 1000 / len(ms)
+    q = statistics.quantiles(ms, n=20, method="inclusive")
+    return {
+        "n": len(ms),
+        "cpu_ms": round(cpu_ms, 1),
+        "p50_ms": round(statistics.median(ms), 1),
+        "p95_ms": round(q[18], 1),
+        "max_ms": round(max(ms), 1),
+        "mean_kb": 0.0,
+    }
+
+
 def measure(
     base: str, token: str, trucks: list[int], rng: np.random.Generator, n: int, cpu: Any
 ) -> dict:
     now = datetime.now(UTC)
     bbox = box_bbox()
 
-    def win(hours: float) -> dict:
-        return {"since": (now - timedelta(hours=hours)).isoformat(), "until": now.isoformat()}
+    def win(hours: float, k: int = 0) -> dict:
+        """The window of ``hours`` up to now, its start ``k`` seconds earlier: a new
+        question for the server's answer cache (the same hours, so the same work)."""
+        since = now - timedelta(hours=hours, seconds=k)
+        return {"since": since.isoformat(), "until": now.isoformat()}
 
     out: dict[str, dict] = {}
     with httpx.Client(
@@ -335,8 +364,13 @@ def measure(
     ) as c:
         for label, hours in (("24 h", 24), ("7 d", 168), ("30 d", 720)):
             out[f"pieces, 20×20 km, {label}"] = timed(
-                c, [("/api/v1/maps/pieces", {"bbox": bbox, **win(hours)})] * n, cpu
+                c,
+                [("/api/v1/maps/pieces", {"bbox": bbox, **win(hours, k)}) for k in range(n + 3)],
+                cpu,
             )
+        same = [("/api/v1/maps/pieces", {"bbox": bbox, **win(24)})] * (n + 3)
+        out["pieces, 20×20 km, 24 h, the same window again (answer cache)"] = timed(c, same, cpu)
+        out["pieces, 20×20 km, 24 h, revalidated (If-None-Match: 304)"] = timed_304(c, same, cpu)
         for z, layers, what in (
             (10, None, "pieces"),
             (12, None, "pieces"),
@@ -346,12 +380,13 @@ def measure(
             for label, hours in (("24 h", 24), ("7 d", 168)):
                 extra = {"layers": layers} if layers else {}
                 reqs = [
-                    (f"/api/v1/maps/tiles/{zz}/{x}/{y}.mvt", {**win(hours), **extra})
-                    for zz, x, y in tiles_in_box(z, rng, n)
+                    (f"/api/v1/maps/tiles/{zz}/{x}/{y}.mvt", {**win(hours, k), **extra})
+                    for k, (zz, x, y) in enumerate(tiles_in_box(z, rng, n + 3))
                 ]
                 out[f"tile z{z} ({what}), {label}"] = timed(c, reqs, cpu)
         reqs = [
-            (f"/api/v1/maps/tiles/{z}/{x}/{y}.mvt", win(24)) for z, x, y in tiles_in_box(16, rng, n)
+            (f"/api/v1/maps/tiles/{z}/{x}/{y}.mvt", win(24, k))
+            for k, (z, x, y) in enumerate(tiles_in_box(16, rng, n + 3))
         ]
         out["tile z16 (raw observations), 24 h"] = timed(c, reqs, cpu)
         for label, hours in (("24 h", 24), ("7 d", 168), ("30 d", 720)):
