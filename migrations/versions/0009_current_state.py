@@ -130,14 +130,14 @@ def upgrade() -> None:
         _piece_fk("road_piece_shapes"),
         sa.PrimaryKeyConstraint("zoom", "piece_id", name=op.f("pk_road_piece_shapes")),
     )
-    op.create_geospatial_index(
-        "idx_road_piece_shapes_geom",
-        "road_piece_shapes",
-        ["geom"],
-        unique=False,
-        postgresql_using="gist",
-        postgresql_ops={},
-    )
+    for z in range(FULL_ZOOM + 1):  # one spatial index per zoom: a tile reads its zoom
+        op.create_index(
+            f"ix_road_piece_shapes_geom_z{z}",
+            "road_piece_shapes",
+            ["geom"],
+            postgresql_using="gist",
+            postgresql_where=sa.text(f"zoom = {z}"),
+        )
     op.execute(SHAPES_FUNCTION)
     op.execute(
         "CREATE TRIGGER road_pieces_shapes AFTER INSERT ON road_pieces "
@@ -151,12 +151,8 @@ def upgrade() -> None:
 def downgrade() -> None:
     op.execute("DROP TRIGGER IF EXISTS road_pieces_shapes ON road_pieces")
     op.execute("DROP FUNCTION IF EXISTS fm_road_piece_shapes()")
-    op.drop_geospatial_index(
-        "idx_road_piece_shapes_geom",
-        table_name="road_piece_shapes",
-        postgresql_using="gist",
-        column_name="geom",
-    )
+    for z in range(FULL_ZOOM + 1):
+        op.drop_index(f"ix_road_piece_shapes_geom_z{z}", table_name="road_piece_shapes")
     op.drop_geospatial_table("road_piece_shapes")
     op.drop_table("road_piece_latest")
     op.drop_table("road_piece_days")

@@ -33,6 +33,7 @@ from sqlalchemy import (
     SmallInteger,
     Text,
     UniqueConstraint,
+    text,
 )
 from sqlalchemy.orm import Mapped, mapped_column
 
@@ -146,15 +147,32 @@ class RoadPieceLatest(Base):
     last_truck_id: Mapped[int] = mapped_column(Integer)
 
 
+SHAPE_ZOOMS = 14
+"""zooms 0..13 have their own lines (``server.services.piece_state.FULL_ZOOM`` = 13 and up
+use the last)"""
+
+
 class RoadPieceShape(Base):
     """A piece's line in web Mercator (EPSG:3857) for tiles of zoom ``zoom``: simplified
     to a quarter of that zoom's tile unit below ``server.services.piece_state.FULL_ZOOM``,
     as it is from there on. Filled by a trigger when pieces are inserted."""
 
     __tablename__ = "road_piece_shapes"
+    __table_args__ = tuple(
+        Index(
+            f"ix_road_piece_shapes_geom_z{z}",
+            "geom",
+            postgresql_using="gist",
+            postgresql_where=text(f"zoom = {z}"),
+        )
+        for z in range(SHAPE_ZOOMS)
+    )
+    """one spatial index per zoom: a tile reads only its zoom's lines"""
 
     zoom: Mapped[int] = mapped_column(SmallInteger, primary_key=True)
     piece_id: Mapped[int] = mapped_column(
         BigInteger, ForeignKey("road_pieces.id", ondelete="CASCADE"), primary_key=True
     )
-    geom: Mapped[WKBElement] = mapped_column(Geometry("LINESTRING", srid=3857), nullable=False)
+    geom: Mapped[WKBElement] = mapped_column(
+        Geometry("LINESTRING", srid=3857, spatial_index=False), nullable=False
+    )

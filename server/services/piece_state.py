@@ -28,7 +28,9 @@ from datetime import UTC, datetime, timedelta
 from sqlalchemy import text
 from sqlalchemy.orm import Session
 
-FULL_ZOOM = 13
+from server.models.road_pieces import SHAPE_ZOOMS
+
+FULL_ZOOM = SHAPE_ZOOMS - 1
 """tiles from this zoom on use the pieces' lines unsimplified (``road_piece_shapes``)"""
 _HOUR = timedelta(hours=1)
 _DAY = timedelta(days=1)

@@ -41,7 +41,7 @@ _PIECES_TILE = f"""
 WITH {_ENV},
 pcs AS (
     SELECT sh.piece_id AS id, sh.geom FROM road_piece_shapes sh, env
-    WHERE sh.zoom = :shape_zoom AND sh.geom && env.e3857
+    WHERE sh.zoom = {{shape_zoom}} AND sh.geom && env.e3857
 ),
 {PIECE_AGG_SQL},
 mvt AS (
@@ -171,8 +171,9 @@ def tile(
     out = b""
     if "pieces" in layers:
         buckets = window_buckets(window.since, window.until).params()
-        piece_params = {**params, **buckets, "shape_zoom": shape_zoom(z)}
-        out += bytes(session.execute(text(_PIECES_TILE), piece_params).scalar_one() or b"")
+        # the zoom inline (an int 0..13), so the planner takes that zoom's partial index
+        sql = _PIECES_TILE.replace("{shape_zoom}", str(int(shape_zoom(z))))
+        out += bytes(session.execute(text(sql), {**params, **buckets}).scalar_one() or b"")
     if "observations" in layers:
         if z >= RAW_ZOOM:
             sql, extra = _OBS_RAW_TILE, {}
