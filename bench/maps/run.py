@@ -294,20 +294,27 @@ def tiles_in_box(z: int, rng: np.random.Generator, n: int) -> list[tuple[int, in
 
 
 def timed(
-    client: httpx.Client, requests: list[tuple[str, dict]], cpu: Any, warmup: int = 3
+    client: httpx.Client,
+    requests: list[tuple[str, dict]],
+    cpu: Any,
+    warmup: int = 3,
+    headers: dict[str, str] | None = None,
+    status: int = 200,
 ) -> dict:
     """Sequential requests: wall-clock p50/p95/max, and the server's CPU per request (app
     plus database backends), which on an idle machine is close to the latency. Distinct
-    requests miss the server's answer cache; the same one again hits it."""
+    requests miss the server's answer cache; the same one again hits it. The first
+    ``warmup`` requests are sent but not timed; every timed answer must be ``status``."""
     for path, params in requests[:warmup]:
         client.get(path, params=params).raise_for_status()
     ms, sizes = [], []
     cpu0 = cpu()
     for path, params in requests[warmup:]:
         t0 = time.perf_counter()
-        r = client.get(path, params=params)
+        r = client.get(path, params=params, headers=headers)
         ms.append((time.perf_counter() - t0) * 1000)
-        r.raise_for_status()
+        if r.status_code != status:
+            raise RuntimeError(f"{path}: expected {status}, got {r.status_code}")
         sizes.append(len(r.content))
     cpu_ms = (cpu() - cpu0) * 1000 / len(ms)
     q = statistics.quantiles(ms, n=20, method="inclusive")
@@ -326,24 +333,7 @@ def timed_304(client: httpx.Client, requests: list[tuple[str, dict]], cpu: Any) 
     when nothing changed): every one must be a 304."""
     path, params = requests[0]
     etag = client.get(path, params=params).raise_for_status().headers["ETag"]
-    ms = []
-    cpu0 = cpu()
-    for path, params in requests:
-        t0 = time.perf_counter()
-        r = client.get(path, params=params, headers={"If-None-Match": etag})
-        ms.append((time.perf_counter() - t0) * 1000)
-        if r.status_code != 304:
-            raise RuntimeError(f"expected 304, got {r.status_code}")
-    cpu_ms = (cpu() - cpu0) * 1000 / len(ms)
-    q = statistics.quantiles(ms, n=20, method="inclusive")
-    return {
-        "n": len(ms),
-        "cpu_ms": round(cpu_ms, 1),
-        "p50_ms": round(statistics.median(ms), 1),
-        "p95_ms": round(q[18], 1),
-        "max_ms": round(max(ms), 1),
-        "mean_kb": 0.0,
-    }
+    return timed(client, requests[3:], cpu, warmup=0, headers={"If-None-Match": etag}, status=304)
 
 
 def measure(
