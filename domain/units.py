@@ -26,6 +26,20 @@ class UnitSystem(StrEnum):
     """kilometres, metres, km/h"""
 
 
+def format_length(m: float, system: UnitSystem) -> str:
+    """A length for people: ft or mi (US), m or km (metric), as ``display_units`` says."""
+    u = display_units(system)
+    part = u["long"] if m >= u["long_from_m"] else u["short"]
+    digits = 1 if part is u["long"] else 0
+    return f"{m / part['m_per']:.{digits}f} {part['unit']}"
+
+
+def format_speed(mps: float, system: UnitSystem) -> str:
+    """A speed for people: mph (US) or km/h (metric)."""
+    u = display_units(system)["speed"]
+    return f"{mps / u['mps_per']:.0f} {u['unit']}"
+
+
 def display_units(system: UnitSystem) -> dict[str, Any]:
     """What a page needs to show lengths and speeds: unit names and metres (m/s) per unit.
 

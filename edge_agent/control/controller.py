@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 from enum import StrEnum
 
 from domain.landing import LandingModel
-from domain.units import MPS_PER_MPH
+from domain.units import UnitSystem, format_length, format_speed
 from domain.vocabulary import ApplicatorReason
 
 log = logging.getLogger(__name__)
@@ -126,14 +126,16 @@ class Advisory:
     cover_speed_mps: float
     predicted_untreated_m: float
 
-    @property
-    def message(self) -> str:
+    show_s: float = 10.0
+    """how long the cab screen shows it"""
+
+    def message(self, units: UnitSystem = UnitSystem.US) -> str:
+        """What the cab screen says, in the screen's units."""
         return (
-            f"too fast to treat the ice from its first metre: "
-            f"{self.speed_mps / MPS_PER_MPH:.0f} mph, about "
-            f"{self.predicted_untreated_m:.1f} m untreated; "
-            f"slow to {self.cover_speed_mps / MPS_PER_MPH:.0f} mph "
-            f"({self.cover_speed_mps:.1f} m/s) to cover it"
+            f"too fast to treat the ice from its start: "
+            f"{format_speed(self.speed_mps, units)}, about "
+            f"{format_length(self.predicted_untreated_m, units)} untreated; "
+            f"slow to {format_speed(self.cover_speed_mps, units)} to cover it"
         )
 
 
@@ -150,12 +152,18 @@ class KnownIceAhead:
     cover_speed_mps: float
 
     @property
-    def message(self) -> str:
+    def show_s(self) -> float:
+        """Shown until the truck reaches the spot at its present speed (at least 10 s), so
+        the advice is still on the screen when it matters."""
+        return max(10.0, self.distance_m / max(self.speed_mps, 1.0))
+
+    def message(self, units: UnitSystem = UnitSystem.US) -> str:
+        """What the cab screen says, in the screen's units."""
         return (
-            f"known slippery spot {self.distance_m:.0f} m ahead at "
-            f"{self.speed_mps / MPS_PER_MPH:.0f} mph: slow to "
-            f"{self.cover_speed_mps / MPS_PER_MPH:.0f} mph ({self.cover_speed_mps:.1f} m/s) "
-            "so ice beyond it is treated from its first metre"
+            f"known slippery spot {format_length(self.distance_m, units)} ahead at "
+            f"{format_speed(self.speed_mps, units)}: slow to "
+            f"{format_speed(self.cover_speed_mps, units)} "
+            "so ice beyond it is treated from its start"
         )
 
 

@@ -161,7 +161,7 @@ class Agent:
         self.estimate = Estimate(estimator)
         self.locate = Locate(self.positioner, meta.sample_rate_hz)
         self.zones_stage = Zones(zones, self.locate)
-        self.control = Control(self.controller, self.locate, self.operator)
+        self.control = Control(self.controller, self.locate, self.operator, cfg.screen.units)
         self.actuate = Actuate(applicator, self.locate, self.outgoing, lambda: self.stalled)
         self.observe = Observe(
             self.locate, self.controller, self.outgoing, calibrated=calibration_id is not None

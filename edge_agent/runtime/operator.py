@@ -2,8 +2,8 @@
 
 One owner for the operator's choices (:class:`OperatorState`); the control stage reads
 :meth:`OperatorState.manual_for_controller`, the GPS loop feeds the map recording, and the
-screen shows the last advisory for ``ADVISORY_SHOW_S`` of wall-clock time (a display
-matter only: nothing here lands in data).
+screen shows the last advisory for its own show time (at least ``ADVISORY_SHOW_S``) of
+wall-clock time (a display matter only: nothing here lands in data).
 """
 
 from __future__ import annotations
@@ -121,13 +121,13 @@ class OperatorState:
         log.info("operator: marked %s at %.6f, %.6f", seg.value, position.lat, position.lon)
         return mark
 
-    def advise(self, message: str) -> None:
+    def advise(self, message: str, show_s: float = ADVISORY_SHOW_S) -> None:
         log.warning("advisory: %s", message)
-        self._advisory = (message, self._clock())
+        self._advisory = (message, self._clock() + show_s)
 
     @property
     def advisory(self) -> str | None:
         """The last advisory while it is on show."""
-        if self._advisory and self._clock() - self._advisory[1] < ADVISORY_SHOW_S:
+        if self._advisory and self._clock() < self._advisory[1]:
             return self._advisory[0]
         return None

@@ -29,6 +29,7 @@ from datetime import UTC, datetime
 from typing import Protocol
 
 from domain.route_package import WheelCorrectionAdvice
+from domain.units import UnitSystem
 from domain.upload import ALT_M_RANGE, ApplicatorEventIn, ObservationIn
 from domain.vocabulary import ApplicatorReason, QualityFlag
 from edge_agent.applicator import Applicator
@@ -226,10 +227,14 @@ class Control:
     """5. The controller: on/off by distance from the wheel's decision, zones and operator."""
 
     def __init__(
-        self, controller: ApplicatorController, locate: Locate, operator: OperatorState
+        self,
+        controller: ApplicatorController,
+        locate: Locate,
+        operator: OperatorState,
+        units: UnitSystem = UnitSystem.US,
     ) -> None:
         self.controller = controller
-        self._locate, self._operator = locate, operator
+        self._locate, self._operator, self._units = locate, operator, units
 
     def __call__(self, s: Sample) -> None:
         assert s.est is not None
@@ -246,7 +251,7 @@ class Control:
             )
         )
         for adv in out.advisories:
-            self._operator.advise(adv.message)
+            self._operator.advise(adv.message(self._units), adv.show_s)
 
 
 class Actuate:

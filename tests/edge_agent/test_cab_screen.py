@@ -220,13 +220,21 @@ def test_advisory_speed_shows_before_the_truck_reaches_known_ice(
             seen["text"] = advisory.inner_text()
             _fits(page)
 
+        def near_the_spot() -> None:  # 450 m driven, 12 s after the advice (10 s before): still up
+            expect(advisory).to_be_visible()
+
         drive(
             r,
-            Drive(speed_mps=speed_mps, duration_s=8.0),
-            at={0.5: still_out_of_view, 150.0 / speed_mps: in_view},
+            Drive(speed_mps=speed_mps, duration_s=19.0),
+            at={
+                0.5: still_out_of_view,
+                150.0 / speed_mps: in_view,
+                450.0 / speed_mps: near_the_spot,
+            },
         )
         assert seen["at_m"] < spot_start_m - 300.0  # far before the spot, not after it
         assert "known slippery spot" in seen["text"] and "slow to" in seen["text"]
+        assert " ft ahead" in seen["text"]  # the screen's units (US), not metres
         m = meta()
         landing = LandingModel(m.wheel_to_applicator_m, m.applicator.kind, m.applicator.delay_s)
         cover_mps = landing.cover_speed_mps(r.agent.controller.config.detection_delay_s)

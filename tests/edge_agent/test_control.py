@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pytest
 
+from domain.units import UnitSystem
 from domain.vocabulary import ApplicatorKind, ApplicatorReason
 from edge_agent.control import (
     Advisory,
@@ -134,7 +135,7 @@ def test_too_fast_gives_advisory_and_counts_untreated_metres() -> None:
     np.testing.assert_allclose(adv.predicted_untreated_m, expected, atol=v / RATE_HZ * 2)
     np.testing.assert_allclose(ctl.untreated_m, expected, atol=v / RATE_HZ * 2)
     np.testing.assert_allclose(adv.cover_speed_mps, 6.0 / (0.15 + 0.387), rtol=1e-9)
-    assert "mph" in adv.message and "untreated" in adv.message
+    assert "mph" in adv.message() and "untreated" in adv.message()
     [fin] = d.finished
     np.testing.assert_allclose(fin.untreated_m, expected, atol=v / RATE_HZ * 2)
 
@@ -283,5 +284,10 @@ def test_a_known_spot_ahead_brings_the_advisory_speed_before_the_truck_reaches_i
     assert s_m < 300.0 - 250.0  # said as soon as the spot is in view, far before it
     np.testing.assert_allclose(adv.distance_m, 300.0 - s_m)
     np.testing.assert_allclose(adv.cover_speed_mps, cover)
-    assert f"slow to {cover / MPH:.0f} mph" in adv.message
+    assert f"slow to {cover / MPH:.0f} mph" in adv.message()
+    # the distance speaks the screen's units, and the advice stays up until the spot
+    assert f"{adv.distance_m / 0.3048:.0f} ft ahead" in adv.message(UnitSystem.US)
+    assert f"{adv.distance_m:.0f} m ahead" in adv.message(UnitSystem.METRIC)
+    assert f"slow to {cover * 3.6:.0f} km/h" in adv.message(UnitSystem.METRIC)
+    assert adv.show_s >= adv.distance_m / (45 * MPH)
     assert _drive_past_spot(0.9 * cover) == []  # slow enough: nothing to say
