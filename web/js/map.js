@@ -230,7 +230,8 @@ function drawTrucks(trucks) {
     const li = document.createElement("li");
     const where = t.lat !== null ? "" : " · no position yet";
     const live = liveness(t);
-    const route = t.route_id ? (state.routeNames?.get(t.route_id) ?? `route ${t.route_id}`) : "no route";
+    const routeId = t.route_id ?? state.routeOfTruck?.get(t.id) ?? null;
+    const route = routeId ? (state.routeNames?.get(routeId) ?? `route ${routeId}`) : "no route";
     li.innerHTML = `<button type="button" class="item" data-truck="${t.id}" data-live="${live}">
       <span class="title">${escapeHtml(t.name)} <span class="live live-${live}">${live}</span></span>
       <span class="muted">${fmtSpeed(t.speed_mps)} · ${escapeHtml(route)} · applicator ${t.applicator_on ? "<strong>on</strong>" : "off"}</span>
@@ -429,7 +430,12 @@ async function loadFleet(signal) {
     runs: api(paths.runs + qs({ ...win, limit: 20 }), { signal }),
     ...(state.routeNames ? {} : { routes: api(paths.routes, { signal }) }),
   }, signal);
-  if (got.routes) state.routeNames = new Map((got.routes.items ?? []).map((r) => [r.id, r.name]));
+  if (got.routes) {
+    const routes = got.routes.items ?? [];
+    state.routeNames = new Map(routes.map((r) => [r.id, r.name]));
+    // a truck's own route_id, else a route it is assigned to (route_assignments)
+    state.routeOfTruck = new Map(routes.flatMap((r) => (r.truck_ids ?? []).map((t) => [t, r.id])));
+  }
   if (aborted) return null;
   Object.assign(got, first.got);
   errors.push(...first.errors);
