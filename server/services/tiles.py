@@ -165,10 +165,17 @@ def parse_layers(value: str | None, z: int) -> tuple[str, ...]:
 def tile(
     session: Session, z: int, x: int, y: int, window: Window, layers: tuple[str, ...] = LAYERS
 ) -> bytes:
-    """The MVT bytes of tile z/x/y with the requested layers (empty layers are left out)."""
+    """The MVT bytes of tile z/x/y with the requested layers (empty layers are left out).
+
+    ``treated`` comes first in the tile: clients draw layers in tile order, so where
+    material landed lies under the pieces' colours, as on the close-up map."""
     check_tile(z, x, y)
     params = {"z": z, "x": x, "y": y, "since": window.since, "until": window.until}
     out = b""
+    if "treated" in layers:
+        rows = _treated_rows(session, z, x, y, window)
+        mvt = session.execute(text(_TREATED_TILE), {**params, "rows": rows}).scalar_one()
+        out += bytes(mvt or b"")
     if "pieces" in layers:
         buckets = window_buckets(window.since, window.until).params()
         # the zoom inline (an int 0..13), so the planner takes that zoom's partial index
@@ -180,8 +187,4 @@ def tile(
         else:
             sql, extra = _OBS_GRID_TILE, {"cell": _WORLD_M / (1 << z) / EXTENT * CELL_PX}
         out += bytes(session.execute(text(sql), {**params, **extra}).scalar_one() or b"")
-    if "treated" in layers:
-        rows = _treated_rows(session, z, x, y, window)
-        mvt = session.execute(text(_TREATED_TILE), {**params, "rows": rows}).scalar_one()
-        out += bytes(mvt or b"")
     return out

@@ -92,7 +92,7 @@ def test_treated_layer_in_tiles_is_where_material_landed(
     x, y = tile_of(*ORIGIN, 10)
     assert "treated" not in decode(_tile(client, accounts, 10, x, y))  # asked for only
     layers = decode(_tile(client, accounts, 10, x, y, layers="pieces,treated"))
-    assert set(layers) == {"pieces", "treated"}
+    assert list(layers) == ["treated", "pieces"]  # treated first: drawn under the pieces
     window = {"since": start.isoformat(), "until": datetime.now(UTC).isoformat()}
     geojson = client.get(
         "/api/v1/maps/treated", params=window, headers=accounts.headers(Role.SUPERVISOR)
