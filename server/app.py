@@ -17,6 +17,7 @@ from server.ogc import install_ogc
 from server.openapi import install_openapi
 from server.routers import api_router
 from server.security import resolve_secret_key
+from server.services.alerts.worker import AlertWorker
 from server.services.login_guard import LoginGuard
 from server.services.map_worker import MapRefreshWorker
 from server.services.read_routing import ReadRouting
@@ -45,9 +46,15 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 app.state.session_factory, settings.mu_threshold, settings.map_refresh_interval_s
             )
             worker.start()
+        alert_worker = None
+        if settings.alert_interval_s > 0:  # alerts: offline trucks, deliveries (issue 18)
+            alert_worker = AlertWorker(app.state.session_factory, settings)
+            alert_worker.start()
         yield
         if worker is not None:
             worker.stop()
+        if alert_worker is not None:
+            alert_worker.stop()
         read_routing.dispose()
         engine.dispose()
 

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 from functools import lru_cache
 from pathlib import Path
+from typing import Literal
 
-from pydantic import AliasChoices, Field
+from pydantic import AliasChoices, Field, SecretStr
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from domain.units import UnitSystem
@@ -99,6 +100,60 @@ class Settings(BaseSettings):
     units: UnitSystem = Field(
         default=UnitSystem.US,
         description="Units the pages show: us (mi, ft, mph) or metric (km, m, km/h).",
+    )
+
+    alert_interval_s: float = Field(
+        default=5.0,
+        ge=0,
+        description="how often the alert worker looks for offline trucks and sends due "
+        "deliveries; 0 = no worker",
+    )
+    alert_offline_after_s: float = Field(
+        default=600.0,
+        gt=0,
+        description="a truck that reported within the shift and then sent nothing for this "
+        "long is offline",
+    )
+    alert_shift_s: float = Field(
+        default=12 * 3600.0,
+        gt=0,
+        description="a truck counts as on shift when its last report is at most this old",
+    )
+    alert_offline_moving_mps: float = Field(
+        default=1.0,
+        ge=0,
+        description="only a truck last seen moving at least this fast can go offline (one "
+        "that parks and shuts down at the end of its shift stops first)",
+    )
+    alert_max_attempts: int = Field(
+        default=8, ge=1, le=50, description="tries of one delivery before it is failed"
+    )
+    alert_retry_base_s: float = Field(
+        default=30.0,
+        gt=0,
+        description="wait after the first failed try; doubled after each further failure",
+    )
+    alert_retry_max_s: float = Field(
+        default=3600.0, gt=0, description="longest wait between two tries of a delivery"
+    )
+    alert_timeout_s: float = Field(
+        default=10.0, gt=0, le=120, description="time limit of one webhook POST or SMTP session"
+    )
+    webhook_allow_private: bool = Field(
+        default=False,
+        description="let webhooks reach loopback, private and link-local addresses (off: "
+        "refused at creation and at each delivery; see docs/server.md, alerts)",
+    )
+    smtp_host: str = Field(default="", description="SMTP server for alert e-mail; empty = none")
+    smtp_port: int = Field(default=587, ge=1, le=65535)
+    smtp_tls: Literal["starttls", "ssl", "none"] = Field(
+        default="starttls",
+        description="starttls (submission port 587), ssl (implicit TLS, 465) or none",
+    )
+    smtp_user: str = Field(default="", description="SMTP log-in; empty = no AUTH")
+    smtp_password: SecretStr = Field(default=SecretStr(""))
+    smtp_from: str = Field(
+        default="frictionmap@localhost", description="From address of alert e-mail"
     )
 
     def resolved_database_url(self) -> str:

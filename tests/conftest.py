@@ -49,4 +49,5 @@ def settings(database_url: str, tmp_path_factory: pytest.TempPathFactory) -> Set
         secret_key="test-secret",
         tile_url="",
         map_refresh_interval_s=0,  # deterministic: the map refreshes on read (worker: own test)
+        alert_interval_s=0,  # deterministic: tests step the alert worker with their own clock
     )

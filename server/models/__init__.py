@@ -1,6 +1,7 @@
 """SQLAlchemy models (tables). API schemas live in ``server.schemas``, apart from these."""
 
 from server.models import (  # noqa: F401  (tables for the metadata)
+    alerts,
     road_pieces,
     route_packages,
     route_publications,

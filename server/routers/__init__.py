@@ -3,6 +3,7 @@
 from fastapi import APIRouter
 
 from server.routers import (  # issue 6
+    alerts,
     auth,
     exports,
     health,
@@ -32,3 +33,4 @@ api_router.include_router(route_drafts.router)  # truck map-creation drafts
 api_router.include_router(routes.router)  # issue 6: routes and treatment segments
 api_router.include_router(route_packages.router)  # issue 6
 api_router.include_router(exports.router)  # issue 6
+api_router.include_router(alerts.router)  # issue 18: alerts

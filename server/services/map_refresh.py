@@ -39,6 +39,7 @@ from domain.vocabulary import (
     ApplicatorKind,
 )
 from server.services import slippery_spots as spots_logic
+from server.services.alerts import triggers as alert_triggers
 from server.services.route_geometry import LocalProjection
 
 log = logging.getLogger(__name__)
@@ -219,6 +220,7 @@ def refresh_run(session: Session, run_id: int, threshold: float) -> None:
     s, landed = run_landing(run)
     stretches = spots_logic.find_stretches(s, run.mu, threshold, max_sample_gap_m=MAX_STEP_M)
     low_by_hour = _store_spots(session, run_id, run, s, stretches, landed, threshold)
+    alert_triggers.spots_judged(session, run_id, float(s[-1]), run.geometry.wheel_to_applicator_m)
     _store_hour_stats(session, run_id, run, s, low_by_hour)
     _store_piece_stats(session, run_id, run, spots_logic.treated_mask(s, landed))
 

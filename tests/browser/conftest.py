@@ -88,6 +88,7 @@ def live_settings(live_database_url: str, tmp_path_factory: pytest.TempPathFacto
         secret_key="browser-test-secret",
         tile_url="",
         login_attempts_per_address=10_000,  # every test logs in from 127.0.0.1
+        alert_interval_s=0,  # the alerts test steps the worker with its own clock
     )
 
 
