@@ -99,6 +99,11 @@ def editor_page(request: Request) -> Response:
     return _user_page(request, "editor.html")
 
 
+@router.get("/alerts", response_class=HTMLResponse)
+def alerts_page(request: Request) -> Response:
+    return _user_page(request, "alerts.html")  # issue 18: subscriptions; webhooks, log (admin)
+
+
 @router.get("/runs/{run_id}", response_class=HTMLResponse)
 def run_page(request: Request, run_id: int) -> Response:
     return _user_page(request, "run.html")

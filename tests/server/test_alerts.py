@@ -492,3 +492,58 @@ def test_signature_is_stripe_like() -> None:
     assert not signing.verify(
         "whsec_k", header.replace("t=1700000000", "t=1700000001"), body, 1_700_000_100
     )
+
+
+A, OP, S, T = Role.ADMIN, Role.OPERATOR, Role.SUPERVISOR, Role.TRUCK
+ALERT_MATRIX: list[tuple[str, str, set[Role]]] = [
+    ("GET", "/api/v1/alerts", {A, OP, S}),
+    ("GET", "/api/v1/alerts/webhooks", {A}),
+    ("POST", "/api/v1/alerts/webhooks", {A}),
+    ("DELETE", "/api/v1/alerts/webhooks/{webhook_id}", {A}),
+    ("GET", "/api/v1/alerts/deliveries", {A}),
+    ("GET", "/api/v1/alerts/subscriptions", {A, OP, S}),
+    ("PUT", "/api/v1/alerts/subscriptions/{route_id}", {A, OP, S}),
+    ("DELETE", "/api/v1/alerts/subscriptions/{route_id}", {A, OP, S}),
+]
+
+
+def test_every_alert_route_is_in_the_matrix(app: FastAPI) -> None:
+    documented = {
+        (method.upper(), path)
+        for path, operations in app.openapi()["paths"].items()
+        if path.startswith("/api/v1/alerts")
+        for method in operations
+    }
+    assert documented == {(m, p) for m, p, _ in ALERT_MATRIX}
+
+
+@pytest.mark.parametrize("role", [A, OP, S, T, None], ids=lambda r: r.value if r else "anonymous")
+def test_alert_roles(
+    client: TestClient, accounts: Accounts, receiver: WebhookReceiver, role: Role | None
+) -> None:
+    route = create_route(client, accounts)
+    caller = accounts.headers(role)
+    for method, template, allowed in ALERT_MATRIX:
+        hook = _add_webhook(client, accounts, receiver)  # something to delete, each time
+        if method == "DELETE" and "subscriptions" in template and role in (A, OP, S):
+            client.put(
+                f"/api/v1/alerts/subscriptions/{route['id']}",
+                json={"email": "x@y.co"},
+                headers=caller,
+            )
+        path = template.format(webhook_id=hook["id"], route_id=route["id"])
+        json = (
+            {"url": receiver.url}
+            if method == "POST"
+            else {"email": "x@y.co"}
+            if method == "PUT"
+            else None
+        )
+        r = client.request(method, path, json=json, headers=caller)
+        where = f"{method} {template} as {role}"
+        if role is None:
+            assert r.status_code == 401, where
+        elif role in allowed:
+            assert r.status_code < 400, f"{where}: {r.status_code} {r.text}"
+        else:
+            assert r.status_code == 403, f"{where}: {r.status_code}"

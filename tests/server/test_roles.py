@@ -38,7 +38,13 @@ MATRIX: list[tuple[str, str, set[Role] | str]] = [
 ]
 """Routes owned by other issues are listed in their own tests' matrices."""
 
-OTHER_ISSUES_PREFIXES = ("/static", "/api/v1/maps", "/api/v1/routes", "/api/v1/segments")
+OTHER_ISSUES_PREFIXES = (
+    "/static",
+    "/api/v1/maps",
+    "/api/v1/routes",
+    "/api/v1/segments",
+    "/api/v1/alerts",  # tests/server/test_alerts.py has its matrix
+)
 
 
 def _requests() -> dict[str, dict]:

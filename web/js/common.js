@@ -60,6 +60,7 @@ export function renderHeader(active) {
   const links = [
     ["map", "/map", "Friction map"],
     ["editor", "/editor", "Route editor"],
+    ["alerts", "/alerts", "Alerts"],
   ];
   header.innerHTML = `
     <a class="brand" href="/map">frictionmap</a>
