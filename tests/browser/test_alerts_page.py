@@ -20,17 +20,9 @@ from server.services.alerts.triggers import alert_wheel_flagged
 from server.services.alerts.worker import AlertWorker
 from tests.browser.conftest import LiveServer, NetworkGuard, log_in
 from tests.browser.seed import PASSWORD, Seeded
-from tests.server.alert_receivers import WebhookReceiver, run_webhook_receiver
+from tests.server.alert_receivers import Clock, WebhookReceiver, run_webhook_receiver
 
 pytestmark = pytest.mark.browser
-
-
-class Clock:
-    def __init__(self, now):  # type: ignore[no-untyped-def]
-        self.now = now
-
-    def __call__(self):  # type: ignore[no-untyped-def]
-        return self.now
 
 
 @pytest.fixture(scope="module")

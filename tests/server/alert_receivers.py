@@ -1,4 +1,5 @@
-"""Real receivers for the alert tests: a local HTTP server (webhooks) and aiosmtpd (e-mail).
+"""Real receivers for the alert tests: a local HTTP server (webhooks) and aiosmtpd (e-mail),
+and the clock the tests step the alert worker with.
 
 The HTTP receiver answers each POST with the next status of its ``script`` (then 200)
 and checks the signature the way a customer's receiver would, with the secret it is
@@ -12,6 +13,7 @@ import socket
 import threading
 from collections.abc import Iterator
 from dataclasses import dataclass, field
+from datetime import datetime, timedelta
 from email import message_from_bytes
 from email.message import Message
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
@@ -20,6 +22,20 @@ from typing import Any
 from aiosmtpd.controller import Controller
 
 from server.services.alerts import signing
+
+
+class Clock:
+    """The alert worker's clock, stepped by the test (no sleeping)."""
+
+    def __init__(self, now: datetime) -> None:
+        self.now = now
+
+    def __call__(self) -> datetime:
+        return self.now
+
+    def step(self, seconds: float) -> datetime:
+        self.now += timedelta(seconds=seconds)
+        return self.now
 
 
 @dataclass

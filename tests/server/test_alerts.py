@@ -18,10 +18,12 @@ from server.app import create_app
 from server.models import Role
 from server.services import map_refresh
 from server.services.alerts import signing
+from server.services.alerts.send import email_message
 from server.services.alerts.triggers import alert_wheel_flagged
 from server.services.alerts.worker import AlertWorker, retry_delay_s
 from server.settings import Settings
 from tests.server.alert_receivers import (
+    Clock,
     Mailbox,
     WebhookReceiver,
     run_smtp_server,
@@ -29,21 +31,6 @@ from tests.server.alert_receivers import (
 )
 from tests.server.fleet import Accounts, make_batch
 from tests.server.map_seed import RunPlan, create_route, upload_run
-
-
-class Clock:
-    """The worker's clock, stepped by the test."""
-
-    def __init__(self, now: datetime) -> None:
-        self.now = now
-
-    def __call__(self) -> datetime:
-        return self.now
-
-    def step(self, seconds: float) -> datetime:
-        self.now += timedelta(seconds=seconds)
-        return self.now
-
 
 T0 = datetime(2026, 12, 17, 6, 0, tzinfo=UTC)
 
@@ -110,6 +97,19 @@ def _refresh(client: TestClient, accounts: Accounts) -> None:
     assert r.status_code == 200, r.text
 
 
+def _spot_for_a_webhook(
+    client: TestClient, accounts: Accounts, receiver: WebhookReceiver, script: tuple[int, ...] = ()
+) -> tuple[dict, dict]:
+    """A route, a webhook to the receiver (answering ``script`` first), and an untreated
+    spot on the route, judged: one delivery waits. Returns (route, webhook)."""
+    route = create_route(client, accounts)
+    hook = _add_webhook(client, accounts, receiver)
+    receiver.script = list(script)
+    _icy_run(client, accounts)
+    _refresh(client, accounts)
+    return route, hook
+
+
 def _log(client: TestClient, accounts: Accounts) -> list[dict]:
     r = client.get("/api/v1/alerts/deliveries", headers=accounts.headers(Role.ADMIN))
     assert r.status_code == 200, r.text
@@ -119,10 +119,7 @@ def _log(client: TestClient, accounts: Accounts) -> list[dict]:
 def test_untreated_spot_reaches_a_signed_webhook_once(
     client: TestClient, accounts: Accounts, receiver: WebhookReceiver, app: FastAPI
 ) -> None:
-    route = create_route(client, accounts)
-    hook = _add_webhook(client, accounts, receiver)
-    _icy_run(client, accounts)
-    _refresh(client, accounts)
+    route, hook = _spot_for_a_webhook(client, accounts, receiver)
 
     alerts = client.get("/api/v1/alerts", headers=accounts.headers(Role.SUPERVISOR)).json()
     assert [a["kind"] for a in alerts] == ["untreated_spot"]
@@ -159,11 +156,7 @@ def test_untreated_spot_reaches_a_signed_webhook_once(
 def test_failing_receiver_is_retried_with_back_off_in_the_log(
     client: TestClient, accounts: Accounts, receiver: WebhookReceiver, app: FastAPI
 ) -> None:
-    create_route(client, accounts)
-    _add_webhook(client, accounts, receiver)
-    receiver.script = [503, 500]  # two failures, then 200
-    _icy_run(client, accounts)
-    _refresh(client, accounts)
+    _spot_for_a_webhook(client, accounts, receiver, (503, 500))  # two failures, then 200
     clock = Clock(_db_now(app))
     t0 = clock.now
     worker = _worker(app, clock, alert_retry_base_s=30.0)
@@ -196,11 +189,7 @@ def test_failing_receiver_is_retried_with_back_off_in_the_log(
 def test_a_receiver_that_keeps_failing_is_given_up(
     client: TestClient, accounts: Accounts, receiver: WebhookReceiver, app: FastAPI
 ) -> None:
-    create_route(client, accounts)
-    _add_webhook(client, accounts, receiver)
-    receiver.script = [500] * 10
-    _icy_run(client, accounts)
-    _refresh(client, accounts)
+    _spot_for_a_webhook(client, accounts, receiver, (500,) * 10)
     clock = Clock(_db_now(app))
     worker = _worker(
         app, clock, alert_max_attempts=3, alert_retry_base_s=10.0, alert_offline_after_s=7200.0
@@ -428,10 +417,7 @@ def test_webhook_admin_api(
 def test_a_deleted_webhook_fails_its_pending_deliveries(
     client: TestClient, accounts: Accounts, receiver: WebhookReceiver, app: FastAPI
 ) -> None:
-    create_route(client, accounts)
-    hook = _add_webhook(client, accounts, receiver)
-    _icy_run(client, accounts)
-    _refresh(client, accounts)
+    _, hook = _spot_for_a_webhook(client, accounts, receiver)
     client.delete(f"/api/v1/alerts/webhooks/{hook['id']}", headers=accounts.headers(Role.ADMIN))
     assert _worker(app, Clock(_db_now(app))).run_once() == (0, 0)
     [entry] = _log(client, accounts)
@@ -445,10 +431,7 @@ def test_delivery_time_check_refuses_a_private_address(
 ) -> None:
     """A webhook allowed when made is checked again at each delivery (a name can be
     re-pointed): with private addresses refused, nothing is sent and no retry is made."""
-    create_route(client, accounts)
-    _add_webhook(client, accounts, receiver)
-    _icy_run(client, accounts)
-    _refresh(client, accounts)
+    _spot_for_a_webhook(client, accounts, receiver)
     assert _worker(app, Clock(_db_now(app)), webhook_allow_private=False).run_once() == (0, 1)
     [entry] = _log(client, accounts)
     assert entry["status"] == "failed" and "not a public address" in entry["last_error"]
@@ -547,3 +530,17 @@ def test_alert_roles(
             assert r.status_code < 400, f"{where}: {r.status_code} {r.text}"
         else:
             assert r.status_code == 403, f"{where}: {r.status_code}"
+
+
+def test_an_email_subject_never_carries_a_line_break(alert_settings: Settings) -> None:
+    payload = {
+        "summary": "Untreated slippery spot on route North\r\nBcc: everyone@example.com",
+        "kind": "untreated_spot",
+        "occurred_at": "2026-12-17T06:00:00+00:00",
+        "details": {"route": "North"},
+    }
+    msg = email_message(alert_settings, "a@b.co", payload)
+    assert msg["Subject"] == (
+        "[frictionmap] Untreated slippery spot on route North Bcc: everyone@example.com"
+    )
+    assert msg["Bcc"] is None

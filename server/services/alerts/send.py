@@ -79,7 +79,8 @@ def email_message(settings: Settings, to: str, payload: dict[str, Any]) -> Email
     msg = EmailMessage()
     msg["From"] = settings.smtp_from
     msg["To"] = to
-    msg["Subject"] = f"[frictionmap] {payload['summary']}"
+    summary = " ".join(str(payload["summary"]).split())  # no line breaks in a header
+    msg["Subject"] = f"[frictionmap] {summary}"
     lines = [
         str(payload["summary"]),
         "",

@@ -39,11 +39,14 @@ def raise_alert(
 ) -> int | None:
     """Store the alert and its deliveries; the new alert's id, or None if the key was
     already raised (nothing is added then)."""
+    key = dedupe_key[:200]
+    if session.scalar(select(Alert.id).where(Alert.dedupe_key == key)) is not None:
+        return None  # the usual repeat, looked up first: ON CONFLICT would use up an id
     alert_id = session.execute(
         insert(Alert)
         .values(
             kind=kind.value,
-            dedupe_key=dedupe_key[:200],
+            dedupe_key=key,
             route_id=route_id,
             truck_id=truck_id,
             occurred_at=occurred_at,

@@ -125,6 +125,14 @@ class AlertWorker:
             return len(due)
 
     def _attempt(self, session: Session, delivery: AlertDelivery, now: datetime) -> None:
+        try:
+            outcome = self._send(session, delivery, now)
+        except Exception:  # one bad delivery must not block the others: log it, retry later
+            log.exception("alert delivery %s failed unexpectedly", delivery.id)
+            outcome = send.Outcome(False, error="internal error (see the server log)")
+        record_attempt(delivery, outcome, now, self._settings)
+
+    def _send(self, session: Session, delivery: AlertDelivery, now: datetime) -> send.Outcome:
         alert = session.get_one(Alert, delivery.alert_id)
         payload = alert_payload(alert, delivery.id)
         if delivery.channel == Channel.WEBHOOK.value:
@@ -140,9 +148,8 @@ class AlertWorker:
                     timestamp_s=int(now.timestamp()),
                     allow_private=self._settings.webhook_allow_private,
                 )
-        else:
-            outcome = send.send_email(self._settings, delivery.target, payload)
-        record_attempt(delivery, outcome, now, self._settings)
+            return outcome
+        return send.send_email(self._settings, delivery.target, payload)
 
 
 def record_attempt(
