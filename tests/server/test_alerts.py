@@ -265,6 +265,40 @@ def test_a_spot_the_truck_has_not_yet_passed_is_not_judged(
     assert client.get("/api/v1/alerts", headers=accounts.headers(Role.ADMIN)).json() == []
 
 
+def test_the_spot_is_judged_once_more_of_the_run_arrives(
+    client: TestClient, accounts: Accounts
+) -> None:
+    create_route(client, accounts)
+    start = datetime.now(UTC) - timedelta(minutes=20)
+    plan = RunPlan(start, [(975.0, 1000.0, 0.15)])
+    upload_run(client, accounts.headers(Role.TRUCK), plan, "r1")
+    _refresh(client, accounts)
+    assert client.get("/api/v1/alerts", headers=accounts.headers(Role.ADMIN)).json() == []
+    # the same run goes on (a second lap, two minutes later): the first spot is behind it
+    later = RunPlan(start + timedelta(minutes=2), [(975.0, 1000.0, 0.15)], seed=1)
+    upload_run(client, accounts.headers(Role.TRUCK), later, "r1")
+    _refresh(client, accounts)
+    alerts = client.get("/api/v1/alerts", headers=accounts.headers(Role.ADMIN)).json()
+    assert len(alerts) == 1  # the first lap's spot; the second lap's is at the data's end
+    assert datetime.fromisoformat(alerts[0]["details"]["seen_at"]) < start + timedelta(minutes=2)
+
+
+def test_a_failing_alert_leaves_the_map_alone(
+    client: TestClient, accounts: Accounts, receiver: WebhookReceiver, app: FastAPI
+) -> None:
+    create_route(client, accounts)
+    _add_webhook(client, accounts, receiver)
+    with app.state.session_factory() as s:  # break the alerts' part of the database
+        s.execute(text("DROP TABLE alert_deliveries"))
+        s.commit()
+    _icy_run(client, accounts)
+    _refresh(client, accounts)
+    spots = client.get("/api/v1/maps/spots", headers=accounts.headers(Role.ADMIN)).json()
+    assert len(spots["features"]) == 1  # the map refresh stored the spot all the same
+    with app.state.session_factory() as s:
+        assert s.execute(text("SELECT count(*) FROM alerts")).scalar_one() == 0  # rolled back
+
+
 def _last_report(session: Session, truck_id: int) -> datetime:
     return session.execute(
         text("SELECT last_report_at FROM trucks WHERE id = :t"), {"t": truck_id}
