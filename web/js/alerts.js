@@ -25,9 +25,10 @@ const KIND_WORDS = {
 async function loadSubscriptions() {
   const [subs, routes] = await Promise.all([api(alertPaths.subscriptions), api(paths.routes)]);
   const select = document.getElementById("sub-route");
-  select.innerHTML = routes.items
-    .map((r) => `<option value="${r.id}">${escapeHtml(r.name)}</option>`)
-    .join("");
+  select.innerHTML = routes.items.length
+    ? routes.items.map((r) => `<option value="${r.id}">${escapeHtml(r.name)}</option>`).join("")
+    : `<option value="">no routes yet</option>`;
+  document.querySelector("#sub-form button[type=submit]").disabled = !routes.items.length;
   const body = document.getElementById("subs-body");
   body.innerHTML = subs.length
     ? subs.map((s) => `<tr><td>${escapeHtml(s.route)}</td><td>${escapeHtml(s.email)}</td>
