@@ -92,7 +92,8 @@ def _spot_alert(session: Session, r: RowMapping) -> int | None:
     }
     summary = (
         f"Untreated slippery spot on route {r['route']}: {details['length_m']:.0f} m, "
-        f"min μ {details['min_mu']:.2f}, found by {r['truck']} at {t_start:%H:%M} UTC"
+        f"min μ {details['min_mu']:.2f}, found by {r['truck']} "
+        f"at {t_start.astimezone(UTC):%H:%M} UTC"
     )
     return store.raise_alert(
         session,
@@ -159,7 +160,7 @@ def check_offline(
             f"offline:{r.id}:{last.isoformat()}",
             occurred_at=last + timedelta(seconds=offline_after_s),
             summary=f"Truck {r.name} has sent nothing for {silent_min:.0f} min during its shift "
-            f"(last report {last:%H:%M} UTC)",
+            f"(last report {last.astimezone(UTC):%H:%M} UTC)",
             details=details,
             route_id=r.route_id,
             truck_id=r.id,

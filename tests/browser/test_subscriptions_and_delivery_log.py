@@ -1,5 +1,8 @@
 """The alerts page in Chromium: an admin reads the delivery log (a failing receiver's
-retry, then its delivery), adds and deletes a webhook; a supervisor subscribes by route."""
+retry, then its delivery), adds and deletes a webhook; a supervisor subscribes by route.
+
+(Named to run after the map tests: the first test to ask for ``seeded`` seeds the
+session's trucks, and the map's truck list says "online" only for two minutes after.)"""
 
 from __future__ import annotations
 
