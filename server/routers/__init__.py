@@ -3,6 +3,7 @@
 from fastapi import APIRouter
 
 from server.routers import (  # issue 6
+    alerts,
     auth,
     exports,
     fleet_calibration,
@@ -34,3 +35,4 @@ api_router.include_router(routes.router)  # issue 6: routes and treatment segmen
 api_router.include_router(route_packages.router)  # issue 6
 api_router.include_router(exports.router)  # issue 6
 api_router.include_router(fleet_calibration.router)  # issue 18: wheel cross-calibration
+api_router.include_router(alerts.router)  # issue 18: alerts

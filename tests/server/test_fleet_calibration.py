@@ -15,10 +15,13 @@ import numpy as np
 import pytest
 from fastapi import FastAPI
 from fastapi.testclient import TestClient
+from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from server.models import Role
+from server.models import Role, Truck
+from server.models.alerts import Alert, AlertKind
 from server.services import fleet_calibration, map_refresh, wheel_fit
+from server.services.alerts.worker import AlertWorker
 from server.services.fleet_calibration import CalibrationConfig
 from server.services.friction_map import Window
 from server.settings import Settings
@@ -305,3 +308,35 @@ def test_a_window_with_too_many_passes_is_refused_not_fitted(
     )
     assert r.status_code == 422, r.text
     assert "80 passes" in r.json()["detail"] and r.json()["errors"][0]["field"] == "since"
+
+
+def test_the_alert_worker_raises_one_wheel_alert_for_the_drifting_truck(
+    app: FastAPI, session: Session, fleet: dict[str, Any]
+) -> None:
+    """The worker re-fits the wheels every ``alert_wheel_check_s`` of its (driven) clock and
+    alerts the flagged one once per day, however often it looks."""
+    now = START + timedelta(hours=4)
+    clock = {"now": now}
+    settings = app.state.settings.model_copy(update={"alert_wheel_check_s": 3600.0})
+    worker = AlertWorker(app.state.session_factory, settings, clock=lambda: clock["now"])
+    try:
+
+        def wheel_alerts() -> list[tuple[str | None, dict[str, Any]]]:
+            session.expire_all()
+            rows = session.execute(
+                select(Truck.name, Alert.details)
+                .join(Truck, Truck.id == Alert.truck_id)
+                .where(Alert.kind == AlertKind.WHEEL_FLAGGED.value)
+            ).all()
+            return [(name, details) for name, details in rows]
+
+        new, _ = worker.run_once()
+        [(name, details)] = wheel_alerts()
+        assert new == 1 and name == "plow-d"
+        assert details["bias"] == pytest.approx(0.08, abs=0.02) and details["pairs"] >= 30
+        clock["now"] = now + timedelta(minutes=10)  # too soon to re-fit
+        assert worker.run_once()[0] == 0
+        clock["now"] = now + timedelta(hours=2)  # re-fitted, the same day: no second alert
+        assert worker.run_once()[0] == 0 and len(wheel_alerts()) == 1
+    finally:
+        worker.stop()

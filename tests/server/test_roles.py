@@ -51,6 +51,7 @@ OTHER_ISSUES_PREFIXES = (
     "/api/v1/routes",
     "/api/v1/segments",
     "/api/v1/fleet/calibration",  # issue 18: tests/server/test_fleet_calibration.py
+    "/api/v1/alerts",  # tests/server/test_alerts.py has its matrix
 )
 
 
