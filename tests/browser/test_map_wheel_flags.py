@@ -15,6 +15,8 @@ from playwright.sync_api import Browser, expect
 
 from server.db import make_engine, make_session_factory
 from server.models import Role
+from server.services import map_refresh
+from server.services.alerts.worker import AlertWorker
 from server.settings import Settings
 from tests.browser.conftest import LiveServer, log_in, open_guarded_page, run_live_server
 from tests.postgis import PostgisServer, fresh_database
@@ -38,6 +40,7 @@ def calibrated_server(
             data_dir=tmp_path_factory.mktemp("wheel-flags"),
             secret_key="wheel-flags-secret",
             tile_url="",
+            alert_interval_s=0,  # no wall-clock worker: the fixture steps one below
         )
         engine = make_engine(url, pool_size=2)
         with make_session_factory(engine)() as session:
@@ -56,6 +59,16 @@ def calibrated_server(
                 assert r.status_code == 201, r.text
                 for k in range(3):
                     drive_round(client, headers, WHEELS, START + timedelta(hours=k), k)
+            # the alert worker's hourly wheel check, stepped once on a driven clock
+            engine = make_engine(url, pool_size=2)
+            factory = make_session_factory(engine)
+            with factory() as session:
+                map_refresh.refresh_pending(session, settings.mu_threshold)
+                session.commit()
+            worker = AlertWorker(factory, settings, clock=lambda: START + timedelta(hours=4))
+            assert worker.run_once()[0] == 1
+            worker.stop()
+            engine.dispose()
             yield server, ids
 
 
@@ -79,6 +92,14 @@ def test_the_flagged_wheel_is_marked_on_the_map_and_listed(
         expect(page.locator("#trucks .wheel-flag")).to_have_count(1)
         expect(page.locator('.truck-icon.wheel-flagged[title="plow-d"]')).to_have_count(1)
         expect(page.locator(".truck-icon.wheel-flagged")).to_have_count(1)
+        # the worker's alert is on the map too, where the supervisor looks
+        alerts = page.get_by_role("list", name="Recent alerts")
+        wheel = alerts.locator('li[data-kind="wheel_flagged"]')
+        expect(wheel).to_have_count(1)
+        expect(wheel).to_contain_text("Wheel flagged")
+        expect(wheel).to_contain_text("plow-d")
+        expect(alerts.locator("li")).to_have_count(5)  # the newest five, of every kind
+        expect(page.locator("#alerts-none")).to_be_hidden()
         guard.check()
     finally:
         page.context.close()

@@ -17,6 +17,7 @@ export const paths = {
   treated: "/api/v1/maps/treated",
   figures: "/api/v1/maps/figures",
   wheelsFlagged: "/api/v1/fleet/calibration/flagged",
+  alerts: "/api/v1/alerts",
   routes: "/api/v1/routes",
   route: (id) => `/api/v1/routes/${id}`,
   routeFromRun: "/api/v1/routes/from-run",
