@@ -141,9 +141,10 @@ class Figures(BaseModel):
     slippery_spots: int
     untreated_spots: int = Field(description="spots not fully treated")
     untreated_m: float
-    material: MaterialFigures = Field(
+    material: MaterialFigures | None = Field(
         description="material laid in the window and the always-on counterfactual "
-        "(as GET /fleet/material, over the same whole hours)"
+        "(as GET /fleet/material, over the same whole hours); null when the window holds "
+        "more runs than are counted at once (GET /fleet/material answers 422 there)"
     )
 
 

@@ -11,6 +11,7 @@ from typing import Any
 from sqlalchemy import text
 from sqlalchemy.orm import Session
 
+from server.errors import InvalidInputError
 from server.services import material
 from server.services.friction_map import Window
 
@@ -65,14 +66,19 @@ def _whole_hours(window: Window) -> Window:
 
 def fleet_figures(session: Session, window: Window, threshold: float) -> dict[str, Any]:
     rows = session.execute(text(_SQL), {"since": window.since, "until": window.until}).all()
-    laid = material.material_report(session, _whole_hours(window), threshold)
-    by_truck = material.by_truck(laid)
+    try:
+        laid: dict[str, Any] | None = material.material_report(
+            session, _whole_hours(window), threshold
+        )
+    except InvalidInputError:  # more runs than are counted at once: say so, don't guess
+        laid = None
+    by_truck = material.by_truck(laid) if laid is not None else {}
     per_truck = [
         {
             "truck_id": r.truck_id,
             "truck": r.truck,
             **_figures(r.d, r.low, r.low_t, r.spots, r.untreated, r.untreated_m),
-            "material": by_truck.get(r.truck_id, material.nothing_laid()),
+            "material": by_truck.get(r.truck_id, material.nothing_laid()) if laid else None,
         }
         for r in rows
     ]
@@ -84,5 +90,5 @@ def fleet_figures(session: Session, window: Window, threshold: float) -> dict[st
         sum(r.untreated for r in rows),
         sum(r.untreated_m for r in rows),
     )
-    total["material"] = laid["total"]
+    total["material"] = laid["total"] if laid is not None else None
     return {**window.members(), "mu_threshold": threshold, **total, "trucks": per_truck}

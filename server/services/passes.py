@@ -26,6 +26,7 @@ from numpy.typing import NDArray
 from sqlalchemy import text
 from sqlalchemy.orm import Session
 
+from server.errors import FieldProblem, InvalidInputError
 from server.services import map_refresh
 from server.services import slippery_spots as spots_logic
 from server.services.map_refresh import MAX_STEP_M, SNAP_TOLERANCE_M, RunData
@@ -308,8 +309,10 @@ def runs_in(
     truck_id: int | None = None,
     limit: int = 500,
 ) -> list[int]:
-    """Runs with observations in the window (optionally one truck's), oldest first."""
-    return list(
+    """Runs with observations in the window (optionally one truck's), oldest first; a
+    window with more than ``limit`` is refused (a 422 naming ``since``), never cut short
+    without saying so."""
+    run_ids = list(
         session.execute(
             text(
                 "SELECT o.run_id FROM observations o JOIN runs r ON r.id = o.run_id "
@@ -317,6 +320,13 @@ def runs_in(
                 "AND (CAST(:truck AS int) IS NULL OR r.truck_id = :truck) "
                 "GROUP BY o.run_id ORDER BY min(o.t), o.run_id LIMIT :lim"
             ),
-            {"since": since, "until": until, "truck": truck_id, "lim": limit},
+            {"since": since, "until": until, "truck": truck_id, "lim": limit + 1},
         ).scalars()
     )
+    if len(run_ids) > limit:
+        raise InvalidInputError(
+            f"the window holds more than {limit} runs; at most {limit} are reported at once: "
+            "give a shorter window (since, until) or one truck (truck_id)",
+            [FieldProblem(field="since", message="window too large", type="too_many_runs")],
+        )
+    return run_ids

@@ -20,6 +20,7 @@ from fastapi.testclient import TestClient
 
 from domain.units import KG_PER_LB, M_PER_MI
 from server.models import Role
+from server.services import material
 from server.settings import Settings
 from tests.server.fleet import Accounts, iso
 from tests.server.map_seed import RunPlan, create_route
@@ -352,3 +353,30 @@ def test_the_reported_rate_is_part_of_the_batch_content(
     assert again.status_code == 200 and again.json()["duplicate"] is True
     obs[0]["spread_rate_kg_per_lane_km"] = 90
     assert client.post("/api/v1/uploads", json=batch, headers=headers).status_code == 409
+
+
+def test_a_window_with_more_runs_than_counted_is_refused_not_cut_short(
+    client: TestClient, accounts: Accounts, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Past ``MAX_RUNS`` runs the answer would be partial: the material endpoint says so
+    with a 422 naming the window, and the map's figures carry ``material: null`` (the page
+    shows no numbers rather than a part of them)."""
+    _setup(client, accounts)
+    _set_rate(client, accounts, "plow-1", material="salt", kg_per_lane_km=100)
+    headers = accounts.headers(Role.TRUCK, "plow-1")
+    upload(client, headers, _plan(), "r1")
+    upload(client, headers, _plan(T0 + timedelta(minutes=10)), "r2")
+    window = {"since": iso(T0 - timedelta(hours=1)), "until": iso(T0 + timedelta(hours=1))}
+    assert len(_material(client, accounts)["rows"]) >= 1  # two runs: counted
+    monkeypatch.setattr(material, "MAX_RUNS", 1)
+    r = client.get(
+        "/api/v1/fleet/material", params=window, headers=accounts.headers(Role.SUPERVISOR)
+    )
+    assert r.status_code == 422, r.text
+    assert "more than 1 runs" in r.text and r.json()["errors"][0]["field"] == "since"
+    fig = client.get(
+        "/api/v1/maps/figures", params=window, headers=accounts.headers(Role.SUPERVISOR)
+    )
+    assert fig.status_code == 200, fig.text
+    assert fig.json()["material"] is None
+    assert fig.json()["km_driven"] > 0  # the rest of the figures are still there

@@ -16,8 +16,13 @@ export function fmtMass(kg) {
 }
 
 export function drawMaterial(m) {
-  if (!m) return;
   const set = (k, v) => { const el = document.querySelector(`[data-fig="${k}"]`); if (el) el.textContent = v; };
+  const tooMany = document.getElementById("material-too-many");
+  if (tooMany) tooMany.hidden = Boolean(m);
+  if (!m) {  // the server did not count this window (too many runs): no old numbers either
+    for (const k of ["material", "material_low", "material_segments", "material_waste", "material_saved"]) set(k, "–");
+    return;
+  }
   set("material", fmtMass(m.material_kg));
   set("material_low", fmtMass(m.on_low_mu_kg));
   set("material_segments", fmtMass(m.on_segments_kg));
