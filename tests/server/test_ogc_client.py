@@ -77,7 +77,7 @@ def test_owslib_reads_collections_and_items(served: tuple[str, Feed]) -> None:
     dated = api.collection_items("road_conditions", datetime_="../2000-01-01T00:00:00Z")
     assert dated["numberMatched"] == 0
     one = api.collection_item("road_conditions", str(ids[0]))
-    assert one["id"] == ids[0] and one["properties"]["mu_class"] in {"dry", "ice"}
+    assert one["id"] == ids[0] and one["properties"]["mu_class"] in {"good", "ice"}
     spots = api.collection_items("slippery_spots")
     assert [f["properties"]["severity"] for f in spots["features"]] == ["ice"]
     with pytest.raises(RuntimeError):  # OWSLib's answer to a 404
