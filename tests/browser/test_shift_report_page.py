@@ -45,7 +45,11 @@ def test_shift_report_prints_at_desk_and_phone_sizes(
     expect(untreated).to_have_count(1)
     expect(untreated).to_be_visible()
     expect(page.locator('tr[data-status="treated"]')).to_have_count(1)
-    expect(page.locator("table.segments tbody tr").first).to_contain_text("curve")
+    # a segment pass of that route (its kind depends on the route, as above: the seeded
+    # route's automatic curve alone, another test's route its stop sign)
+    segment = page.locator("table.segments tbody tr").first
+    expect(segment).to_contain_text(re.compile(r"#\d+ [a-z_]+"))
+    expect(segment).to_contain_text(seeded_with_route.truck_names[0])
     trucks = page.locator("#trucks tbody tr")
     expect(trucks.first).to_contain_text(seeded_with_route.truck_names[0])
     _no_sideways_scroll(page)
