@@ -253,6 +253,11 @@ def _nullable(dtype: np.dtype, x: np.ndarray, present: np.ndarray, size: int) ->
     return [_Group(rows, data), _constant(NULL_FIELD, nulls)]
 
 
+_OPTIONAL_FIELDS = (("alt_m", b"alt"), ("spread_rate_kg_per_lane_km", b"spread"))
+"""the optional float columns after calibration_id, in COPY order, with the tag that
+marks a given value in the content digest (``ObservationRows.digest_bytes``)"""
+
+
 @dataclass(frozen=True)
 class Columns:
     """Checked observation columns of one batch."""
@@ -472,32 +477,22 @@ def _prepare(
     times = [e.t for e in header.events]
     months: list[tuple[int, int]] = []
     obs_bytes = b""
+    body: list[list[_Group]] = []  # the fields t … calibration_id, formatted once
     if columns is not None:
         ends = [from_unix_us(int(columns.t_us[i])) for i in (0, -1)]
         times += ends
         months = sorted({(t.year, t.month) for t in ends})
         body = columns.body_fields(header.calibration_id)
-        obs_bytes = _pack(
-            len(columns),
-            [
-                *body,
-                columns.optional_field("alt_m", b"alt"),
-                columns.optional_field("spread_rate_kg_per_lane_km", b"spread"),
-            ],
-            b"",
-        )
+        digested = [columns.optional_field(name, tag) for name, tag in _OPTIONAL_FIELDS]
+        obs_bytes = _pack(len(columns), [*body, *digested], b"")
     cols = columns
 
     def copy_rows(run_id: int, truck_id: int, rx: datetime) -> bytes:
         if cols is None:
             return b""
         tail = _constant(row_tail(run_id, truck_id, rx), np.arange(len(cols)))
-        fields = [
-            *cols.body_fields(header.calibration_id),
-            cols.optional_field("alt_m", b""),
-            cols.optional_field("spread_rate_kg_per_lane_km", b""),
-            [tail],
-        ]
+        optional = [cols.optional_field(name, b"") for name, _ in _OPTIONAL_FIELDS]
+        fields = [*body, *optional, [tail]]
         return COPY_HEADER + _pack(len(cols), fields, ROW_HEAD) + COPY_TRAILER
 
     def observation_times() -> list[datetime]:
