@@ -348,27 +348,33 @@ def snap_to_pieces(
     return obs_i[first], piece_i[first]
 
 
-def _run_pieces(
-    session: Session, run: RunData, proj: LocalProjection
-) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.object_]]:
-    """Ids, route ids and metric geometries of the pieces near the run."""
+def run_envelope(run: RunData) -> dict[str, float]:
+    """The run's lon/lat box widened by twice ``SNAP_TOLERANCE_M``, as the parameters
+    ``w, s, e, n`` of an ``ST_MakeEnvelope`` query for what lies near the run."""
     pad = (
         2
         * SNAP_TOLERANCE_M
         / 111_320.0
         / max(math.cos(math.radians(float(np.abs(run.lat).max()))), 0.05)
     )
+    return {
+        "w": float(run.lon.min()) - pad,
+        "s": float(run.lat.min()) - pad,
+        "e": float(run.lon.max()) + pad,
+        "n": float(run.lat.max()) + pad,
+    }
+
+
+def _run_pieces(
+    session: Session, run: RunData, proj: LocalProjection
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.object_]]:
+    """Ids, route ids and metric geometries of the pieces near the run."""
     rows = session.execute(
         text(
             "SELECT id, route_id, ST_AsBinary(geom) FROM road_pieces "
             "WHERE geom && ST_MakeEnvelope(:w, :s, :e, :n, 4326)"
         ),
-        {
-            "w": float(run.lon.min()) - pad,
-            "s": float(run.lat.min()) - pad,
-            "e": float(run.lon.max()) + pad,
-            "n": float(run.lat.max()) + pad,
-        },
+        run_envelope(run),
     ).all()
     ids = np.asarray([r[0] for r in rows], dtype=np.int64)
     routes = np.asarray([r[1] for r in rows], dtype=np.int64)

@@ -14,7 +14,6 @@ had); a route never published uses its working copy's enabled segments.
 
 from __future__ import annotations
 
-import math
 import threading
 from collections import OrderedDict
 from dataclasses import dataclass, field
@@ -147,23 +146,12 @@ def _segments_of(session: Session, route_ids: list[int]) -> dict[int, list[dict[
 def _routes_near(
     session: Session, run: RunData, proj: LocalProjection
 ) -> list[tuple[RouteRef, shapely.LineString]]:
-    pad = (
-        2
-        * SNAP_TOLERANCE_M
-        / 111_320.0
-        / max(math.cos(math.radians(float(np.abs(run.lat).max()))), 0.05)
-    )
     rows = session.execute(
         text(
             "SELECT id, name, ST_AsBinary(ST_Force2D(geom)) AS wkb FROM routes "
             "WHERE geom && ST_MakeEnvelope(:w, :s, :e, :n, 4326) ORDER BY id"
         ),
-        {
-            "w": float(run.lon.min()) - pad,
-            "s": float(run.lat.min()) - pad,
-            "e": float(run.lon.max()) + pad,
-            "n": float(run.lat.max()) + pad,
-        },
+        map_refresh.run_envelope(run),
     ).all()
     segments = _segments_of(session, [r.id for r in rows])
     out = []
