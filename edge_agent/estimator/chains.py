@@ -43,6 +43,7 @@ from edge_agent.estimator.maneuver import LateralCanceller
 from edge_agent.estimator.scaling import CalibratedScaling, MetaScaling
 from edge_agent.estimator.smoother import RestartingAverage
 from edge_agent.estimator.vibration import VibrationLevel
+from edge_agent.estimator.window import MovingWeightedSum
 from edge_agent.estimator.xcorr import XcorrCanceller
 
 
@@ -265,6 +266,8 @@ class FrictionEstimator:
         self.gaps = 0
         self._unloaded_n = max(1, int(round(cfg.unloaded_hold_s * sample_rate_hz)))
         self._since_unloaded = self._unloaded_n  # samples since the wheel was last unloaded
+        n_force = max(2, int(round(cfg.vibration_window_s * sample_rate_hz)))
+        self._force_mean = MovingWeightedSum(np.full(n_force, 1.0 / n_force))  # standstill
 
     def _reset_filters(self) -> None:
         self.gaps += 1
@@ -276,6 +279,7 @@ class FrictionEstimator:
             self.fallback.reset()
         self.detector.reset()
         self.vibration.reset()
+        self._force_mean.reset()
 
     def step(
         self,
@@ -314,8 +318,10 @@ class FrictionEstimator:
             if not ok:
                 mu = mu_fb
         level, rolling = self.vibration.step(u)
+        force_mean = self._force_mean.step(mu_inst)
         if not ok_v:
             level, rolling = 1.0, True
+        rolling = rolling or abs(force_mean) >= self.cfg.standstill_mu
         state = self.detector.step(mu, level, self.fallback is not None and not ok)
         self._since_reset += 1
         if not rolling or self._since_reset <= self._warm_n:
@@ -386,7 +392,7 @@ class FrictionEstimator:
             mu[sl], mu_inst = self._run_segment(f[sl], u[sl], x[sl], ok[sl])
             level, roll = self.vibration.run(u[sl])
             level = np.where(ok_v[sl], level, 1.0)
-            rolling[sl] = roll | ~ok_v[sl]
+            rolling[sl] = roll | ~ok_v[sl] | self._force_says_rolling(mu_inst)
             warm = self._since_reset + np.arange(1, hi - lo + 1) > self._warm_n
             self._since_reset += hi - lo
             fb = ~ok[sl] if self.fallback is not None else None
@@ -401,6 +407,16 @@ class FrictionEstimator:
         reported = np.full(n, np.nan)
         reported[start:] = self.report.run(mu[start:], restart[start:], ~rolling[start:])
         return EstimateBatch(t, reported, low, ok, decisions, mu, state)
+
+    def _force_says_rolling(self, mu_inst: np.ndarray) -> np.ndarray:
+        """Per sample: does the lateral force say the wheel rolls? (as step)
+
+        A standing wheel has no slip and no lateral force; a quiet accelerometer alone
+        (a smooth road, a soft mounting: below ``rolling_floor_ms2`` for most of the drive
+        on the randomized set's ISO class A roads at 25-45 mph) does not mean the truck
+        stands.
+        """
+        return np.asarray(np.abs(self._force_mean.run(mu_inst)) >= self.cfg.standstill_mu)
 
     def _recently_unloaded(self, mu_inst: np.ndarray) -> np.ndarray:
         """Per sample: was the wheel unloaded within the last ``unloaded_hold_s``? (as step)"""

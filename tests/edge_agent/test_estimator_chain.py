@@ -225,3 +225,38 @@ def test_start_up_has_no_dead_time_and_a_gap_only_refills_the_windows() -> None:
     on = [s.t for s in _run("lms", r2, _calibration()).decisions if s.on]
     gap_end = r2["t"][1250]
     assert on and cfg.warmup_s <= on[0] - gap_end < cfg.warmup_s + 0.2
+
+
+def test_a_quiet_accelerometer_on_a_loaded_wheel_is_a_smooth_road_not_a_standstill() -> None:
+    """On a smooth road the accelerometer can stay under the rolling floor while the truck
+    drives (ISO class A roads on the randomized set: 80 % of the time); the lateral force
+    then still says the wheel rolls, and the ice patch must be found. A standing wheel
+    (no slip: no lateral force) with the same quiet accelerometer decides nothing."""
+    from dataclasses import replace
+
+    r = synthetic_run(9, seconds=10.0, ice=(5.0, 8.0))
+    r["acc_vert"] = 0.02 * r["acc_vert"]
+    r["force"] = np.where(np.isfinite(r["force"]), -(r["mu"] * LOAD_N) + 35.0, np.nan)
+    r["force"] += 2.0 * np.random.default_rng(9).normal(size=r["t"].size)
+    assert np.std(r["acc_vert"]) < EstimatorConfig().rolling_floor_ms2
+    on = [s.t - r["t"][0] for s in _run("lms", r, _calibration()).decisions if s.on]
+    assert on and 5.0 <= on[0] < 5.2, on
+    # the accelerometer alone (the old gate) took the quiet road for a standstill
+    est = make_estimator(
+        "lms", Facts(), _calibration(), replace(EstimatorConfig(), standstill_mu=np.inf)
+    )
+    old = est.run(r["t"], r["force"], r["acc_vert"], r["acc_lat"], r["acc_long"])
+    assert not [s for s in old.decisions if s.on]
+    # standing: the load cell reads its zero (the offset), the accelerometer is quiet
+    stand = {k: v.copy() for k, v in r.items()}
+    stand["force"] = 35.0 + 2.0 * np.random.default_rng(10).normal(size=r["t"].size)
+    stand["acc_lat"] = 0.01 * stand["acc_lat"]
+    out = _run("lms", stand, _calibration())
+    assert not out.decisions
+    # step agrees with run
+    est = make_estimator("lms", Facts(), _calibration())
+    stepped = [
+        est.step(*vals).low_friction
+        for vals in zip(r["t"], r["force"], r["acc_vert"], r["acc_lat"], r["acc_long"], strict=True)
+    ]
+    np.testing.assert_array_equal(stepped, _run("lms", r, _calibration()).low_friction)
