@@ -322,16 +322,16 @@ class FrictionEstimator:
         if not ok_v:
             level, rolling = 1.0, True
         rolling = rolling or abs(force_mean) >= self.cfg.standstill_mu
-        state = self.detector.step(mu, level, self.fallback is not None and not ok)
-        self._since_reset += 1
-        if not rolling or self._since_reset <= self._warm_n:
-            state = UNDECIDED
         if abs(mu_inst) < self.cfg.unloaded_mu:
             self._since_unloaded = 0
         else:
             self._since_unloaded = min(self._since_unloaded + 1, self._unloaded_n)
-        if state == LOW and self._since_unloaded < self._unloaded_n:
-            state = UNDECIDED  # the force says nothing about mu while the wheel is unloaded
+        # the force says nothing about mu while the wheel is unloaded (DetectorBank)
+        unloaded = self._since_unloaded < self._unloaded_n
+        state = self.detector.step(mu, level, self.fallback is not None and not ok, unloaded)
+        self._since_reset += 1
+        if not rolling or self._since_reset <= self._warm_n:
+            state = UNDECIDED
         restart = (state == LOW) != (self._state == LOW)  # entering or leaving LOW
         self._state = state
         self.decision.step(t, state)
@@ -396,8 +396,8 @@ class FrictionEstimator:
             warm = self._since_reset + np.arange(1, hi - lo + 1) > self._warm_n
             self._since_reset += hi - lo
             fb = ~ok[sl] if self.fallback is not None else None
-            seg = np.where(rolling[sl] & warm, self.detector.run(mu[sl], level, fb), UNDECIDED)
-            seg[(seg == LOW) & self._recently_unloaded(mu_inst)] = UNDECIDED
+            states = self.detector.run(mu[sl], level, fb, self._recently_unloaded(mu_inst))
+            seg = np.where(rolling[sl] & warm, states, UNDECIDED)
             state[sl] = seg
         low, decisions = self.decision.run(t, state)
         prev_state = np.concatenate([[self._state], state[:-1]])

@@ -141,6 +141,17 @@ class DetectorBank:
     with mu, eq. 2.2), ``vibration`` being the road's vibration level relative to the
     calibration run. While the chain feeds its accelerometer-free fallback estimate
     (``fallback`` true) the fallback's own ``fallback_rel_noise`` is used instead.
+
+    **Sign test.** Beside the windows, the bank says LOW when at least ``sign_share`` of
+    the last ``sign_window_n`` estimates were below ``mu_low``: the share's distance to the
+    threshold, not the mean's, so it needs no noise level and ignores how deep a dip
+    goes. A landing's dip (~0.1 s) cannot fill it; a long patch under a noisy estimate
+    (a rough road, where the mean-based windows need a margin of several times 0.1) does,
+    as soon as the estimate sits mostly below the threshold for that long.
+    ``sign_window_n`` 0: no sign test. While ``unloaded`` is true (the wheel was just in
+    the air: the force says nothing about mu and the estimate dips) the windows cannot
+    say LOW; the sign test still can, which on a road where the wheel hops all the time
+    is what finds the ice.
     """
 
     def __init__(
@@ -154,6 +165,8 @@ class DetectorBank:
         fallback_rel_noise: tuple[float, ...] | None = None,
         online: OnlineNoise | None = None,
         online_gain: float = 1.0,
+        sign_window_n: int = 0,
+        sign_share: float = 0.8,
     ) -> None:
         if len(windows_n) != len(rel_noise) or not windows_n:
             raise ValueError(
@@ -177,6 +190,17 @@ class DetectorBank:
         ]
         self.online = online
         self.online_gain = float(online_gain)
+        if sign_window_n < 0 or not 0.0 < sign_share <= 1.0:
+            raise ValueError(
+                f"sign test needs sign_window_n >= 0 and 0 < sign_share <= 1; got "
+                f"{sign_window_n} and {sign_share}"
+            )
+        self.sign_window_n = int(sign_window_n)
+        # counts of samples below mu_low: integers, exact in step() and run() alike
+        self._sign_count = float(sign_share) * self.sign_window_n
+        self._below = (
+            MovingWeightedSum(np.ones(self.sign_window_n)) if self.sign_window_n > 0 else None
+        )
         self._filled = 0  # samples since the start or the last reset
 
     def reset(self) -> None:
@@ -184,10 +208,14 @@ class DetectorBank:
         self._filled = 0
         for d in self.detectors:
             d.reset()
+        if self._below is not None:
+            self._below.reset()
         if self.online is not None:
             self.online.restart_reference()
 
-    def step(self, y: float, vibration: float = 1.0, fallback: bool = False) -> int:
+    def step(
+        self, y: float, vibration: float = 1.0, fallback: bool = False, unloaded: bool = False
+    ) -> int:
         """One estimate and the vibration level in; LOW, UNDECIDED or HIGH out."""
         rel = self.fallback_rel_noise if fallback else self.rel_noise
         means = [d.means_step(y) for d in self.detectors]
@@ -202,8 +230,12 @@ class DetectorBank:
             d._decide(m, sq, v)[0] if self._filled >= d.window_n else UNDECIDED
             for d, (m, sq), v in zip(self.detectors, means, model, strict=True)
         ]
+        if self._below is not None:
+            below = self._below.step(1.0 if y < self.mu_low else 0.0)
+            if self._filled >= self.sign_window_n and below >= self._sign_count:
+                return LOW
         if LOW in states:
-            return LOW
+            return UNDECIDED if unloaded else LOW
         return HIGH if states[-1] == HIGH else UNDECIDED
 
     def run(
@@ -211,6 +243,7 @@ class DetectorBank:
         y: np.ndarray,
         vibration: np.ndarray | None = None,
         fallback: np.ndarray | None = None,
+        unloaded: np.ndarray | None = None,
     ) -> np.ndarray:
         """Arrays in; one state per sample, as :meth:`step`."""
         y = np.asarray(y, dtype=float)
@@ -237,5 +270,11 @@ class DetectorBank:
             ]
         )
         out = np.where(states[-1] == HIGH, HIGH, UNDECIDED).astype(np.int8)
-        out[(states == LOW).any(axis=0)] = LOW
+        low = (states == LOW).any(axis=0)
+        out[low] = LOW
+        if unloaded is not None:
+            out[low & np.asarray(unloaded, dtype=bool)] = UNDECIDED
+        if self._below is not None:
+            below = self._below.run((y < self.mu_low).astype(float))
+            out[(filled >= self.sign_window_n) & (below >= self._sign_count)] = LOW
         return out

@@ -118,6 +118,8 @@ def make_estimator(
         fallback_rel_noise=rel_fb,
         online=online,
         online_gain=cfg.noise_online_gain,
+        sign_window_n=int(round(cfg.sign_window_s * rate)) if cfg.sign_share > 0 else 0,
+        sign_share=cfg.sign_share if cfg.sign_share > 0 else 1.0,
     )
     vibration = VibrationLevel(
         rate, vib_ref, window_s=cfg.vibration_window_s, rolling_floor_ms2=cfg.rolling_floor_ms2

@@ -299,3 +299,43 @@ print(type(kernels.lms4_loop._cache).__name__)
     )
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "NullCache"
+
+
+def test_sign_test_finds_a_long_patch_under_noise_the_windows_need_a_wide_margin_for() -> None:
+    """Snow at 0.30 under an estimate whose window means are as noisy as on an ISO class D
+    road: the mean-based windows never find it; the sign test does once 80 % of its 1 s
+    window lies below the threshold. Short deep dips (landings) on dry road never fill
+    it, and while the wheel is unloaded only the sign test may say LOW."""
+    from edge_agent.estimator.detector import DetectorBank
+
+    rng = np.random.default_rng(23)
+    n = 5000
+    b, a = signal.butter(2, 3.0, fs=250.0)
+    coloured = signal.lfilter(b, a, rng.normal(size=n))
+    noise = 0.08 * coloured / np.std(coloured)
+    snow = np.where(np.arange(n) < 2000, 0.85, 0.30) + noise
+    rel = (0.6, 0.6, 0.6)  # window-mean sigma 0.24 at mu_r: the windows see nothing
+
+    def bank(sign_n: int) -> DetectorBank:
+        return DetectorBank((5, 25, 100), rel, 0.4, 0.5, z=1.6, sign_window_n=sign_n)
+
+    assert not (bank(0).run(snow) == LOW).any()
+    states = bank(250).run(snow)
+    first = int(np.argmax(states == LOW))
+    assert 2000 + 200 <= first <= 2000 + 500  # 80 % of 250 samples below 0.4: 0.8-2 s
+    dry = 0.85 + noise
+    for k in range(300, n, 400):  # a landing's dip every 1.6 s, 0.1 s deep to 0.1
+        dry[k : k + 25] = 0.1
+    assert not (bank(250).run(dry) == LOW).any()
+    # unloaded: the windows' LOW is dropped, the sign test's kept
+    ice = np.where(np.arange(n) < 2000, 0.85, 0.15) + 0.01 * rng.normal(size=n)
+    unloaded = np.ones(n, dtype=bool)
+    assert not (bank(0).run(ice, None, None, unloaded) == LOW).any()
+    gated = bank(250).run(ice, None, None, unloaded)
+    assert (gated == LOW).any() and int(np.argmax(gated == LOW)) >= 2000 + 199
+    # step() gives the same states, with the flags changing
+    flags = rng.uniform(size=n) < 0.3
+    vib = rng.uniform(0.5, 2.0, size=n)
+    stepper = bank(250)
+    stepped = [stepper.step(y, v, False, f) for y, v, f in zip(snow, vib, flags, strict=True)]
+    np.testing.assert_array_equal(stepped, bank(250).run(snow, vib, None, flags))
