@@ -268,6 +268,8 @@ class FrictionEstimator:
         self._since_unloaded = self._unloaded_n  # samples since the wheel was last unloaded
         n_force = max(2, int(round(cfg.vibration_window_s * sample_rate_hz)))
         self._force_mean = MovingWeightedSum(np.full(n_force, 1.0 / n_force))  # standstill
+        self._loaded_hold_n = max(1, int(round(cfg.standstill_hold_s * sample_rate_hz)))
+        self._loaded_n = 0  # samples the force's mean has been clear of zero, up to the hold
 
     def _reset_filters(self) -> None:
         self.gaps += 1
@@ -280,6 +282,7 @@ class FrictionEstimator:
         self.detector.reset()
         self.vibration.reset()
         self._force_mean.reset()
+        self._loaded_n = 0
 
     def step(
         self,
@@ -321,7 +324,11 @@ class FrictionEstimator:
         force_mean = self._force_mean.step(mu_inst)
         if not ok_v:
             level, rolling = 1.0, True
-        rolling = rolling or abs(force_mean) >= self.cfg.standstill_mu
+        if abs(force_mean) >= self.cfg.standstill_mu:
+            self._loaded_n = min(self._loaded_n + 1, self._loaded_hold_n)
+        else:
+            self._loaded_n = 0
+        rolling = rolling or self._loaded_n >= self._loaded_hold_n
         if abs(mu_inst) < self.cfg.unloaded_mu:
             self._since_unloaded = 0
         else:
@@ -414,9 +421,20 @@ class FrictionEstimator:
         A standing wheel has no slip and no lateral force; a quiet accelerometer alone
         (a smooth road, a soft mounting: below ``rolling_floor_ms2`` for most of the drive
         on the randomized set's ISO class A roads at 25-45 mph) does not mean the truck
-        stands.
+        stands. The force must have been clear of zero for ``standstill_hold_s``: driving
+        off, it builds from zero over the first metre (through every low value) while the
+        accelerometer is still quiet.
         """
-        return np.asarray(np.abs(self._force_mean.run(mu_inst)) >= self.cfg.standstill_mu)
+        loaded = np.abs(self._force_mean.run(mu_inst)) >= self.cfg.standstill_mu
+        n = loaded.size
+        k = np.arange(n)
+        last_off = np.maximum.accumulate(np.where(loaded, -1, k))
+        # consecutive loaded samples up to each; before the first unloaded one, carry on
+        run_n = np.where(last_off >= 0, k - last_off, self._loaded_n + k + 1)
+        run_n = np.minimum(run_n, self._loaded_hold_n)
+        if n:
+            self._loaded_n = int(run_n[-1])
+        return np.asarray(run_n >= self._loaded_hold_n)
 
     def _recently_unloaded(self, mu_inst: np.ndarray) -> np.ndarray:
         """Per sample: was the wheel unloaded within the last ``unloaded_hold_s``? (as step)"""

@@ -49,6 +49,7 @@ class EstimatorConfig:
     vibration_ref_ms2: float = 3.0  # accelerometer RMS the noise model refers to, uncalibrated
     rolling_floor_ms2: float = 0.3  # standing: the accelerometer's RMS below this ...
     standstill_mu: float = 0.03  # ... and the force's mean over vibration_window_s below this
+    standstill_hold_s: float = 2.0  # the force says rolling once clear of zero this long
     unloaded_mu: float = 0.03  # |force| in mu units below this: the wheel is (nearly) in the air
     unloaded_hold_s: float = 0.1  # no LOW decision this long after an unloaded sample
     report_memory_s: float = 1.0  # averaging of the reported mu between detected changes

@@ -231,7 +231,8 @@ def test_a_quiet_accelerometer_on_a_loaded_wheel_is_a_smooth_road_not_a_standsti
     """On a smooth road the accelerometer can stay under the rolling floor while the truck
     drives (ISO class A roads on the randomized set: 80 % of the time); the lateral force
     then still says the wheel rolls, and the ice patch must be found. A standing wheel
-    (no slip: no lateral force) with the same quiet accelerometer decides nothing."""
+    (no slip: no lateral force) with the same quiet accelerometer decides nothing, and
+    neither does driving off, while the force builds from zero."""
     from dataclasses import replace
 
     r = synthetic_run(9, seconds=10.0, ice=(5.0, 8.0))
@@ -247,9 +248,14 @@ def test_a_quiet_accelerometer_on_a_loaded_wheel_is_a_smooth_road_not_a_standsti
     )
     old = est.run(r["t"], r["force"], r["acc_vert"], r["acc_lat"], r["acc_long"])
     assert not [s for s in old.decisions if s.on]
-    # standing: the load cell reads its zero (the offset), the accelerometer is quiet
+    # standing: the load cell reads its zero (the offset), the accelerometer is quiet;
+    # then driving off on dry road: the force builds from zero over 1 s (every low
+    # value on the way) before the accelerometer wakes up
     stand = {k: v.copy() for k, v in r.items()}
-    stand["force"] = 35.0 + 2.0 * np.random.default_rng(10).normal(size=r["t"].size)
+    s = r["t"] - r["t"][0]
+    ramp = np.clip((s - 4.0) / 1.0, 0.0, 1.0)
+    stand["force"] = 35.0 - 0.85 * LOAD_N * ramp
+    stand["force"] += 2.0 * np.random.default_rng(10).normal(size=r["t"].size)
     stand["acc_lat"] = 0.01 * stand["acc_lat"]
     out = _run("lms", stand, _calibration())
     assert not out.decisions
