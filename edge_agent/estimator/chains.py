@@ -43,6 +43,7 @@ from edge_agent.estimator.maneuver import LateralCanceller
 from edge_agent.estimator.scaling import CalibratedScaling, MetaScaling
 from edge_agent.estimator.smoother import RestartingAverage
 from edge_agent.estimator.vibration import VibrationLevel
+from edge_agent.estimator.window import MovingWeightedSum
 from edge_agent.estimator.xcorr import XcorrCanceller
 
 
@@ -265,6 +266,10 @@ class FrictionEstimator:
         self.gaps = 0
         self._unloaded_n = max(1, int(round(cfg.unloaded_hold_s * sample_rate_hz)))
         self._since_unloaded = self._unloaded_n  # samples since the wheel was last unloaded
+        n_force = max(2, int(round(cfg.vibration_window_s * sample_rate_hz)))
+        self._force_mean = MovingWeightedSum(np.full(n_force, 1.0 / n_force))  # standstill
+        self._loaded_hold_n = max(1, int(round(cfg.standstill_hold_s * sample_rate_hz)))
+        self._loaded_n = 0  # samples the force's mean has been clear of zero, up to the hold
 
     def _reset_filters(self) -> None:
         self.gaps += 1
@@ -276,6 +281,8 @@ class FrictionEstimator:
             self.fallback.reset()
         self.detector.reset()
         self.vibration.reset()
+        self._force_mean.reset()
+        self._loaded_n = 0
 
     def step(
         self,
@@ -314,18 +321,24 @@ class FrictionEstimator:
             if not ok:
                 mu = mu_fb
         level, rolling = self.vibration.step(u)
+        force_mean = self._force_mean.step(mu_inst)
         if not ok_v:
             level, rolling = 1.0, True
-        state = self.detector.step(mu, level, self.fallback is not None and not ok)
-        self._since_reset += 1
-        if not rolling or self._since_reset <= self._warm_n:
-            state = UNDECIDED
+        if abs(force_mean) >= self.cfg.standstill_mu:
+            self._loaded_n = min(self._loaded_n + 1, self._loaded_hold_n)
+        else:
+            self._loaded_n = 0
+        rolling = rolling or self._loaded_n >= self._loaded_hold_n
         if abs(mu_inst) < self.cfg.unloaded_mu:
             self._since_unloaded = 0
         else:
             self._since_unloaded = min(self._since_unloaded + 1, self._unloaded_n)
-        if state == LOW and self._since_unloaded < self._unloaded_n:
-            state = UNDECIDED  # the force says nothing about mu while the wheel is unloaded
+        # the force says nothing about mu while the wheel is unloaded (DetectorBank)
+        unloaded = self._since_unloaded < self._unloaded_n
+        state = self.detector.step(mu, level, self.fallback is not None and not ok, unloaded)
+        self._since_reset += 1
+        if not rolling or self._since_reset <= self._warm_n:
+            state = UNDECIDED
         restart = (state == LOW) != (self._state == LOW)  # entering or leaving LOW
         self._state = state
         self.decision.step(t, state)
@@ -386,12 +399,12 @@ class FrictionEstimator:
             mu[sl], mu_inst = self._run_segment(f[sl], u[sl], x[sl], ok[sl])
             level, roll = self.vibration.run(u[sl])
             level = np.where(ok_v[sl], level, 1.0)
-            rolling[sl] = roll | ~ok_v[sl]
+            rolling[sl] = roll | ~ok_v[sl] | self._force_says_rolling(mu_inst)
             warm = self._since_reset + np.arange(1, hi - lo + 1) > self._warm_n
             self._since_reset += hi - lo
             fb = ~ok[sl] if self.fallback is not None else None
-            seg = np.where(rolling[sl] & warm, self.detector.run(mu[sl], level, fb), UNDECIDED)
-            seg[(seg == LOW) & self._recently_unloaded(mu_inst)] = UNDECIDED
+            states = self.detector.run(mu[sl], level, fb, self._recently_unloaded(mu_inst))
+            seg = np.where(rolling[sl] & warm, states, UNDECIDED)
             state[sl] = seg
         low, decisions = self.decision.run(t, state)
         prev_state = np.concatenate([[self._state], state[:-1]])
@@ -401,6 +414,27 @@ class FrictionEstimator:
         reported = np.full(n, np.nan)
         reported[start:] = self.report.run(mu[start:], restart[start:], ~rolling[start:])
         return EstimateBatch(t, reported, low, ok, decisions, mu, state)
+
+    def _force_says_rolling(self, mu_inst: np.ndarray) -> np.ndarray:
+        """Per sample: does the lateral force say the wheel rolls? (as step)
+
+        A standing wheel has no slip and no lateral force; a quiet accelerometer alone
+        (a smooth road, a soft mounting: below ``rolling_floor_ms2`` for most of the drive
+        on the randomized set's ISO class A roads at 25-45 mph) does not mean the truck
+        stands. The force must have been clear of zero for ``standstill_hold_s``: driving
+        off, it builds from zero over the first metre (through every low value) while the
+        accelerometer is still quiet.
+        """
+        loaded = np.abs(self._force_mean.run(mu_inst)) >= self.cfg.standstill_mu
+        n = loaded.size
+        k = np.arange(n)
+        last_off = np.maximum.accumulate(np.where(loaded, -1, k))
+        # consecutive loaded samples up to each; before the first unloaded one, carry on
+        run_n = np.where(last_off >= 0, k - last_off, self._loaded_n + k + 1)
+        run_n = np.minimum(run_n, self._loaded_hold_n)
+        if n:
+            self._loaded_n = int(run_n[-1])
+        return np.asarray(run_n >= self._loaded_hold_n)
 
     def _recently_unloaded(self, mu_inst: np.ndarray) -> np.ndarray:
         """Per sample: was the wheel unloaded within the last ``unloaded_hold_s``? (as step)"""
