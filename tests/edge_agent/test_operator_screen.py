@@ -90,8 +90,17 @@ def test_page_turns_red_on_ice_and_marks_points(
     expect(indicator).to_have_class("indicator off")
     expect(page.locator("#indicator-state")).to_have_text("OFF")
     expect(page.locator("#mapping")).to_be_hidden()
-    # drive onto an ice patch: the wheel finds it, the applicator reaches it
-    drive(r, Drive(duration_s=10.0, ice_m=[(100.0, 130.0)]))
+
+    # drive onto an ice patch: the wheel finds it, the applicator reaches it. The test feeds
+    # the drive faster than real time and a lock is not fair, so the screen's poll would
+    # wait for the whole drive (and rightly say "no contact" after 1.5 s): hand the page a
+    # turn every simulated second, as the real 250 Hz loop's idle time does.
+    def page_polls() -> None:
+        with page.expect_response(lambda resp: resp.url.endswith("/api/state")):
+            pass
+
+    every_s = {float(t): page_polls for t in range(1, 10)}
+    drive(r, Drive(duration_s=10.0, ice_m=[(100.0, 130.0)]), at=every_s)
     assert r.agent.state().applicator_on
     expect(indicator).to_have_class("indicator on")
     expect(page.locator("#indicator-reason")).to_have_text("LOW FRICTION")
