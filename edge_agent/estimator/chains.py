@@ -151,11 +151,14 @@ class LmsCore:
     that a 12 ms FIR on the acceleration cannot represent.
     """
 
-    def __init__(self, cfg: EstimatorConfig, rate_hz: float, lat: float) -> None:
+    def __init__(
+        self, cfg: EstimatorConfig, rate_hz: float, lat: float, adapt_lateral: bool = True
+    ) -> None:
         self.lp_d = ButterworthLowpass(cfg.prefilter_hz, rate_hz)
         self.lp_u = ButterworthLowpass(cfg.prefilter_hz, rate_hz)
         self.lp_x = ButterworthLowpass(cfg.prefilter_hz, rate_hz)
-        self.lateral = LateralCanceller(lat, rate_hz, step=cfg.lateral_step)
+        step = cfg.lateral_step if adapt_lateral else 0.0
+        self.lateral = LateralCanceller(lat, rate_hz, step=step)
         self.refs = cfg.lms_integrated_refs
         self.int_v = LeakyIntegrator(cfg.integrator_corner_hz, cfg.integrator_scale_hz, rate_hz)
         self.int_z = LeakyIntegrator(cfg.integrator_corner_hz, cfg.integrator_scale_hz, rate_hz)
@@ -197,11 +200,19 @@ class LmsCore:
 class XcorrCore:
     """Low-passes, lateral share out, cross-correlation canceller, smoothing."""
 
-    def __init__(self, cfg: EstimatorConfig, rate_hz: float, lat: float, scale: float) -> None:
+    def __init__(
+        self,
+        cfg: EstimatorConfig,
+        rate_hz: float,
+        lat: float,
+        scale: float,
+        adapt_lateral: bool = True,
+    ) -> None:
         self.lp_d = ButterworthLowpass(cfg.prefilter_hz, rate_hz)
         self.lp_u = ButterworthLowpass(cfg.prefilter_hz, rate_hz)
         self.lp_x = ButterworthLowpass(cfg.prefilter_hz, rate_hz)
-        self.lateral = LateralCanceller(lat, rate_hz, step=cfg.lateral_step)
+        step = cfg.lateral_step if adapt_lateral else 0.0
+        self.lateral = LateralCanceller(lat, rate_hz, step=step)
         n = max(2, int(round(cfg.xcorr_window_s * rate_hz)))
         self.xcorr = XcorrCanceller(n, scale)
         self.smooth = ExponentialSmoother(cfg.bias_step)

@@ -31,6 +31,7 @@ class EstimatorConfig:
     lms_normalized: bool = True
     bias_step: float = 0.35  # step of the bias tap h0 (and the xcorr smoother)
     lateral_step: float = 0.002  # NLMS step of the lateral canceller's gain (slow band)
+    lateral_adapt_calibrated: bool = False  # adapt a calibrated lateral gain too (see docs)
     xcorr_window_s: float = 0.5
     bqmf_window_s: float = 0.1
     fallback_window_s: float = 0.05  # the BQMF that stands in while the accelerometer fails

@@ -74,13 +74,16 @@ def make_estimator(
         # a calibration from before the fallback had its own entry: the BQMF's
         fb = calibration.method(FALLBACK if FALLBACK in calibration.methods else "bqmf")
         corr[FALLBACK] = (fb.gain, fb.offset, fb.sigma)
+    # a lateral gain fitted on the labelled run's steering stays as fitted; only a truck
+    # without one (no calibration, or a labelled run without steering) learns it online
+    adapt_lat = lat == 0.0 or cfg.lateral_adapt_calibrated
     core: Core
     if method == "lms":
-        core = LmsCore(cfg, rate, lat)
+        core = LmsCore(cfg, rate, lat, adapt_lateral=adapt_lat)
     elif method == "xcorr":
-        core = XcorrCore(cfg, rate, lat, xscale)
+        core = XcorrCore(cfg, rate, lat, xscale, adapt_lateral=adapt_lat)
     elif method == "bqmf":
-        core = BqmfCore(cfg, rate, k, lat)
+        core = BqmfCore(cfg, rate, k, lat, adapt_lateral=adapt_lat)
     else:
         core = LowpassCore(cfg, rate)
     uses_accel = method in ("lms", "xcorr")

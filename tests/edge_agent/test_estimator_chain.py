@@ -225,3 +225,52 @@ def test_start_up_has_no_dead_time_and_a_gap_only_refills_the_windows() -> None:
     on = [s.t for s in _run("lms", r2, _calibration()).decisions if s.on]
     gap_end = r2["t"][1250]
     assert on and cfg.warmup_s <= on[0] - gap_end < cfg.warmup_s + 0.2
+
+
+def _curvy_run(seed: int, seconds: float = 60.0) -> dict[str, np.ndarray]:
+    """Dry road with 10 s curves (2 m/s^2, left then right) and short patches inside the
+    first two curves, then a patch-free stretch of curves: the synthetic truck above."""
+    rng = np.random.default_rng(seed)
+    n = int(seconds * RATE_HZ)
+    t = 1_765_620_000.0 + np.arange(n) / RATE_HZ
+    s = t - t[0]
+    b2, a2 = signal.butter(2, [8.0, 12.0], btype="band", fs=RATE_HZ)
+    z = 2.0 * signal.lfilter(b2, a2, rng.normal(size=n))
+    acc_lat = 2.0 * np.sin(2 * np.pi * s / 20.0)
+    mu = np.full(n, 0.85)
+    for start in (2.0, 5.0, 8.0, 22.0, 25.0, 28.0):
+        mu[(s >= start) & (s < start + 1.0)] = 0.3
+    force = -(mu * LOAD_N * (1.0 + 0.08 * z) + 20.0 * acc_lat) + 35.0 + 5.0 * rng.normal(size=n)
+    return {
+        "t": t,
+        "force": force,
+        "acc_vert": 1.5 * np.concatenate([z[2:], z[-2:]]) + 0.05 * rng.normal(size=n),
+        "acc_lat": acc_lat + 0.02 * rng.normal(size=n),
+        "acc_long": np.zeros(n),
+        "mu": mu,
+    }
+
+
+@pytest.mark.parametrize("method", ["lms", "xcorr", "bqmf"])
+def test_friction_changes_in_curves_cannot_teach_a_calibrated_lateral_gain(method: str) -> None:
+    # patches inside curves used to pull the online lateral gain off the calibrated one
+    # (0.022 -> 0.012 here; 3-6x off, sign flipped, on the randomized trucks): the
+    # later dry curves then read up to 0.04 off. The calibrated gain now stays.
+    r = _curvy_run(21)
+    cal = _calibration()
+    est = make_estimator(method, Facts(), cal)
+    out = est.run(r["t"], r["force"], r["acc_vert"], r["acc_lat"], r["acc_long"])
+    assert est.core.lateral.gain == cal.lateral_gain  # type: ignore[attr-defined]
+    late = (r["t"] - r["t"][0]) > 42.0  # dry curves after the patches
+    assert np.max(np.abs(out.mu[late] - 0.85)) < 0.01
+
+
+def test_a_truck_without_a_fitted_lateral_gain_still_learns_it() -> None:
+    r = _curvy_run(22)
+    s = r["t"] - r["t"][0]
+    dry = s > 40.0  # the patch-free curves only
+    cal = Calibration(a=1.0 / LOAD_N, b=-35.0)  # labelled run without steering: gain 0
+    est = make_estimator("lms", Facts(), cal)
+    est.run(r["t"][dry], r["force"][dry], r["acc_vert"][dry], r["acc_lat"][dry])
+    learned = est.core.lateral.gain  # type: ignore[attr-defined]
+    assert 0.5 * _calibration().lateral_gain < learned < 1.5 * _calibration().lateral_gain
