@@ -1,15 +1,19 @@
 """``sensors.csv``: the friction-wheel signals at (nominally) 250 Hz, read and written in blocks.
 
 Reading streams: a run of hours is never held whole. Each block of rows is parsed by
-numpy's C reader; a block that does not parse cleanly (an empty cell, a bad number, a
-short row, time going backwards) is parsed again line by line, which either accepts it
-(empty cells are missing readings, NaN) or raises a :class:`RunLogError` naming the file,
-the line and the column. A torn last line (the recorder died mid-write: no line end and
-not a complete row) is dropped and reported in :attr:`SensorReader.torn_line`.
+the quickest reader that takes it whole: the recorder's plain decimals (and ``nan``) by
+:func:`~edge_agent.runlog.decimals.parse_plain_decimals`, other float syntax by numpy's
+``loadtxt``. A block that neither parses cleanly (an empty cell, a bad number, a short
+row, time going backwards) is parsed again line by line, which either accepts it (empty
+cells are missing readings, NaN) or raises a :class:`RunLogError` naming the file, the
+line and the column. All three give the same bits for the same text. A torn last line
+(the recorder died mid-write: no line end and not a complete row) is dropped and
+reported in :attr:`SensorReader.torn_line`.
 """
 
 from __future__ import annotations
 
+import io
 import logging
 import math
 from collections.abc import Iterator, Sequence
@@ -21,6 +25,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from edge_agent.runlog.closing import Closing
+from edge_agent.runlog.decimals import parse_plain_decimals
 from edge_agent.runlog.errors import RunLogError
 
 log = logging.getLogger(__name__)
@@ -132,15 +137,17 @@ class SensorReader:
         with self.path.open("rb") as f:
             f.readline()
             while True:
-                lines = f.readlines(self.block_bytes)
-                if not lines:
+                chunk = f.read(self.block_bytes)
+                if not chunk:
                     return
+                chunk += f.readline()  # whole lines, past block_bytes as readlines() reads
                 tail: bytes | None = None
-                if not lines[-1].endswith(b"\n"):
-                    tail = lines.pop()  # only the file's last line can lack its end
-                if lines:
-                    block = self._parse(lines, line, prev_t)
-                    line += len(lines)
+                if not chunk.endswith(b"\n"):  # only the file's last line can lack its end
+                    cut = chunk.rfind(b"\n") + 1
+                    chunk, tail = chunk[:cut], chunk[cut:]
+                if chunk:
+                    block = self._parse(chunk, line, prev_t)
+                    line += chunk.count(b"\n")
                     if len(block):
                         prev_t = float(block.t[-1])
                         self.rows += len(block)
@@ -180,13 +187,14 @@ class SensorReader:
         return SensorBlock.concat(list(self.blocks()))
 
     # -- parsing ----------------------------------------------------------------------------
-    def _parse(self, lines: list[bytes], first_line: int, prev_t: float) -> SensorBlock:
-        ncols = len(self.header)
-        try:
-            arr = np.loadtxt(lines, delimiter=",", dtype=np.float64, comments=None, ndmin=2)
-        except ValueError:
-            arr = None
-        if arr is not None and arr.shape[1] == ncols and arr.shape[0] == len(lines):
+    def _parse(self, chunk: bytes, first_line: int, prev_t: float) -> SensorBlock:
+        """Whole lines (each ending in ``\\n``) as a block: fast when they are clean."""
+        arr = parse_plain_decimals(chunk, len(self.header))
+        lines: list[bytes] | None = None
+        if arr is None:
+            lines = io.BytesIO(chunk).readlines()
+            arr = self._parse_loadtxt(lines)
+        if arr is not None:
             data = arr[:, self._usecols]
             t = data[:, 0]
             if (
@@ -196,7 +204,19 @@ class SensorReader:
                 and (np.diff(t) > 0).all()
             ):
                 return SensorBlock.from_columns(data, first_line)
+        if lines is None:
+            lines = io.BytesIO(chunk).readlines()
         return self._parse_slow(lines, first_line, prev_t)
+
+    def _parse_loadtxt(self, lines: list[bytes]) -> NDArray[np.float64] | None:
+        """numpy's C reader: any float syntax, but no empty cells; None if it fails."""
+        try:
+            arr = np.loadtxt(lines, delimiter=",", dtype=np.float64, comments=None, ndmin=2)
+        except ValueError:
+            return None
+        if arr.shape != (len(lines), len(self.header)):
+            return None
+        return arr
 
     def _parse_slow(self, lines: list[bytes], first_line: int, prev_t: float) -> SensorBlock:
         """Line by line: accepts empty cells, or raises naming the line and the column."""
