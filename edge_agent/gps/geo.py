@@ -6,15 +6,28 @@ metres that a truck covers between GPS fixes, far inside the receiver's own erro
 
 from __future__ import annotations
 
+from functools import cache
+from typing import TYPE_CHECKING
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from pyproj import Geod
+
+if TYPE_CHECKING:
+    from pyproj import Geod
 
 EARTH_RADIUS_M = 6_371_008.8
 """Mean earth radius (IUGG), metres."""
 
-_SPHERE = Geod(a=EARTH_RADIUS_M, f=0.0)
-"""pyproj's geodesics on the same sphere as the offsets below (so the two agree)."""
+
+@cache
+def _sphere() -> Geod:
+    """pyproj's geodesics on the same sphere as the offsets below (so the two agree).
+
+    Made on first use: pyproj takes ~0.1 s to import, and a replay of RMC fixes (which
+    carry their own speed and course) never measures a distance."""
+    from pyproj import Geod
+
+    return Geod(a=EARTH_RADIUS_M, f=0.0)
 
 
 def distance_m(lat1: ArrayLike, lon1: ArrayLike, lat2: ArrayLike, lon2: ArrayLike) -> NDArray:
@@ -22,7 +35,7 @@ def distance_m(lat1: ArrayLike, lon1: ArrayLike, lat2: ArrayLike, lon2: ArrayLik
     lat1, lon1, lat2, lon2 = np.broadcast_arrays(
         *(np.asarray(v, dtype=float) for v in (lat1, lon1, lat2, lon2))
     )
-    _, _, dist = _SPHERE.inv(lon1, lat1, lon2, lat2)
+    _, _, dist = _sphere().inv(lon1, lat1, lon2, lat2)
     return np.asarray(dist, dtype=float)
 
 
