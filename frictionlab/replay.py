@@ -13,6 +13,7 @@ Positions come from the GPS fixes interpolated at each row's time
 
 from __future__ import annotations
 
+import itertools
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -60,15 +61,28 @@ class ReplaySummary:
         return self.duration_s / self.cpu_s if self.cpu_s > 0 else float("inf")
 
 
-def _mu_lines(t: np.ndarray, mu: np.ndarray, lat: np.ndarray, lon: np.ndarray) -> list[str]:
-    """mu.csv rows ``t,mu,lat,lon`` in one pass (empty lat/lon where there is no fix)."""
+MU_ROW = "%.3f,%.4f,%.7f,%.7f\n"
+"""A mu.csv row where there is a position: ms time, 4 decimals of mu, ~1 cm of lat/lon."""
+MU_ROW_NO_FIX = "%.3f,%.4f,,\n"
+"""A mu.csv row before the first fix (or deep in an outage): empty lat and lon."""
+
+
+def _mu_text(t: np.ndarray, mu: np.ndarray, lat: np.ndarray, lon: np.ndarray) -> str:
+    """mu.csv rows ``t,mu,lat,lon`` (empty lat/lon where there is no fix).
+
+    Each run of rows with (or without) a fix is one ``%`` of a repeated row format over
+    all its numbers: the formatting stays Python's own, without a Python loop per row.
+    """
+    if len(t) == 0:
+        return ""
     no_fix = np.isnan(lat) | np.isnan(lon)
-    return [
-        f"{a:.3f},{m:.4f},,\n" if nf else f"{a:.3f},{m:.4f},{la:.7f},{lo:.7f}\n"
-        for a, m, la, lo, nf in zip(
-            t.tolist(), mu.tolist(), lat.tolist(), lon.tolist(), no_fix.tolist(), strict=True
-        )
-    ]
+    cuts = [0, *(np.flatnonzero(np.diff(no_fix)) + 1).tolist(), len(t)]
+    parts = []
+    for a, b in itertools.pairwise(cuts):
+        fmt, cols = (MU_ROW_NO_FIX, [t, mu]) if no_fix[a] else (MU_ROW, [t, mu, lat, lon])
+        rows = np.column_stack([c[a:b] for c in cols])
+        parts.append(fmt * (b - a) % tuple(rows.ravel().tolist()))
+    return "".join(parts)
 
 
 def _fmt_pos(lat: np.ndarray, lon: np.ndarray) -> list[str]:
@@ -124,9 +138,8 @@ def replay_run(
             pick = np.arange(k0, n, decimate)
             pick = pick[~np.isnan(out.mu[pick])]
             pos = track.at_many(block.t[pick])
-            lines = _mu_lines(block.t[pick], out.mu[pick], pos.lat, pos.lon)
-            mu_f.writelines(lines)
-            summary.mu_rows += len(lines)
+            mu_f.write(_mu_text(block.t[pick], out.mu[pick], pos.lat, pos.lon))
+            summary.mu_rows += len(pick)
             if out.decisions:
                 ts = np.array([s.t for s in out.decisions])
                 spos = track.at_many(ts)
