@@ -9,6 +9,9 @@ joins with route segments, look-ahead spots and the operator (``edge-agent run``
 
 from __future__ import annotations
 
+import contextlib
+import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import typer
@@ -33,9 +36,6 @@ def replay(
     not the controller's distance-scheduled switching.
     """
     require_lab()
-    from rich.console import Console
-    from tqdm import tqdm
-
     from edge_agent.calibration import CalibrationError, load_calibration
     from edge_agent.runlog import SENSORS_FILE, RunLogError
     from frictionlab.replay import replay_run
@@ -49,24 +49,36 @@ def replay(
     sensors = run / SENSORS_FILE
     total = sensors.stat().st_size // BYTES_PER_ROW if sensors.is_file() else None
     try:
-        with tqdm(total=total, unit="sample", unit_scale=True, disable=None, leave=False) as bar:
-            summary = replay_run(run, out, method=method, calibration=cal, progress=bar.update)
+        with contextlib.ExitStack() as stack:
+            summary = replay_run(
+                run, out, method=method, calibration=cal, progress=_progress_bar(stack, total)
+            )
     except RunLogError as exc:
         raise fail(str(exc)) from None
     except OSError as exc:
         raise fail(f"{exc.filename or out}: {exc.strerror}") from None
     ons = sum(1 for s in summary.decisions if s.on)
-    console = Console(emoji=False, soft_wrap=True)
+    # plain lines (no markup, no colour): typer.echo, not rich's console (~0.1 s to load)
     if summary.torn_line is not None:
-        console.print(f"note: {sensors}:{summary.torn_line}: torn last line dropped")
-    console.print(
+        typer.echo(f"note: {sensors}:{summary.torn_line}: torn last line dropped")
+    typer.echo(
         f"{summary.samples} samples ({summary.duration_s:.1f} s) -> {out / 'mu.csv'} "
         f"({summary.mu_rows} rows), {out / 'events.csv'} ({ons} applicator_on decisions of "
         "the estimator); "
         f"{summary.gaps} gaps, accel fallback {summary.accel_fallback_samples} samples; "
-        f"{summary.real_time_factor:.0f}x real time",
-        highlight=False,
+        f"{summary.real_time_factor:.0f}x real time"
     )
+
+
+def _progress_bar(stack: contextlib.ExitStack, total: int | None) -> Callable[[int], object] | None:
+    """A tqdm bar's ``update`` on a terminal, else None: ``tqdm(disable=None)`` shows
+    nothing when stderr is not a terminal, so tqdm is not even imported then."""
+    if not sys.stderr.isatty():
+        return None
+    from tqdm import tqdm
+
+    bar = stack.enter_context(tqdm(total=total, unit="sample", unit_scale=True, leave=False))
+    return bar.update
 
 
 def register(app: typer.Typer) -> None:

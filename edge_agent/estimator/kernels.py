@@ -21,33 +21,36 @@ from typing import Any
 
 import numpy as np
 
+_NOT_PROBED = ("scipy", "scipy.linalg.cython_blas", "cffi")
+"""Optional modules numba probes for as it loads, which these loops never use."""
 
-def _import_numba_without_scipy_blas() -> None:
-    """Import numba without its start-up probe of scipy's BLAS (~0.3 s of a replay).
 
-    ``numba.np.arraymath`` imports ``scipy.linalg.cython_blas`` when it is first loaded,
-    only to know whether ``np.dot`` can be compiled; that import pulls in scipy.linalg
-    and scipy's array-API layer. The loops here use no BLAS, so the probe is answered
-    "not installed" while numba loads, then forgotten (numba asks again, for real,
-    when something compiles ``np.dot``). No effect when numba is already loaded.
+def _import_numba_without_probes() -> None:
+    """Import numba without its start-up probes of scipy and of cffi (~0.4 s of a replay).
+
+    ``numba`` imports scipy to check its version; ``numba.np.arraymath`` imports
+    ``scipy.linalg.cython_blas`` only to know whether ``np.dot`` can be compiled, which
+    pulls in scipy.linalg and scipy's array-API layer; ``numba.core.typing.cffi_utils``
+    imports cffi (and its C parser, pycparser) to type calls of cffi functions. The loops
+    here use none of them, so the probes are answered "not installed" while numba loads,
+    then forgotten: numba asks scipy again, for real, when something compiles ``np.dot``;
+    cffi functions stay untyped in this process (nothing in frictionmap compiles one).
+    A module already loaded is left alone; no effect when numba is already loaded.
     """
     if "numba.np.arraymath" in sys.modules:
         return
-    key = "scipy.linalg.cython_blas"
-    had = key in sys.modules
-    saved = sys.modules.get(key)
-    if not had:
+    blocked = [key for key in _NOT_PROBED if key not in sys.modules]  # loaded: left alone
+    for key in blocked:
         sys.modules[key] = None  # type: ignore[assignment]  # import of it: ImportError
     try:
+        import numba.core.typing.cffi_utils
         import numba.np.arraymath  # noqa: F401
     finally:
-        if not had:
+        for key in blocked:
             del sys.modules[key]
-        else:
-            sys.modules[key] = saved  # type: ignore[assignment]
 
 
-_import_numba_without_scipy_blas()
+_import_numba_without_probes()
 
 from numba import njit  # noqa: E402
 
