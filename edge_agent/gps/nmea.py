@@ -21,7 +21,8 @@ first RMC are held (at most ``max_undated`` of them) until it gives the date.
 from __future__ import annotations
 
 import datetime as dt
-from collections.abc import Iterable, Iterator
+import functools
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, fields
 
 import pynmea2
@@ -229,14 +230,14 @@ class NmeaParser:
         return []
 
     def _on_rmc(self, msg: pynmea2.RMC) -> list[Fix]:
-        tod = msg.timestamp
+        tod = _cached_field(msg, "timestamp")
         if not isinstance(tod, dt.time):
             self.stats.malformed += 1
             return []
         if msg.status != "A":
             self.stats.void += 1
             return []
-        date = msg.datestamp
+        date = _cached_field(msg, "datestamp")
         if not isinstance(date, dt.date) or date < self._min_date:
             self.stats.bad_date += 1
             return []
@@ -257,12 +258,13 @@ class NmeaParser:
         return out
 
     def _on_gga(self, msg: pynmea2.GGA) -> list[Fix]:
-        tod = msg.timestamp
+        tod = _cached_field(msg, "timestamp")
         if not isinstance(tod, dt.time):
             self.stats.malformed += 1
             return []
+        gps_qual = msg.gps_qual
         try:
-            quality = int(msg.gps_qual) if msg.gps_qual not in (None, "") else 0
+            quality = int(gps_qual) if gps_qual not in (None, "") else 0
         except (ValueError, TypeError):
             self.stats.malformed += 1
             return []
@@ -397,6 +399,25 @@ def _checksum_ok(text: str) -> bool:
 def nmea_checksum(body: str) -> int:
     """XOR of the characters between ``$`` and ``*`` (NMEA 0183 checksum, via pynmea2)."""
     return int(pynmea2.NMEASentence.checksum(body))
+
+
+def _cached_field(msg: pynmea2.NMEASentence, name: str) -> object:
+    """``msg.<name>`` as pynmea2 converts it, the conversion done once per distinct text:
+    an RMC's date is the same all day and an epoch's RMC and GGA share their time, and
+    pynmea2 converts on every access (the date with ``strptime``)."""
+    cls = type(msg)
+    i = cls.name_to_idx[name]
+    raw = msg.data[i] if i < len(msg.data) else ""
+    return None if raw == "" else _converted(cls.fields[i][2], raw)
+
+
+@functools.lru_cache(maxsize=256)
+def _converted(convert: Callable[[str], object], raw: str) -> object:
+    """What pynmea2's attribute access gives: ``convert(raw)``, or ``raw`` if that fails."""
+    try:
+        return convert(raw)
+    except Exception:
+        return raw
 
 
 def _latlon(msg: pynmea2.RMC | pynmea2.GGA) -> tuple[float, float] | None:
