@@ -1,12 +1,17 @@
 """End-to-end cost of ``edge-agent replay`` on a 30-minute run, start-up included.
 
     .venv/bin/python bench/estimator/bench_replay_command.py --out docs/validation/bench-replay.md
+    .venv/bin/python bench/estimator/bench_replay_command.py --baseline /tmp/old  # A/B
 
 Writes the synthetic run of :mod:`bench_estimator` (``--minutes``, 250 Hz, 1 Hz GPS), then
 runs the command ``--repeats`` times in a fresh process each and reports wall and CPU
 seconds (the child's user + system time), the best and the median, and what a fresh
-interpreter spends importing what the command needs (``scipy.signal``, ``numba`` and
+interpreter spends importing what the command needs (the command line, ``numba`` and
 the compiled loops, the command itself). Target (issue 15): under 1.8 s wall for 30 min.
+
+``--baseline DIR`` also runs the command from another source tree (``git archive REV
+edge_agent frictionlab domain | tar -x -C DIR``), alternating with this one so both see
+the same load: on a shared machine that is the only fair before/after.
 """
 
 from __future__ import annotations
@@ -29,12 +34,24 @@ from edge_agent.runlog import RunWriter  # noqa: E402
 
 IMPORTS = {
     "numpy": "import numpy",
-    "scipy.signal": "import scipy.signal",
+    "typer, pydantic (the command line)": "import typer, pydantic",
     "numba": "import numba",
     "compiled loops (numba cache)": "import edge_agent.estimator.kernels",
     "replay command, all of it": "import frictionlab.replay, edge_agent.estimator.chains, "
     "edge_agent.estimator.kernels, edge_agent.commands.replay",
 }
+
+
+FROM_TREE = (
+    "import sys\n"
+    "sys.meta_path[:] = [f for f in sys.meta_path if 'editable' not in repr(f).lower()]\n"
+    "sys.path.insert(0, sys.argv[1])\n"
+    "sys.argv = ['edge-agent', *sys.argv[2:]]\n"
+    "from edge_agent.cli import main\n"
+    "main()\n"
+)
+"""``python -c FROM_TREE DIR ARGS``: the command line of the source tree DIR (not the
+installed one)."""
 
 
 def _child_cpu_s(cmd: list[str]) -> tuple[float, float]:
@@ -53,6 +70,7 @@ def main() -> None:
     ap.add_argument("--minutes", type=float, default=30.0)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--baseline", default=None, help="source tree to compare with (A/B)")
     args = ap.parse_args()
     exe = str(Path(sys.executable).with_name("edge-agent"))
     block = synthetic(args.minutes)
@@ -61,29 +79,31 @@ def main() -> None:
         with RunWriter(run_dir, meta()) as w:
             w.sensors.write_block(block)
             w.gps.write_all(nmea(T0, int(len(block) / RATE_HZ)))
-        runs = [
-            _child_cpu_s([exe, "replay", str(run_dir), "--out", str(Path(tmp) / "out")])
-            for _ in range(args.repeats)
-        ]
+        replay = ["replay", str(run_dir), "--out", str(Path(tmp) / "out")]
+        commands = [[exe, *replay]]
+        if args.baseline is not None:
+            commands.append([sys.executable, "-c", FROM_TREE, args.baseline, *replay])
+        for cmd in commands:  # untimed: numba compiles a tree's loops on its first run
+            subprocess.run(cmd, check=True, capture_output=True)
+        load_before = os.getloadavg()[0]
+        runs, base = [], []
+        for _ in range(args.repeats):
+            if args.baseline is not None:
+                base.append(_child_cpu_s([sys.executable, "-c", FROM_TREE, args.baseline, *replay]))
+            runs.append(_child_cpu_s([exe, *replay]))
     imports = {
         name: min(_child_cpu_s([sys.executable, "-c", code])[1] for _ in range(3))
         for name, code in IMPORTS.items()
     }
     bare = min(_child_cpu_s([sys.executable, "-c", "pass"])[1] for _ in range(3))
-    walls, cpus = [w for w, _ in runs], [c for _, c in runs]
     load = os.getloadavg()[0]
     lines = [
         f"`edge-agent replay` on a synthetic {args.minutes:g}-minute run ({len(block)} samples), "
-        f"{args.repeats} fresh processes; load average {load:.1f} on "
-        f"{os.cpu_count()} shared cores.",
+        f"{args.repeats} fresh processes; load average {load_before:.1f} before, {load:.1f} "
+        f"after, on {os.cpu_count()} shared cores.",
         "",
-        "| | best | median |",
-        "| --- | ---: | ---: |",
-        f"| wall [s] | {min(walls):.2f} | {statistics.median(walls):.2f} |",
-        f"| CPU [s] | {min(cpus):.2f} | {statistics.median(cpus):.2f} |",
-        f"| x real time (CPU) | {60 * args.minutes / min(cpus):.0f} | "
-        f"{60 * args.minutes / statistics.median(cpus):.0f} |",
-        "",
+        *_table(runs, args.minutes, "this tree"),
+        *(_table(base, args.minutes, f"baseline {args.baseline}") if base else []),
         f"Import cost in a fresh interpreter (CPU s, best of 3, minus a bare start of "
         f"{bare:.2f} s):",
         "",
@@ -96,6 +116,19 @@ def main() -> None:
     print(text)
     if args.out is not None:
         args.out.write_text(text, encoding="utf-8")
+
+
+def _table(runs: list[tuple[float, float]], minutes: float, label: str) -> list[str]:
+    walls, cpus = [w for w, _ in runs], [c for _, c in runs]
+    return [
+        f"| {label} | best | median |",
+        "| --- | ---: | ---: |",
+        f"| wall [s] | {min(walls):.2f} | {statistics.median(walls):.2f} |",
+        f"| CPU [s] | {min(cpus):.2f} | {statistics.median(cpus):.2f} |",
+        f"| x real time (CPU) | {60 * minutes / min(cpus):.0f} | "
+        f"{60 * minutes / statistics.median(cpus):.0f} |",
+        "",
+    ]
 
 
 if __name__ == "__main__":

@@ -8,15 +8,25 @@ output equals the streaming output bit for bit (tests/edge_agent/test_estimator_
 
 Compiled eagerly for the types the stages pass (explicit signatures), when this module
 is imported, and cached beside this file (``cache=True``): the compile is paid once per
-installation and a fraction of a second per process start, never inside a run. Only the
-batch paths import this module (replay, validation: ``frictionmap[lab]`` installs numba);
-the truck's 250 Hz ``step()`` path never loads numba.
+installation and ~0.5 s per process start (importing numba, loading the cached code),
+never inside a run. :func:`build_ahead_of_time` compiles the same loops once into an
+extension module; where that build is current, importing this module loads it instead
+and numba is not imported at all (~15 ms). Only the batch paths import this module
+(replay, validation: ``frictionmap[lab]`` installs numba); the truck's 250 Hz ``step()``
+path never loads it.
 """
 
 from __future__ import annotations
 
+import hashlib
+import importlib.machinery
+import importlib.util
+import os
 import sys
+import warnings
 from collections.abc import Callable
+from pathlib import Path
+from types import ModuleType
 from typing import Any
 
 import numpy as np
@@ -50,9 +60,41 @@ def _import_numba_without_probes() -> None:
             del sys.modules[key]
 
 
-_import_numba_without_probes()
+KERNELS_ENV = "FRICTIONMAP_KERNELS"
+"""Where the loops come from: unset or ``auto``, the ahead-of-time build beside this file
+when it is current, else numba; ``jit``, numba always; a directory, the build in it."""
+_AOT_DIR = Path(__file__).with_name("__pycache__")
 
-from numba import njit  # noqa: E402
+
+def _aot_name() -> str:
+    """The extension module's name: this file's source and numpy's version, hashed, so
+    an edit of any loop (or a numpy upgrade) leaves a stale build unused."""
+    digest = hashlib.sha256(Path(__file__).read_bytes() + np.__version__.encode())
+    return f"_kernels_aot_{digest.hexdigest()[:16]}"
+
+
+def _load_ahead_of_time() -> ModuleType | None:
+    """The loops built by :func:`build_ahead_of_time` from this very source, or None."""
+    where = os.environ.get(KERNELS_ENV, "auto")
+    if where == "jit":
+        return None
+    directory = _AOT_DIR if where == "auto" else Path(where)
+    name = _aot_name()
+    path = directory / (name + importlib.machinery.EXTENSION_SUFFIXES[0])
+    spec = importlib.util.spec_from_file_location(name, path) if path.is_file() else None
+    if spec is None or spec.loader is None:
+        return None
+    module = importlib.util.module_from_spec(spec)
+    try:
+        spec.loader.exec_module(module)
+    except ImportError:  # built for another platform: compile instead
+        return None
+    return module
+
+
+_AOT = _load_ahead_of_time()
+_LOOPS: dict[str, tuple[str, Callable[..., Any]]] = {}
+"""Every loop of this module: name -> (numba signature, Python function)."""
 
 _F = "float64[:]"
 LMS4_SIGNATURE = (
@@ -63,16 +105,48 @@ LATERAL_SIGNATURE = f"void({_F}, {_F}, {_F}, {_F}, boolean, float64, float64, fl
 
 
 def _compiled(signature: str) -> Callable[[Callable[..., Any]], Any]:
-    """``njit`` with the machine code cached on disk, or for this process only when no
+    """The loop from the ahead-of-time module when it is built (no numba in the process),
+    else ``njit`` with the machine code cached on disk, or for this process only when no
     cache location is writable (a read-only install run by a user without a home)."""
 
     def wrap(fn: Callable[..., Any]) -> Any:
+        _LOOPS[fn.__name__] = (signature, fn)
+        if _AOT is not None and hasattr(_AOT, fn.__name__):
+            return getattr(_AOT, fn.__name__)
+        _import_numba_without_probes()
+        from numba import njit
+
         try:
             return njit(signature, cache=True, nogil=True)(fn)
         except RuntimeError:  # numba: "cannot cache function ...: no locator available"
             return njit(signature, cache=False, nogil=True)(fn)
 
     return wrap
+
+
+def build_ahead_of_time(directory: Path = _AOT_DIR) -> Path:
+    """Compile every loop, with numba's ``pycc``, into an extension module that later
+    imports of this module load instead of numba (~0.5 s less start-up for a replay).
+
+    The same LLVM code as ``njit`` (no ``fastmath``), so the same numbers
+    (tests/edge_agent/test_estimator_kernels_aot.py). Needs numba and a C compiler;
+    run once after installing, and again after changing a loop (until then the loops
+    are compiled by ``njit`` as before)::
+
+        python -c "from edge_agent.estimator.kernels import build_ahead_of_time as b; b()"
+    """
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # numba: pycc is "pending deprecation"
+        from numba.pycc import CC
+
+        cc = CC(_aot_name())
+        cc.output_dir = str(directory)
+        cc.verbose = False
+        for name, (signature, fn) in _LOOPS.items():
+            cc.export(name, signature)(fn)
+        directory.mkdir(parents=True, exist_ok=True)
+        cc.compile()
+    return directory / cc.output_file
 
 
 @_compiled(LMS4_SIGNATURE)

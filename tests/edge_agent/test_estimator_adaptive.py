@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -13,6 +14,7 @@ from scipy import signal
 from edge_agent.estimator.decision import ApplicatorDecision
 from edge_agent.estimator.detector import HIGH, LOW, UNDECIDED, LikelihoodRatioDetector
 from edge_agent.estimator.health import AccelHealth
+from edge_agent.estimator.kernels import KERNELS_ENV
 from edge_agent.estimator.lms import LmsCanceller
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
@@ -295,7 +297,12 @@ assert np.array_equal(stepped, b.run(d, u).bias)
 print(type(kernels.lms4_loop._cache).__name__)
 """
     done = subprocess.run(
-        [sys.executable, "-c", code], cwd=REPO_ROOT, capture_output=True, text=True, timeout=120
+        [sys.executable, "-c", code],
+        cwd=REPO_ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**os.environ, KERNELS_ENV: "jit"},  # numba's path, even where the AOT build is
     )
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "NullCache"

@@ -85,14 +85,16 @@ def test_the_command_list_loads_no_numerics() -> None:
 
 
 def test_the_batch_path_still_compiles_its_loops() -> None:
-    """The other side of the lazy import: replaying a block does load the kernels."""
+    """The other side of the lazy import: replaying a block does load the kernels
+    (numba's, or their ahead-of-time build: tests/edge_agent/test_estimator_kernels_aot.py)."""
     code = (
         "import numpy as np\n"
         "from edge_agent.estimator.lms import LmsCanceller\n"
         "c = LmsCanceller()\n"
         "c.run(np.zeros(64), np.zeros(64))"
     )
-    assert _loaded(code, ("numba",)) == ["numba"]
+    kernels = "edge_agent.estimator.kernels"
+    assert _loaded(code, (kernels,)) == [kernels]
 
 
 def _closure(requirements: list[str]) -> set[str]:

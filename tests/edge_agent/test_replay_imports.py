@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -15,6 +16,7 @@ from pathlib import Path
 import pytest
 
 from edge_agent.commands.replay import _progress_bar
+from edge_agent.estimator.kernels import KERNELS_ENV
 from tests.edge_agent.test_replay_cli import _write
 
 REPO = Path(__file__).resolve().parents[2]
@@ -47,6 +49,7 @@ def _replay_loads(run: Path, out: Path, names: list[str]) -> list[str]:
         capture_output=True,
         text=True,
         stdin=subprocess.DEVNULL,
+        env={**os.environ, KERNELS_ENV: "jit"},  # numba's path: its probes are the question
     )
     assert "samples" in res.stdout, res.stdout + res.stderr
     (last,) = [line for line in res.stdout.splitlines() if line.startswith("LOADED")]
