@@ -30,13 +30,16 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_estimator import RATE_HZ, T0, meta, nmea, synthetic  # noqa: E402
 
+from edge_agent.estimator.kernels import KERNELS_ENV  # noqa: E402
 from edge_agent.runlog import RunWriter  # noqa: E402
 
 IMPORTS = {
     "numpy": "import numpy",
     "typer, pydantic (the command line)": "import typer, pydantic",
     "numba": "import numba",
-    "compiled loops (numba cache)": "import edge_agent.estimator.kernels",
+    "compiled loops (AOT build where current, else numba cache)": (
+        "import edge_agent.estimator.kernels"
+    ),
     "replay command, all of it": "import frictionlab.replay, edge_agent.estimator.chains, "
     "edge_agent.estimator.kernels, edge_agent.commands.replay",
 }
@@ -54,11 +57,11 @@ FROM_TREE = (
 installed one)."""
 
 
-def _child_cpu_s(cmd: list[str]) -> tuple[float, float]:
+def _child_cpu_s(cmd: list[str], env: dict[str, str] | None = None) -> tuple[float, float]:
     """Wall and CPU seconds of one child process."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    subprocess.run(cmd, check=True, capture_output=True)
+    subprocess.run(cmd, check=True, capture_output=True, env=env)
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
@@ -73,6 +76,7 @@ def main() -> None:
     ap.add_argument("--baseline", default=None, help="source tree to compare with (A/B)")
     args = ap.parse_args()
     exe = str(Path(sys.executable).with_name("edge-agent"))
+    aot = _aot_is_built()
     block = synthetic(args.minutes)
     with tempfile.TemporaryDirectory() as tmp:
         run_dir = Path(tmp) / "run"
@@ -80,17 +84,28 @@ def main() -> None:
             w.sensors.write_block(block)
             w.gps.write_all(nmea(T0, int(len(block) / RATE_HZ)))
         replay = ["replay", str(run_dir), "--out", str(Path(tmp) / "out")]
-        commands = [[exe, *replay]]
+        jit = {**os.environ, KERNELS_ENV: "jit"}
+        commands: dict[str, tuple[list[str], dict[str, str] | None]] = {
+            f"this tree, loops {'built ahead of time' if aot else 'from numba (no AOT build)'}": (
+                [exe, *replay],
+                None,
+            ),
+        }
+        if aot:
+            commands["this tree, loops from numba (FRICTIONMAP_KERNELS=jit)"] = (
+                [exe, *replay],
+                jit,
+            )
         if args.baseline is not None:
-            commands.append([sys.executable, "-c", FROM_TREE, args.baseline, *replay])
-        for cmd in commands:  # untimed: numba compiles a tree's loops on its first run
-            subprocess.run(cmd, check=True, capture_output=True)
+            baseline = [sys.executable, "-c", FROM_TREE, args.baseline, *replay]
+            commands[f"baseline {args.baseline}"] = (baseline, None)
+        for cmd, env in commands.values():  # untimed: numba compiles a tree's loops first
+            subprocess.run(cmd, check=True, capture_output=True, env=env)
         load_before = os.getloadavg()[0]
-        runs, base = [], []
-        for _ in range(args.repeats):
-            if args.baseline is not None:
-                base.append(_child_cpu_s([sys.executable, "-c", FROM_TREE, args.baseline, *replay]))
-            runs.append(_child_cpu_s([exe, *replay]))
+        runs: dict[str, list[tuple[float, float]]] = {label: [] for label in commands}
+        for _ in range(args.repeats):  # alternating: each sees the same load
+            for label, (cmd, env) in commands.items():
+                runs[label].append(_child_cpu_s(cmd, env))
     imports = {
         name: min(_child_cpu_s([sys.executable, "-c", code])[1] for _ in range(3))
         for name, code in IMPORTS.items()
@@ -102,8 +117,7 @@ def main() -> None:
         f"{args.repeats} fresh processes; load average {load_before:.1f} before, {load:.1f} "
         f"after, on {os.cpu_count()} shared cores.",
         "",
-        *_table(runs, args.minutes, "this tree"),
-        *(_table(base, args.minutes, f"baseline {args.baseline}") if base else []),
+        *[line for label, r in runs.items() for line in _table(r, args.minutes, label)],
         f"Import cost in a fresh interpreter (CPU s, best of 3, minus a bare start of "
         f"{bare:.2f} s):",
         "",
@@ -116,6 +130,13 @@ def main() -> None:
     print(text)
     if args.out is not None:
         args.out.write_text(text, encoding="utf-8")
+
+
+def _aot_is_built() -> bool:
+    """Whether a fresh process gets the loops' current ahead-of-time build."""
+    probe = "from edge_agent.estimator import kernels; print(kernels._AOT is not None)"
+    out = subprocess.run([sys.executable, "-c", probe], check=True, capture_output=True)
+    return out.stdout.strip() == b"True"
 
 
 def _table(runs: list[tuple[float, float]], minutes: float, label: str) -> list[str]:
