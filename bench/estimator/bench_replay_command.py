@@ -1,12 +1,17 @@
 """End-to-end cost of ``edge-agent replay`` on a 30-minute run, start-up included.
 
     .venv/bin/python bench/estimator/bench_replay_command.py --out docs/validation/bench-replay.md
+    .venv/bin/python bench/estimator/bench_replay_command.py --baseline /tmp/old  # A/B
 
 Writes the synthetic run of :mod:`bench_estimator` (``--minutes``, 250 Hz, 1 Hz GPS), then
 runs the command ``--repeats`` times in a fresh process each and reports wall and CPU
 seconds (the child's user + system time), the best and the median, and what a fresh
-interpreter spends importing what the command needs (``scipy.signal``, ``numba`` and
+interpreter spends importing what the command needs (the command line, ``numba`` and
 the compiled loops, the command itself). Target (issue 15): under 1.8 s wall for 30 min.
+
+``--baseline DIR`` also runs the command from another source tree (``git archive REV
+edge_agent frictionlab domain | tar -x -C DIR``), alternating with this one so both see
+the same load: on a shared machine that is the only fair before/after.
 """
 
 from __future__ import annotations
@@ -25,23 +30,38 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_estimator import RATE_HZ, T0, meta, nmea, synthetic  # noqa: E402
 
+from edge_agent.estimator.kernels import KERNELS_ENV  # noqa: E402
 from edge_agent.runlog import RunWriter  # noqa: E402
 
 IMPORTS = {
     "numpy": "import numpy",
-    "scipy.signal": "import scipy.signal",
+    "typer, pydantic (the command line)": "import typer, pydantic",
     "numba": "import numba",
-    "compiled loops (numba cache)": "import edge_agent.estimator.kernels",
+    "compiled loops (AOT build where current, else numba cache)": (
+        "import edge_agent.estimator.kernels"
+    ),
     "replay command, all of it": "import frictionlab.replay, edge_agent.estimator.chains, "
     "edge_agent.estimator.kernels, edge_agent.commands.replay",
 }
 
 
-def _child_cpu_s(cmd: list[str]) -> tuple[float, float]:
+FROM_TREE = (
+    "import sys\n"
+    "sys.meta_path[:] = [f for f in sys.meta_path if 'editable' not in repr(f).lower()]\n"
+    "sys.path.insert(0, sys.argv[1])\n"
+    "sys.argv = ['edge-agent', *sys.argv[2:]]\n"
+    "from edge_agent.cli import main\n"
+    "main()\n"
+)
+"""``python -c FROM_TREE DIR ARGS``: the command line of the source tree DIR (not the
+installed one)."""
+
+
+def _child_cpu_s(cmd: list[str], env: dict[str, str] | None = None) -> tuple[float, float]:
     """Wall and CPU seconds of one child process."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    subprocess.run(cmd, check=True, capture_output=True)
+    subprocess.run(cmd, check=True, capture_output=True, env=env)
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
@@ -53,37 +73,51 @@ def main() -> None:
     ap.add_argument("--minutes", type=float, default=30.0)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--baseline", default=None, help="source tree to compare with (A/B)")
     args = ap.parse_args()
     exe = str(Path(sys.executable).with_name("edge-agent"))
+    aot = _aot_is_built()
     block = synthetic(args.minutes)
     with tempfile.TemporaryDirectory() as tmp:
         run_dir = Path(tmp) / "run"
         with RunWriter(run_dir, meta()) as w:
             w.sensors.write_block(block)
             w.gps.write_all(nmea(T0, int(len(block) / RATE_HZ)))
-        runs = [
-            _child_cpu_s([exe, "replay", str(run_dir), "--out", str(Path(tmp) / "out")])
-            for _ in range(args.repeats)
-        ]
+        replay = ["replay", str(run_dir), "--out", str(Path(tmp) / "out")]
+        jit = {**os.environ, KERNELS_ENV: "jit"}
+        commands: dict[str, tuple[list[str], dict[str, str] | None]] = {
+            f"this tree, loops {'built ahead of time' if aot else 'from numba (no AOT build)'}": (
+                [exe, *replay],
+                None,
+            ),
+        }
+        if aot:
+            commands["this tree, loops from numba (FRICTIONMAP_KERNELS=jit)"] = (
+                [exe, *replay],
+                jit,
+            )
+        if args.baseline is not None:
+            baseline = [sys.executable, "-c", FROM_TREE, args.baseline, *replay]
+            commands[f"baseline {args.baseline}"] = (baseline, None)
+        for cmd, env in commands.values():  # untimed: numba compiles a tree's loops first
+            subprocess.run(cmd, check=True, capture_output=True, env=env)
+        load_before = os.getloadavg()[0]
+        runs: dict[str, list[tuple[float, float]]] = {label: [] for label in commands}
+        for _ in range(args.repeats):  # alternating: each sees the same load
+            for label, (cmd, env) in commands.items():
+                runs[label].append(_child_cpu_s(cmd, env))
     imports = {
         name: min(_child_cpu_s([sys.executable, "-c", code])[1] for _ in range(3))
         for name, code in IMPORTS.items()
     }
     bare = min(_child_cpu_s([sys.executable, "-c", "pass"])[1] for _ in range(3))
-    walls, cpus = [w for w, _ in runs], [c for _, c in runs]
     load = os.getloadavg()[0]
     lines = [
         f"`edge-agent replay` on a synthetic {args.minutes:g}-minute run ({len(block)} samples), "
-        f"{args.repeats} fresh processes; load average {load:.1f} on "
-        f"{os.cpu_count()} shared cores.",
+        f"{args.repeats} fresh processes; load average {load_before:.1f} before, {load:.1f} "
+        f"after, on {os.cpu_count()} shared cores.",
         "",
-        "| | best | median |",
-        "| --- | ---: | ---: |",
-        f"| wall [s] | {min(walls):.2f} | {statistics.median(walls):.2f} |",
-        f"| CPU [s] | {min(cpus):.2f} | {statistics.median(cpus):.2f} |",
-        f"| x real time (CPU) | {60 * args.minutes / min(cpus):.0f} | "
-        f"{60 * args.minutes / statistics.median(cpus):.0f} |",
-        "",
+        *[line for label, r in runs.items() for line in _table(r, args.minutes, label)],
         f"Import cost in a fresh interpreter (CPU s, best of 3, minus a bare start of "
         f"{bare:.2f} s):",
         "",
@@ -96,6 +130,26 @@ def main() -> None:
     print(text)
     if args.out is not None:
         args.out.write_text(text, encoding="utf-8")
+
+
+def _aot_is_built() -> bool:
+    """Whether a fresh process gets the loops' current ahead-of-time build."""
+    probe = "from edge_agent.estimator import kernels; print(kernels._AOT is not None)"
+    out = subprocess.run([sys.executable, "-c", probe], check=True, capture_output=True)
+    return out.stdout.strip() == b"True"
+
+
+def _table(runs: list[tuple[float, float]], minutes: float, label: str) -> list[str]:
+    walls, cpus = [w for w, _ in runs], [c for _, c in runs]
+    return [
+        f"| {label} | best | median |",
+        "| --- | ---: | ---: |",
+        f"| wall [s] | {min(walls):.2f} | {statistics.median(walls):.2f} |",
+        f"| CPU [s] | {min(cpus):.2f} | {statistics.median(cpus):.2f} |",
+        f"| x real time (CPU) | {60 * minutes / min(cpus):.0f} | "
+        f"{60 * minutes / statistics.median(cpus):.0f} |",
+        "",
+    ]
 
 
 if __name__ == "__main__":
