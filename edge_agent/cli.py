@@ -23,7 +23,16 @@ def _main() -> None:
 
 def _register() -> None:
     # one line per command module; each defines register(app)
-    from edge_agent.commands import calibrate, coverage, plot, replay, run, simulate, validate
+    from edge_agent.commands import (
+        build_kernels,
+        calibrate,
+        coverage,
+        plot,
+        replay,
+        run,
+        simulate,
+        validate,
+    )
 
     coverage.register(app)
     replay.register(app)
@@ -32,6 +41,7 @@ def _register() -> None:
     run.register(app)
     simulate.register(app)
     plot.register(app)
+    build_kernels.register(app)
 
 
 def main() -> None:

@@ -133,7 +133,7 @@ def build_ahead_of_time(directory: Path = _AOT_DIR) -> Path:
     run once after installing, and again after changing a loop (until then the loops
     are compiled by ``njit`` as before)::
 
-        python -c "from edge_agent.estimator.kernels import build_ahead_of_time as b; b()"
+        edge-agent build-kernels
     """
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # numba: pycc is "pending deprecation"

@@ -266,6 +266,8 @@ def test_a_quiet_accelerometer_on_a_loaded_wheel_is_a_smooth_road_not_a_standsti
         for vals in zip(r["t"], r["force"], r["acc_vert"], r["acc_lat"], r["acc_long"], strict=True)
     ]
     np.testing.assert_array_equal(stepped, _run("lms", r, _calibration()).low_friction)
+
+
 def _curvy_run(seed: int, seconds: float = 60.0) -> dict[str, np.ndarray]:
     """Dry road with 10 s curves (2 m/s^2, left then right) and short patches inside the
     first two curves, then a patch-free stretch of curves: the synthetic truck above."""

@@ -76,3 +76,18 @@ def test_a_build_of_other_source_is_not_used(tmp_path: Path, aot_dir: Path) -> N
         )
     _write(tmp_path / "run", 21, 4.0, (1.0, 2.0))
     assert _replay(tmp_path / "run", tmp_path / "out", str(stale)) == ["True", "CPUDispatcher"]
+
+
+def test_build_kernels_without_a_compiler_says_so(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from typer.testing import CliRunner
+
+    from edge_agent.cli import _register, app
+
+    _register()
+    monkeypatch.setenv("PATH", str(tmp_path))  # an empty directory: no cc, no gcc
+    res = CliRunner().invoke(app, ["build-kernels"])
+    assert res.exit_code == 1
+    assert "no C compiler found" in res.output
+    assert res.exception is None or isinstance(res.exception, SystemExit)
