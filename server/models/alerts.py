@@ -103,8 +103,9 @@ class Alert(Base):
     occurred_at: Mapped[datetime] = mapped_column(
         DateTime(timezone=True), doc="when it happened, in the data's time"
     )
-    summary: Mapped[str] = mapped_column(String(300))
-    details: Mapped[dict[str, Any]] = mapped_column(JSONB)
+    details: Mapped[dict[str, Any]] = mapped_column(
+        JSONB, doc="the facts, in SI units; the summary is written from them when shown"
+    )
     created_at: Mapped[datetime] = utc_now_column()
 
 

@@ -33,8 +33,10 @@ Limit = Annotated[int, Query(ge=1, le=500, description="at most this many, newes
     summary="Recent alerts",
     responses=problem_responses(401, 403, 422),
 )
-def list_alerts(_: Reader, session: SessionDep, limit: Limit = 100) -> list[AlertOut]:
-    return admin.recent_alerts(session, limit)
+def list_alerts(
+    _: Reader, session: SessionDep, settings: SettingsDep, limit: Limit = 100
+) -> list[AlertOut]:
+    return admin.recent_alerts(session, limit, settings.units)
 
 
 @router.get(
@@ -84,13 +86,14 @@ def delete_webhook(webhook_id: Id, _: Admin, session: SessionDep) -> Response:
 def list_deliveries(
     _: Admin,
     session: SessionDep,
+    settings: SettingsDep,
     limit: Limit = 100,
     status_in: Annotated[
         list[DeliveryStatus] | None,
         Query(alias="status", max_length=3, description="only these statuses"),
     ] = None,
 ) -> list[DeliveryOut]:
-    return admin.deliveries(session, limit, status_in or ())
+    return admin.deliveries(session, limit, settings.units, status_in or ())
 
 
 @router.get(

@@ -63,10 +63,13 @@ class SubscriptionOut(BaseModel):
     created_at: datetime
 
 
+SUMMARY_DOC = "one line for people, in the server's units (FRICTIONMAP_UNITS), from details"
+
+
 class AlertOut(BaseModel):
     id: int
     kind: AlertKind
-    summary: str
+    summary: str = Field(description=SUMMARY_DOC)
     occurred_at: datetime
     created_at: datetime
     route_id: int | None
@@ -78,7 +81,7 @@ class DeliveryOut(BaseModel):
     id: int
     alert_id: int
     kind: AlertKind
-    summary: str
+    summary: str = Field(description=SUMMARY_DOC)
     channel: Channel
     webhook_id: int | None
     target: str

@@ -4,8 +4,10 @@ is retried with back-off in the log; offline trucks and flagged wheels alert onc
 
 from __future__ import annotations
 
+import re
 from collections.abc import Iterator
 from datetime import UTC, datetime, timedelta
+from email.header import decode_header, make_header
 from typing import Any
 
 import pytest
@@ -14,6 +16,7 @@ from fastapi.testclient import TestClient
 from sqlalchemy import text
 from sqlalchemy.orm import Session
 
+from domain.units import M_PER_FT, UnitSystem
 from server.app import create_app
 from server.models import Role
 from server.services import map_refresh
@@ -46,9 +49,16 @@ def receiver() -> Iterator[WebhookReceiver]:
 
 
 @pytest.fixture()
-def alert_settings(settings: Settings, mailbox: Mailbox) -> Settings:
+def units() -> UnitSystem:
+    """FRICTIONMAP_UNITS for the test's app (a test parametrizes it to change it)."""
+    return UnitSystem.US
+
+
+@pytest.fixture()
+def alert_settings(settings: Settings, mailbox: Mailbox, units: UnitSystem) -> Settings:
     return settings.model_copy(
         update={
+            "units": units,
             "webhook_allow_private": True,  # the receiver is on 127.0.0.1
             "smtp_host": mailbox.host,
             "smtp_port": mailbox.port,
@@ -254,6 +264,52 @@ def test_subscriber_gets_an_email_and_others_do_not(
     assert [m["To"] for m in mailbox.messages[2:]] == ["night-supervisor@county.test"]
 
 
+@pytest.mark.parametrize(("units", "unit"), [(UnitSystem.US, "ft"), (UnitSystem.METRIC, "m")])
+def test_a_spot_summary_speaks_the_servers_units(
+    units: UnitSystem,
+    unit: str,
+    client: TestClient,
+    accounts: Accounts,
+    receiver: WebhookReceiver,
+    mailbox: Mailbox,
+    app: FastAPI,
+) -> None:
+    """The spot's length in FRICTIONMAP_UNITS wherever its summary is read or sent: the
+    alerts API (the pages), the delivery log, the webhook body and the e-mail."""
+    route = create_route(client, accounts)
+    _add_webhook(client, accounts, receiver)
+    r = client.put(
+        f"/api/v1/alerts/subscriptions/{route['id']}",
+        json={"email": "night-supervisor@county.test"},
+        headers=accounts.headers(Role.SUPERVISOR),
+    )
+    assert r.status_code == 200, r.text
+    _icy_run(client, accounts)
+    _refresh(client, accounts)
+
+    [alert] = client.get("/api/v1/alerts", headers=accounts.headers(Role.SUPERVISOR)).json()
+    length_m = alert["details"]["length_m"]  # the facts stay in SI units
+    assert 60 < length_m < 90
+    said = re.fullmatch(
+        r"Untreated slippery spot on route north: (\d+) (\S+), min μ (\d\.\d\d), "
+        r"found by plow-1 at \d\d:\d\d UTC",
+        alert["summary"],
+    )
+    assert said is not None, alert["summary"]
+    assert said[2] == unit
+    shown = int(said[1])
+    assert shown == round(length_m / M_PER_FT if unit == "ft" else length_m)
+    assert said[3] == f"{alert['details']['min_mu']:.2f}"
+
+    assert _worker(app, Clock(_db_now(app))).run_once() == (0, 2)
+    [posted] = receiver.received
+    assert posted.payload["summary"] == alert["summary"]
+    [mail] = mailbox.messages
+    assert str(make_header(decode_header(mail["Subject"]))) == f"[frictionmap] {alert['summary']}"
+    assert mail.get_payload(decode=True).decode().splitlines()[0] == alert["summary"]
+    assert {e["summary"] for e in _log(client, accounts)} == {alert["summary"]}
+
+
 def test_a_spot_the_truck_has_not_yet_passed_is_not_judged(
     client: TestClient, accounts: Accounts
 ) -> None:
@@ -330,6 +386,10 @@ def test_a_truck_silent_during_its_shift_alerts_once(
     assert got.payload["kind"] == "truck_offline"
     assert got.payload["details"]["truck"] == "plow-1"
     assert got.payload["details"]["last_report_at"] == last.isoformat()
+    assert got.payload["summary"] == (
+        f"Truck plow-1 has sent nothing for 10 min during its shift "
+        f"(last report {last.astimezone(UTC):%H:%M} UTC)"
+    )
 
     clock.step(13 * 3600)  # past the shift: a truck gone since yesterday is not "offline"
     later = _worker(app, clock, alert_offline_after_s=600.0)

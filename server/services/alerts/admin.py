@@ -8,6 +8,7 @@ from sqlalchemy import select, update
 from sqlalchemy.dialects.postgresql import insert
 from sqlalchemy.orm import Session
 
+from domain.units import UnitSystem
 from server.errors import NotFoundError
 from server.models.alerts import (
     Alert,
@@ -25,7 +26,7 @@ from server.schemas.alerts import (
     WebhookCreated,
     WebhookOut,
 )
-from server.services.alerts import signing, targets
+from server.services.alerts import signing, summaries, targets
 
 
 def create_webhook(
@@ -110,13 +111,14 @@ def unsubscribe(session: Session, user_id: int, route_id: int) -> None:
     session.commit()
 
 
-def recent_alerts(session: Session, limit: int) -> list[AlertOut]:
+def recent_alerts(session: Session, limit: int, units: UnitSystem) -> list[AlertOut]:
+    """The newest alerts, their summaries in ``units``."""
     alerts = session.scalars(select(Alert).order_by(Alert.id.desc()).limit(limit)).all()
     return [
         AlertOut(
             id=a.id,
             kind=a.kind,
-            summary=a.summary,
+            summary=summaries.summary(a.kind, a.details, units),
             occurred_at=a.occurred_at,
             created_at=a.created_at,
             route_id=a.route_id,
@@ -128,11 +130,11 @@ def recent_alerts(session: Session, limit: int) -> list[AlertOut]:
 
 
 def deliveries(
-    session: Session, limit: int, status: Sequence[DeliveryStatus] = ()
+    session: Session, limit: int, units: UnitSystem, status: Sequence[DeliveryStatus] = ()
 ) -> list[DeliveryOut]:
-    """The delivery log, newest first."""
+    """The delivery log, newest first (the alerts' summaries in ``units``)."""
     query = (
-        select(AlertDelivery, Alert.kind, Alert.summary)
+        select(AlertDelivery, Alert.kind, Alert.details)
         .join(Alert, Alert.id == AlertDelivery.alert_id)
         .order_by(AlertDelivery.id.desc())
         .limit(limit)
@@ -144,7 +146,7 @@ def deliveries(
             id=d.id,
             alert_id=d.alert_id,
             kind=kind,
-            summary=summary,
+            summary=summaries.summary(kind, details, units),
             channel=d.channel,
             webhook_id=d.webhook_id,
             target=d.target,
@@ -157,5 +159,5 @@ def deliveries(
             delivered_at=d.delivered_at,
             created_at=d.created_at,
         )
-        for d, kind, summary in session.execute(query).all()
+        for d, kind, details in session.execute(query).all()
     ]

@@ -32,13 +32,13 @@ def raise_alert(
     dedupe_key: str,
     *,
     occurred_at: datetime,
-    summary: str,
     details: dict[str, Any],
     route_id: int | None = None,
     truck_id: int | None = None,
 ) -> int | None:
     """Store the alert and its deliveries; the new alert's id, or None if the key was
-    already raised (nothing is added then)."""
+    already raised (nothing is added then). ``details`` are the facts, in SI units: the
+    summary people read is written from them when shown (``summaries.summary``)."""
     key = dedupe_key[:200]
     if session.scalar(select(Alert.id).where(Alert.dedupe_key == key)) is not None:
         return None  # the usual repeat, looked up first: ON CONFLICT would use up an id
@@ -50,7 +50,6 @@ def raise_alert(
             route_id=route_id,
             truck_id=truck_id,
             occurred_at=occurred_at,
-            summary=summary[:300],
             details=details,
         )
         .on_conflict_do_nothing(index_elements=["dedupe_key"])

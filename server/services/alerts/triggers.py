@@ -93,18 +93,12 @@ def _spot_alert(session: Session, r: RowMapping) -> int | None:
         "lon": round(float(r["lon"]), 6),
         "lat": round(float(r["lat"]), 6),
     }
-    summary = (
-        f"Untreated slippery spot on route {r['route']}: {details['length_m']:.0f} m, "
-        f"min μ {details['min_mu']:.2f}, found by {r['truck']} "
-        f"at {t_start.astimezone(UTC):%H:%M} UTC"
-    )
     return store.raise_alert(
         session,
         AlertKind.UNTREATED_SPOT,
         # keyed like spot acknowledgements (run, start): map refresh rebuilds spot ids
         f"spot:{r['run_id']}:{t_start.isoformat()}:route:{r['route_id']}",
         occurred_at=r["t_end"],
-        summary=summary,
         details=details,
         route_id=r["route_id"],
         truck_id=r["truck_id"],
@@ -145,7 +139,6 @@ def check_offline(
     new = 0
     for r in rows:
         last: datetime = r.last_report_at
-        silent_min = (now - last).total_seconds() / 60
         details = {
             "truck_id": r.id,
             "truck": r.name,
@@ -156,14 +149,13 @@ def check_offline(
             "lon": r.lon,
             "lat": r.lat,
             "offline_after_s": offline_after_s,
+            "silent_s": round((now - last).total_seconds(), 1),
         }
         alert_id = store.raise_alert(
             session,
             AlertKind.TRUCK_OFFLINE,
             f"offline:{r.id}:{last.isoformat()}",
             occurred_at=last + timedelta(seconds=offline_after_s),
-            summary=f"Truck {r.name} has sent nothing for {silent_min:.0f} min during its shift "
-            f"(last report {last.astimezone(UTC):%H:%M} UTC)",
             details=details,
             route_id=r.route_id,
             truck_id=r.id,
@@ -188,20 +180,11 @@ def alert_wheel_flagged(
         return None
     name, route_id = truck
     when = at if at is not None else session.execute(select(func.now())).scalar_one()
-    bias = details.get("bias")
-    gain = details.get("gain")
-    figures = ", ".join(
-        f"{label} {value:+.3f}" if label == "bias" else f"{label} {value:.3f}"
-        for label, value in (("bias", bias), ("gain", gain))
-        if isinstance(value, int | float)
-    )
     return store.raise_alert(
         session,
         AlertKind.WHEEL_FLAGGED,
         f"wheel:{truck_id}:{when.astimezone(UTC):%Y-%m-%d}",
         occurred_at=when,
-        summary=f"Friction wheel of {name} drifts from the fleet"
-        + (f" ({figures})" if figures else ""),
         details={
             "truck_id": truck_id,
             "truck": name,

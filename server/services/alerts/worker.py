@@ -19,8 +19,9 @@ import httpx
 from sqlalchemy import or_, select
 from sqlalchemy.orm import Session, sessionmaker
 
+from domain.units import UnitSystem
 from server.models.alerts import Alert, AlertDelivery, Channel, DeliveryStatus, Webhook
-from server.services.alerts import send, triggers
+from server.services.alerts import send, summaries, triggers
 from server.settings import Settings
 
 log = logging.getLogger(__name__)
@@ -39,13 +40,13 @@ def retry_delay_s(attempts: int, base_s: float, max_s: float) -> float:
     return float(min(base_s * 2 ** max(attempts - 1, 0), max_s))
 
 
-def alert_payload(alert: Alert, delivery_id: int) -> dict[str, Any]:
-    """What a webhook receives (and an e-mail tells)."""
+def alert_payload(alert: Alert, delivery_id: int, units: UnitSystem) -> dict[str, Any]:
+    """What a webhook receives (and an e-mail tells), the summary in ``units``."""
     return {
         "id": alert.id,
         "delivery_id": delivery_id,
         "kind": alert.kind,
-        "summary": alert.summary,
+        "summary": summaries.summary(alert.kind, alert.details, units),
         "occurred_at": alert.occurred_at.isoformat(),
         "created_at": alert.created_at.isoformat(),
         "route_id": alert.route_id,
@@ -142,7 +143,7 @@ class AlertWorker:
 
     def _send(self, session: Session, delivery: AlertDelivery, now: datetime) -> send.Outcome:
         alert = session.get_one(Alert, delivery.alert_id)
-        payload = alert_payload(alert, delivery.id)
+        payload = alert_payload(alert, delivery.id, self._settings.units)
         if delivery.channel == Channel.WEBHOOK.value:
             hook = session.get(Webhook, delivery.webhook_id) if delivery.webhook_id else None
             if hook is None or not hook.is_active:
