@@ -6,7 +6,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Literal
 
-from pydantic import AliasChoices, Field, SecretStr
+from pydantic import AliasChoices, Field, FilePath, SecretStr
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from domain.units import UnitSystem
@@ -179,7 +179,15 @@ class Settings(BaseSettings):
         default="starttls",
         description="starttls (submission port 587), ssl (implicit TLS, 465) or none",
     )
-    smtp_user: str = Field(default="", description="SMTP log-in; empty = no AUTH")
+    smtp_ca_file: FilePath | None = Field(
+        default=None,
+        description="PEM file of the CA certificates that sign the SMTP server's TLS "
+        "certificate, trusted instead of the system's (a DOT's own CA); unset = the "
+        "system's. The certificate and its host name are always checked.",
+    )
+    smtp_user: str = Field(
+        default="", description="SMTP log-in; empty = no AUTH (never sent without TLS)"
+    )
     smtp_password: SecretStr = Field(default=SecretStr(""))
     smtp_from: str = Field(
         default="frictionmap@localhost", description="From address of alert e-mail"

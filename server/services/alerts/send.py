@@ -96,11 +96,27 @@ def email_message(settings: Settings, to: str, payload: dict[str, Any]) -> Email
     return msg
 
 
+def smtp_tls_context(settings: Settings) -> ssl.SSLContext:
+    """The TLS context of the SMTP connection: certificate and host name checked, against
+    ``smtp_ca_file``'s CAs when set, else the system's."""
+    return ssl.create_default_context(
+        cafile=str(settings.smtp_ca_file) if settings.smtp_ca_file else None
+    )
+
+
 def send_email(settings: Settings, to: str, payload: dict[str, Any]) -> Outcome:
-    """Send the alert to ``to`` through the configured SMTP server."""
+    """Send the alert to ``to`` through the configured SMTP server (STARTTLS or implicit
+    TLS, then AUTH when ``smtp_user`` is set)."""
     if not settings.smtp_host:
         return Outcome(
             False, error="no SMTP server is configured (FRICTIONMAP_SMTP_HOST)", permanent=True
+        )
+    if settings.smtp_user and settings.smtp_tls == "none":
+        return Outcome(
+            False,
+            error="FRICTIONMAP_SMTP_USER is set but FRICTIONMAP_SMTP_TLS is none: "
+            "the password is not sent in clear",
+            permanent=True,
         )
     msg = email_message(settings, to, payload)
     timeout = settings.alert_timeout_s
@@ -111,13 +127,13 @@ def send_email(settings: Settings, to: str, payload: dict[str, Any]) -> Outcome:
                 settings.smtp_host,
                 settings.smtp_port,
                 timeout=timeout,
-                context=ssl.create_default_context(),
+                context=smtp_tls_context(settings),
             )
         else:
             smtp = smtplib.SMTP(settings.smtp_host, settings.smtp_port, timeout=timeout)
         with smtp:
             if settings.smtp_tls == "starttls":
-                smtp.starttls(context=ssl.create_default_context())
+                smtp.starttls(context=smtp_tls_context(settings))
             if settings.smtp_user:
                 smtp.login(settings.smtp_user, settings.smtp_password.get_secret_value())
             smtp.send_message(msg)

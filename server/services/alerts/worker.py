@@ -140,6 +140,15 @@ class AlertWorker:
             log.exception("alert delivery %s failed unexpectedly", delivery.id)
             outcome = send.Outcome(False, error="internal error (see the server log)")
         record_attempt(delivery, outcome, now, self._settings)
+        if not outcome.ok:
+            log.warning(
+                "alert delivery %s (%s) failed, try %s: %s; %s",
+                delivery.id,
+                delivery.channel,
+                delivery.attempts,
+                outcome.error,
+                "given up" if delivery.next_attempt_at is None else "retried later",
+            )
 
     def _send(self, session: Session, delivery: AlertDelivery, now: datetime) -> send.Outcome:
         alert = session.get_one(Alert, delivery.alert_id)
