@@ -29,7 +29,7 @@ from tests.server.calibration_fleet import MU_PIVOT, Wheel, drive_round
 from tests.server.fleet import Accounts, iso
 from tests.server.map_seed import create_route
 
-START = datetime.now(UTC).replace(minute=0, second=0, microsecond=0) - timedelta(hours=8)
+START = datetime(2026, 11, 30, 22, tzinfo=UTC)  # fixed, across midnight: no wall clock
 ROUNDS = 3
 WINDOW = {"since": iso(START - timedelta(minutes=1)), "until": iso(START + timedelta(hours=4))}
 FLEET = [Wheel("plow-a"), Wheel("plow-b"), Wheel("plow-c"), Wheel("plow-d", bias_mu=0.08)]
