@@ -175,10 +175,26 @@ Editor = Annotated[Principal, Depends(require_role(*EDIT_ROLES))]
 Admin = Annotated[Principal, Depends(require_role(Role.ADMIN))]
 
 
-def _truck_only(principal: Annotated[Principal, Depends(require_role(Role.TRUCK))]) -> int:
+_truck_role = require_role(Role.TRUCK)
+
+
+def _truck_only(principal: Annotated[Principal, Depends(_truck_role)]) -> int:
     assert principal.truck_id is not None
     return principal.truck_id
 
 
 CurrentTruckId = Annotated[int, Depends(_truck_only)]
 """The calling truck's id (only truck tokens pass)."""
+
+
+def authenticate_truck(
+    session: Session,
+    settings: Settings,
+    bearer: HTTPAuthorizationCredentials | None,
+    cookie: str | None,
+) -> int:
+    """What ``CurrentTruckId`` resolves to (same 401 and 403), as one plain call: for a
+    route that does all its blocking work in one worker-thread call instead of FastAPI's
+    chain of sync dependencies, a thread-pool hop each (the upload, docs/server.md)."""
+    principal = current_principal(optional_principal(session, settings, bearer, cookie))
+    return _truck_only(_truck_role(principal))

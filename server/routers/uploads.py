@@ -2,69 +2,46 @@
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from typing import Annotated
 
 from fastapi import APIRouter, Depends, Request, Response, status
-from pydantic import ValidationError
 
-from domain.upload import (
-    UPLOAD_V1_MEDIA_TYPE,
-    UPLOAD_V2_MEDIA_TYPE,
-    UploadAck,
-    UploadBatch,
-)
-from server.auth import CurrentTruckId
-from server.deps import SessionDep, SettingsDep
-from server.errors import (
-    UnsupportedMediaTypeError,
-    invalid_from_validation,
-    problem_responses,
-)
-from server.services import body, columnar, ingest
-from server.services.copy_format import PreparedBatch, prepare_v1
+from domain.upload import UPLOAD_V1_MEDIA_TYPE, UPLOAD_V2_MEDIA_TYPE, UploadAck
+from server.auth import BearerCredentials, SessionCookie, authenticate_truck
+from server.db import session_scope
+from server.deps import get_app_settings
+from server.errors import problem_responses
+from server.services import body, ingest, upload_formats
 
 router = APIRouter(prefix="/api/v1", tags=["uploads"])
 
-ACCEPT_POST = f"{UPLOAD_V2_MEDIA_TYPE}, {UPLOAD_V1_MEDIA_TYPE}"
-"""The upload formats this server takes (sent with a 415, RFC 9110 Accept-Post)."""
-
 
 @dataclass(frozen=True)
-class ReceivedUpload:
-    """A checked batch and the server's receipt time (taken when the body arrived)."""
+class RawUpload:
+    """A request's body as sent (at most ``max_upload_bytes``), its declared type and
+    encoding, and the server's receipt time (taken when the body had arrived)."""
 
-    batch: PreparedBatch
+    content_type: str
+    content_encoding: str | None
+    body: bytes
     received_at: datetime
 
 
-def _parse(media_type: str, raw: bytes, received_at: datetime) -> PreparedBatch:
-    tolerance_s = ingest.POSITION_CLOCK_TOLERANCE_S
-    if media_type == UPLOAD_V2_MEDIA_TYPE:
-        return columnar.parse_v2(raw, received_at, tolerance_s)
-    try:
-        batch = UploadBatch.model_validate_json(raw, context={"received_at": received_at})
-    except ValidationError as exc:
-        raise invalid_from_validation(exc) from None
-    return prepare_v1(batch, received_at, tolerance_s)
-
-
-async def received_upload(request: Request, settings: SettingsDep) -> ReceivedUpload:
-    """Read (≤ max_upload_bytes, before and after gzip), then check the batch (either format)."""
-    limit = settings.max_upload_bytes
-    content_type = request.headers.get("content-type", "").split(";")[0].strip().lower()
-    if content_type not in (UPLOAD_V1_MEDIA_TYPE, UPLOAD_V2_MEDIA_TYPE):
-        raise UnsupportedMediaTypeError(
-            f"Content-Type {content_type!r}: send {UPLOAD_V2_MEDIA_TYPE} (upload-batch/2) "
-            f"or {UPLOAD_V1_MEDIA_TYPE} (upload-batch/1)",
-            accept_post=ACCEPT_POST,
-        )
+async def raw_upload(request: Request) -> RawUpload:
+    """Read the body on the event loop (≤ max_upload_bytes, else 413); everything else
+    (auth, type, gzip, checks, storing) is the endpoint's one worker-thread call."""
+    settings = get_app_settings(request)
     # a declared Content-Length over the limit never gets here (BodyLimitMiddleware)
-    raw = await body.read_limited(request.stream(), limit)
-    received_at = datetime.now(UTC)
-    raw = body.decode(raw, request.headers.get("content-encoding"), limit)
-    return ReceivedUpload(_parse(content_type, raw, received_at), received_at)
+    raw = await body.read_limited(request.stream(), settings.max_upload_bytes)
+    return RawUpload(
+        content_type=request.headers.get("content-type", "").split(";")[0].strip().lower(),
+        content_encoding=request.headers.get("content-encoding"),
+        body=raw,
+        received_at=datetime.now(UTC),
+    )
 
 
 _REQUEST_BODY = {
@@ -102,14 +79,27 @@ _ENCODING_HEADER = {
     openapi_extra={"requestBody": _REQUEST_BODY, "parameters": [_ENCODING_HEADER]},
 )
 def post_upload(
-    truck_id: CurrentTruckId,
-    upload: Annotated[ReceivedUpload, Depends(received_upload)],
+    bearer: BearerCredentials,
+    cookie: SessionCookie,
+    upload: Annotated[RawUpload, Depends(raw_upload)],
     request: Request,
     response: Response,
-    session: SessionDep,
 ) -> UploadAck:
-    engine = request.app.state.engine
-    ack = ingest.store_batch(session, engine, truck_id, upload.batch, upload.received_at)
+    # One thread-pool call for the request (its dependencies are async): the truck's token
+    # (as CurrentTruckId: 401, 403), then the batch (415, 400, 413, 422), then store it.
+    settings = get_app_settings(request)
+    with contextmanager(session_scope)(request.app.state.session_factory) as session:
+        truck_id = authenticate_truck(session, settings, bearer, cookie)
+        batch = upload_formats.checked_batch(
+            upload.content_type,
+            upload.content_encoding,
+            upload.body,
+            upload.received_at,
+            settings.max_upload_bytes,
+        )
+        ack = ingest.store_batch(
+            session, request.app.state.engine, truck_id, batch, upload.received_at
+        )
     if ack.duplicate:
         response.status_code = status.HTTP_200_OK
     return ack

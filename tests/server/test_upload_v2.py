@@ -251,6 +251,30 @@ def test_unknown_media_type_is_415_listing_both(client: TestClient, accounts: Ac
     assert r.headers["accept-post"] == f"{UPLOAD_V2_MEDIA_TYPE}, {UPLOAD_V1_MEDIA_TYPE}"
 
 
+def test_the_token_is_checked_before_the_body(
+    client: TestClient, accounts: Accounts, session: Session
+) -> None:
+    """The route reads the body before its one worker-thread call, but answers as the
+    dependency chain did: no or a bad token 401, a user's 403, before 415, 400 or 422."""
+    bad_bodies = [
+        ({"Content-Type": "text/csv"}, b"t,lat\n"),
+        ({"Content-Type": UPLOAD_V2_MEDIA_TYPE, "Content-Encoding": "gzip"}, b"not gzip"),
+        ({"Content-Type": UPLOAD_V2_MEDIA_TYPE}, b'{"batch_id": 1}'),
+    ]
+    callers = [
+        ({}, 401),
+        ({"Authorization": "Bearer fmt_not-a-real-token"}, 401),
+        (accounts.headers(Role.SUPERVISOR), 403),
+    ]
+    for headers, content in bad_bodies:
+        for caller, status in callers:
+            r = client.post(URL, content=content, headers={**headers, **caller})
+            assert r.status_code == status, (headers, caller, r.text)
+        r = client.post(URL, content=content, headers={**headers, **accounts.headers(Role.TRUCK)})
+        assert r.status_code in (400, 415, 422), r.text
+    assert counts(session)["observations"] == 0
+
+
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_v2_rows_and_digest_are_v1s_byte_for_byte(seed: int) -> None:
     """The numpy formatter against the per-record one, on batches with every kind of gap."""
