@@ -36,17 +36,14 @@ from domain.upload import (
 from domain.vocabulary import ApplicatorReason, QualityFlag
 from server.errors import FieldProblem, InvalidInputError, invalid_from_validation
 from server.services.copy_format import (
-    COPY_HEADER,
-    COPY_TRAILER,
     EWKB_POINT_4326,
     NULL_FIELD,
     PG_EPOCH,
-    ROW_HEAD,
+    ObservationRows,
     Position,
     PreparedBatch,
     content_digest,
     flag_and_reason,
-    row_tail,
     varchar,
     varchar_array,
 )
@@ -219,24 +216,31 @@ def _constant(blob: bytes, rows: np.ndarray) -> _Group:
     return _Group(rows, np.frombuffer(blob, dtype=np.uint8).reshape(1, -1))
 
 
-def _pack(n: int, fields: Sequence[Sequence[_Group]], head: bytes) -> bytes:
-    """Rows of ``head`` then each field's bytes, every row laid out at once by offsets."""
-    widths = np.zeros((n, len(fields)), dtype=np.int64)
+def _pack(n: int, fields: Sequence[Sequence[_Group]]) -> tuple[bytes, list[int]]:
+    """Each row's fields' bytes, rows one after the other, and where each row ends: every
+    piece's source in one pool of all the groups' bytes, then one gather (the source of
+    each output byte from one ``repeat``), so no Python work per row or per field."""
+    width = np.empty((n, len(fields)), dtype=np.int64)
+    source = np.empty((n, len(fields)), dtype=np.int64)
+    pool, offset = [], 0
     for j, groups in enumerate(fields):
         for g in groups:
-            widths[g.rows, j] = g.data.shape[1]
-    row_len = len(head) + widths.sum(axis=1)
-    row_start = np.concatenate(([0], np.cumsum(row_len)[:-1]))
-    field_start = row_start[:, None] + len(head) + np.cumsum(widths, axis=1) - widths
-    buf = np.empty(int(row_len.sum()), dtype=np.uint8)
-    head_arr = np.frombuffer(head, dtype=np.uint8)
-    buf[row_start[:, None] + np.arange(len(head))] = head_arr
-    for j, groups in enumerate(fields):
-        for g in groups:
-            if len(g.rows):
-                width = g.data.shape[1]
-                buf[field_start[g.rows, j][:, None] + np.arange(width)] = g.data
-    return buf.tobytes()
+            size = g.data.shape[1]
+            width[g.rows, j] = size
+            one_for_all = len(g.data) == 1
+            source[g.rows, j] = offset if one_for_all else offset + size * np.arange(len(g.rows))
+            pool.append(g.data.reshape(-1))
+            offset += g.data.size
+    w = width.reshape(-1)
+    end = np.cumsum(w)
+    total = int(end[-1]) if n else 0
+    at = np.repeat(source.reshape(-1) - (end - w), w) + np.arange(total)
+    return np.concatenate(pool)[at].tobytes(), end[len(fields) - 1 :: len(fields)].tolist()
+
+
+def _split(data: bytes, ends: list[int]) -> list[bytes]:
+    """``data`` cut at ``ends`` (one piece per row)."""
+    return [data[a:b] for a, b in zip([0, *ends[:-1]], ends, strict=True)]
 
 
 _TS = np.dtype([("len", ">i4"), ("v", ">i8")])
@@ -251,11 +255,6 @@ def _nullable(dtype: np.dtype, x: np.ndarray, present: np.ndarray, size: int) ->
     data = _fixed(dtype, {"len": size, "v": x[rows]}, rows)
     nulls = np.flatnonzero(~present)
     return [_Group(rows, data), _constant(NULL_FIELD, nulls)]
-
-
-_OPTIONAL_FIELDS = (("alt_m", b"alt"), ("spread_rate_kg_per_lane_km", b"spread"))
-"""the optional float columns after calibration_id, in COPY order, with the tag that
-marks a given value in the content digest (``ObservationRows.digest_bytes``)"""
 
 
 @dataclass(frozen=True)
@@ -307,16 +306,17 @@ class Columns:
             [_constant(varchar(calibration_id), everyone)],
         ]
 
-    def optional_field(self, name: str, prefix: bytes) -> list[_Group]:
-        """An optional float column (``alt_m``, ``spread_rate_kg_per_lane_km``) as a COPY
-        field; with ``prefix`` (for the digest), a missing one is empty."""
-        alt, present = self.numbers[name]
+    def optional_field(self, name: str) -> list[bytes]:
+        """An optional float column (``alt_m``, ``spread_rate_kg_per_lane_km``) as one
+        COPY field per row (``NULL_FIELD`` where not given)."""
+        x, present = self.numbers[name]
+        out = [NULL_FIELD] * len(self)
         rows = np.flatnonzero(present)
-        data = _fixed(_F4, {"len": 4, "v": alt[rows]}, rows)
-        if prefix:
-            data = np.hstack([np.tile(np.frombuffer(prefix, np.uint8), (len(rows), 1)), data])
-        missing = np.frombuffer(b"" if prefix else NULL_FIELD, np.uint8).reshape(1, -1)
-        return [_Group(rows, data), _Group(np.flatnonzero(~present), missing)]
+        packed = _fixed(_F4, {"len": 4, "v": x[rows]}, rows).tobytes()
+        width = _F4.itemsize
+        for k, i in enumerate(rows.tolist()):
+            out[i] = packed[k * width : (k + 1) * width]
+        return out
 
     def newest_position(self, received_at: datetime, tolerance_s: float) -> Position | None:
         """The newest observation by position time (fix, else device), as v1's rule."""
@@ -476,24 +476,18 @@ def _prepare(
         columns = None
     times = [e.t for e in header.events]
     months: list[tuple[int, int]] = []
-    obs_bytes = b""
-    body: list[list[_Group]] = []  # the fields t … calibration_id, formatted once
+    rows = ObservationRows([], [], [])
     if columns is not None:
         ends = [from_unix_us(int(columns.t_us[i])) for i in (0, -1)]
         times += ends
         months = sorted({(t.year, t.month) for t in ends})
-        body = columns.body_fields(header.calibration_id)
-        digested = [columns.optional_field(name, tag) for name, tag in _OPTIONAL_FIELDS]
-        obs_bytes = _pack(len(columns), [*body, *digested], b"")
+        data, row_ends = _pack(len(columns), columns.body_fields(header.calibration_id))
+        rows = ObservationRows(
+            bodies=_split(data, row_ends),
+            altitudes=columns.optional_field("alt_m"),
+            rates=columns.optional_field("spread_rate_kg_per_lane_km"),
+        )
     cols = columns
-
-    def copy_rows(run_id: int, truck_id: int, rx: datetime) -> bytes:
-        if cols is None:
-            return b""
-        tail = _constant(row_tail(run_id, truck_id, rx), np.arange(len(cols)))
-        optional = [cols.optional_field(name, b"") for name, _ in _OPTIONAL_FIELDS]
-        fields = [*body, *optional, [tail]]
-        return COPY_HEADER + _pack(len(cols), fields, ROW_HEAD) + COPY_TRAILER
 
     def observation_times() -> list[datetime]:
         if cols is None:
@@ -510,9 +504,13 @@ def _prepare(
         last_t=max(times),
         months=months,
         digest=content_digest(
-            header.batch_id, header.run_id, header.calibration_id, obs_bytes, header.events
+            header.batch_id,
+            header.run_id,
+            header.calibration_id,
+            rows.digest_bytes(),
+            header.events,
         ),
         newest_position=cols.newest_position(received_at, tolerance_s) if cols else None,
-        copy_rows=copy_rows,
+        copy_rows=rows.copy_data,
         observation_times=observation_times,
     )

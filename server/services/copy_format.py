@@ -98,6 +98,9 @@ class ObservationRows:
         tail = row_tail(run_id, truck_id, received_at)
         if not self.bodies:
             return b""
+        if self._no_optional():  # the common batch: one join, no row built apart
+            end = NULL_FIELD + NULL_FIELD + tail
+            return COPY_HEADER + ROW_HEAD + (end + ROW_HEAD).join(self.bodies) + end + COPY_TRAILER
         rows = [
             body + alt + rate
             for body, alt, rate in zip(self.bodies, self.altitudes, self.rates, strict=True)
@@ -107,12 +110,20 @@ class ObservationRows:
     def digest_bytes(self) -> bytes:
         """What the content digest covers: each body, ``alt`` + altitude when given, and
         ``spread`` + spread rate when given."""
+        if self._no_optional():
+            return b"".join(self.bodies)
         return b"".join(
             body
             + (b"" if alt == NULL_FIELD else b"alt" + alt)
             + (b"" if rate == NULL_FIELD else b"spread" + rate)
             for body, alt, rate in zip(self.bodies, self.altitudes, self.rates, strict=True)
         )
+
+    def _no_optional(self) -> bool:
+        """No row has an altitude or a spread rate."""
+        return self.altitudes.count(NULL_FIELD) == len(self.altitudes) and self.rates.count(
+            NULL_FIELD
+        ) == len(self.rates)
 
 
 def observation_rows(batch: UploadBatch) -> ObservationRows:
