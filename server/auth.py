@@ -14,9 +14,9 @@ from typing import Annotated, Any
 
 from fastapi import Depends
 from fastapi.security import APIKeyCookie, HTTPAuthorizationCredentials, HTTPBearer
-from sqlalchemy import select
 from sqlalchemy.orm import Session
 
+from server.db import driver_connection
 from server.deps import SessionDep, SettingsDep
 from server.errors import ForbiddenError, NotAuthenticatedError
 from server.models import Role, Truck, User
@@ -57,13 +57,16 @@ class Principal:
     truck_id: int | None = None
 
 
+_TRUCK_BY_TOKEN = (
+    f"SELECT id, name FROM {Truck.__tablename__} WHERE token_sha256 = %s AND is_active"
+)
+
+
 def _truck_principal(session: Session, token: str) -> Principal | None:
-    row = session.execute(
-        select(Truck.id, Truck.name).where(
-            Truck.token_sha256 == token_digest(token), Truck.is_active
-        )
-    ).first()
-    return Principal(Role.TRUCK, row.name, truck_id=row.id) if row else None
+    # on the session's psycopg connection: every upload runs this, and building and
+    # running it through SQLAlchemy cost about 1 ms of CPU more than the query itself
+    row = driver_connection(session).execute(_TRUCK_BY_TOKEN, (token_digest(token),)).fetchone()
+    return Principal(Role.TRUCK, row[1], truck_id=row[0]) if row else None
 
 
 def token_user(session: Session, claims: TokenClaims | None) -> User | None:

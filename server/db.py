@@ -49,6 +49,15 @@ def session_scope(factory: sessionmaker[Session]) -> Iterator[Session]:
         session.close()
 
 
+def driver_connection(session: Session) -> psycopg.Connection:
+    """The psycopg connection under ``session`` (same transaction): for hot paths where
+    SQLAlchemy's statement building and execution would cost more than the query
+    (the truck-token check and the upload, docs/server.md "Upload benchmark")."""
+    raw = session.connection().connection.driver_connection
+    assert isinstance(raw, psycopg.Connection)
+    return raw
+
+
 def libpq_conninfo(url: str) -> str:
     """The libpq connection string of a SQLAlchemy URL (for raw psycopg use, e.g. COPY)."""
     u = make_url(url)

@@ -21,6 +21,7 @@ from sqlalchemy import Engine
 from sqlalchemy.orm import Session
 
 from domain.upload import UploadAck
+from server.db import driver_connection
 from server.errors import ConflictError
 from server.services import partitions
 from server.services.copy_format import (
@@ -42,13 +43,6 @@ class _Stored:
     observation_count: int
     event_count: int
     received_at: datetime
-
-
-def _driver_connection(session: Session) -> psycopg.Connection:
-    """The psycopg connection under the session (same transaction)."""
-    raw = session.connection().connection.driver_connection
-    assert isinstance(raw, psycopg.Connection)
-    return raw
 
 
 def _stored_batch(conn: psycopg.Connection, batch_id: UUID) -> _Stored | None:
@@ -193,17 +187,17 @@ def store_batch(
     Raises ``ConflictError`` when the batch id was used with other content or by another
     truck, or when observations overlap ones stored earlier for the run.
     """
-    conn = _driver_connection(session)
+    conn = driver_connection(session)
     # optimistic: a new batch into existing partitions is the common case
     run_id, recorded, partitioned = _run_and_batch(conn, truck_id, batch, received_at)
     if recorded and not partitioned:  # a new month: make it, then start again
         session.rollback()
         partitions.create_months(engine, batch.months)
-        conn = _driver_connection(session)
+        conn = driver_connection(session)
         run_id, recorded, partitioned = _run_and_batch(conn, truck_id, batch, received_at)
     if not recorded:  # stored before (a retry), or by a concurrent request just now
         session.rollback()
-        stored = _stored_batch(_driver_connection(session), batch.batch_id)
+        stored = _stored_batch(driver_connection(session), batch.batch_id)
         assert stored is not None
         return _answer_retry(stored, truck_id, batch)
     try:
@@ -211,7 +205,7 @@ def store_batch(
         _copy(conn, "observations", OBSERVATION_COLUMNS, data, binary=True)
     except psycopg.errors.UniqueViolation:
         session.rollback()
-        raise _overlap_error(_driver_connection(session), batch, truck_id) from None
+        raise _overlap_error(driver_connection(session), batch, truck_id) from None
     events = event_rows(run_id, truck_id, batch.events, received_at)
     _copy(conn, "applicator_events", EVENT_COLUMNS, events, binary=False)
     session.commit()

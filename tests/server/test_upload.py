@@ -231,6 +231,21 @@ def test_uploads_need_a_valid_truck_token(
     assert counts(session)["observations"] == 3
 
 
+def test_a_deactivated_trucks_token_stops_at_once(
+    client: TestClient, accounts: Accounts, session: Session
+) -> None:
+    headers = {**accounts.headers(Role.TRUCK), "Content-Type": "application/json"}
+    truck = f"/api/v1/trucks/{accounts.truck_ids['plow-1']}"
+    admin = accounts.headers(Role.ADMIN)
+    assert client.patch(truck, json={"is_active": False}, headers=admin).status_code == 200
+    r = client.post(URL, content=body(make_batch(3, run_id="off")), headers=headers)
+    assert r.status_code == 401, r.text
+    assert client.patch(truck, json={"is_active": True}, headers=admin).status_code == 200
+    r = client.post(URL, content=body(make_batch(3, run_id="on")), headers=headers)
+    assert r.status_code == 201, r.text
+    assert counts(session)["observations"] == 3
+
+
 def test_events_only_batch_and_empty_batch(
     client: TestClient, accounts: Accounts, session: Session
 ) -> None:
