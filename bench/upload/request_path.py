@@ -17,7 +17,6 @@ import collections
 import gzip
 import json
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -35,6 +34,9 @@ from run import (  # noqa: E402
     CpuMeter,
     free_port,
     http_batches,
+    migrated_database,
+    start_py_spy,
+    stop,
     tree_cpu_s,
     wait_healthy,
 )
@@ -43,7 +45,6 @@ from domain.upload import UPLOAD_MEDIA_TYPES, columnar_from_v1  # noqa: E402
 from domain.vocabulary import ApplicatorKind  # noqa: E402
 from server.db import make_engine, make_session_factory  # noqa: E402
 from server.localdb import LocalCluster  # noqa: E402
-from server.migrate import upgrade  # noqa: E402
 from server.schemas.trucks import TruckCreate  # noqa: E402
 from server.services import partitions  # noqa: E402
 from server.services.trucks import create_truck  # noqa: E402
@@ -64,11 +65,11 @@ def spy_summary(path: Path, top: int) -> str:
             inclusive[f] += count
     out = [f"{total} samples holding the GIL", "", "| inclusive | leaf | function |"]
     out.append("| ---: | ---: | --- |")
-    for name, n in inclusive.most_common(top):
-        out.append(f"| {n / total:.0%} | {leaf[name] / total:.0%} | `{name}` |")
+    for name, hits in inclusive.most_common(top):
+        out.append(f"| {hits / total:.0%} | {leaf[name] / total:.0%} | `{name}` |")
     out += ["", "| leaf | function |", "| ---: | --- |"]
-    for name, n in leaf.most_common(top):
-        out.append(f"| {n / total:.0%} | `{name}` |")
+    for name, hits in leaf.most_common(top):
+        out.append(f"| {hits / total:.0%} | `{name}` |")
     return "\n".join(out)
 
 
@@ -87,10 +88,7 @@ def main() -> None:
     cluster = LocalCluster(base_dir, port=None)
     proc: subprocess.Popen[bytes] | None = None
     try:
-        cluster.start()
-        cluster.create_database("bench")
-        url = cluster.url("bench")
-        upgrade(url)
+        url = migrated_database(cluster)
         engine = make_engine(url, pool_size=1)
         session = make_session_factory(engine)()
         spec = TruckCreate(
@@ -121,15 +119,7 @@ def main() -> None:
             for body in bodies[:warmup]:
                 client.post("/api/v1/uploads", content=body).raise_for_status()
             spy_out = Path(tempfile.gettempdir()) / f"fm-reqpath-spy-{os.getpid()}.txt"
-            spy = None
-            if args.py_spy:
-                exe = str(Path(sys.executable).parent / "py-spy")
-                spy = subprocess.Popen(
-                    [exe, "record", "--pid", str(proc.pid), "--format", "raw", "--gil",
-                     "--rate", "500", "--output", str(spy_out), "--nonblocking"],
-                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                )  # fmt: skip
-                time.sleep(1.0)
+            spy = start_py_spy(proc.pid, spy_out, rate=500, gil=True) if args.py_spy else None
             load = os.getloadavg()[0]
             server_before = tree_cpu_s(proc.pid)
             t0 = time.perf_counter()
@@ -152,11 +142,7 @@ def main() -> None:
             print(spy_summary(spy_out, args.top))
             print(f"(py-spy's collapsed stacks: {spy_out})")
     finally:
-        if proc is not None:
-            proc.terminate()
-            proc.wait(timeout=20)
-        cluster.stop(mode="immediate")
-        shutil.rmtree(base_dir, ignore_errors=True)
+        stop(proc, cluster, base_dir)
 
 
 if __name__ == "__main__":

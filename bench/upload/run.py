@@ -242,10 +242,14 @@ SPY_STAGES = (
 """Where the server's samples fall: the first stage (in this order) a stack's frames name."""
 
 
-def start_py_spy(pid: int, out: Path) -> subprocess.Popen[bytes]:
+def start_py_spy(
+    pid: int, out: Path, rate: int = 250, gil: bool = False
+) -> subprocess.Popen[bytes]:
+    """py-spy sampling ``pid`` into ``out`` (collapsed stacks); ``gil``: only the thread
+    holding the GIL (its Python CPU time, roughly)."""
     spy = str(Path(sys.executable).parent / "py-spy")
-    cmd = [spy, "record", "--pid", str(pid), "--format", "raw", "--rate", "250",
-           "--output", str(out), "--nonblocking"]  # fmt: skip
+    cmd = [spy, "record", "--pid", str(pid), "--format", "raw", "--rate", str(rate),
+           "--output", str(out), "--nonblocking", *(["--gil"] if gil else [])]  # fmt: skip
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     time.sleep(1.0)  # let it attach
     return proc
@@ -261,6 +265,24 @@ def spy_table(path: Path) -> str:
     total = sum(counts.values()) or 1
     rows = [f"| {k} | {v / total:.0%} |" for k, v in sorted(counts.items(), key=lambda kv: -kv[1])]
     return "\n".join(["| server stage (py-spy samples) | share |", "| --- | ---: |", *rows])
+
+
+def migrated_database(cluster: LocalCluster) -> str:
+    """Start ``cluster``, make the ``bench`` database at the latest migration: its URL."""
+    cluster.start()
+    cluster.create_database("bench")
+    url = cluster.url("bench")
+    upgrade(url)
+    return url
+
+
+def stop(proc: subprocess.Popen[bytes] | None, cluster: LocalCluster, base_dir: Path) -> None:
+    """End the server (if started) and the cluster, and remove the cluster's files."""
+    if proc is not None:
+        proc.terminate()
+        proc.wait(timeout=20)
+    cluster.stop(mode="immediate")
+    shutil.rmtree(base_dir, ignore_errors=True)
 
 
 def free_port() -> int:
@@ -330,10 +352,7 @@ def main() -> None:  # noqa: C901 - a linear script
     cluster = LocalCluster(base_dir, port=None, fast_unsafe=args.unsafe_fast)
     proc: subprocess.Popen[bytes] | None = None
     try:
-        cluster.start()
-        cluster.create_database("bench")
-        url = cluster.url("bench")
-        upgrade(url)
+        url = migrated_database(cluster)
         engine = make_engine(url, pool_size=2)
         session = make_session_factory(engine)()
         tokens, truck_ids = [], []
@@ -433,11 +452,7 @@ def main() -> None:  # noqa: C901 - a linear script
         stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
         (out_dir / f"{stamp}.json").write_text(json.dumps(result, indent=2) + "\n")
     finally:
-        if proc is not None:
-            proc.terminate()
-            proc.wait(timeout=20)
-        cluster.stop(mode="immediate")
-        shutil.rmtree(base_dir, ignore_errors=True)
+        stop(proc, cluster, base_dir)
 
 
 if __name__ == "__main__":
