@@ -134,6 +134,21 @@ class RoadPieceDay(_PieceBucket, Base):
     day: Mapped[datetime] = mapped_column(DateTime(timezone=True))
 
 
+class RoadPieceSince(_PieceBucket, Base):
+    """Everything on one piece from the start of UTC day ``day`` on (all later days and
+    hours together), for the days of the last ``server.services.piece_state.SINCE_DAYS``:
+    a window that ends after the latest data (a live window) reads one row per piece for
+    its whole days, however many days and runs they hold."""
+
+    __tablename__ = "road_piece_since"
+    __table_args__ = (
+        PrimaryKeyConstraint("day", "piece_id"),
+        Index("ix_road_piece_since_piece_id", "piece_id"),
+    )
+
+    day: Mapped[datetime] = mapped_column(DateTime(timezone=True))
+
+
 class RoadPieceLatest(Base):
     """A piece's latest observation over all time: the live map's "latest μ"."""
 
@@ -173,6 +188,37 @@ class RoadPieceShape(Base):
     piece_id: Mapped[int] = mapped_column(
         BigInteger, ForeignKey("road_pieces.id", ondelete="CASCADE"), primary_key=True
     )
+    geom: Mapped[WKBElement] = mapped_column(
+        Geometry("LINESTRING", srid=3857, spatial_index=False), nullable=False
+    )
+
+
+GENERALISED_ZOOMS = 12
+"""zooms 0..11 draw routes as generalised lines (``road_line_shapes``), not pieces"""
+
+
+class RoadLineShape(Base):
+    """A stretch of consecutive pieces of one route as one line, for the tiles of zoom
+    ``zoom`` below ``GENERALISED_ZOOMS``: group ``grp`` holds the pieces with
+    ``seq // server.services.piece_state.pieces_per_line(zoom) = grp``, its line in web
+    Mercator simplified as the zoom's piece shapes. Rebuilt with the route's pieces."""
+
+    __tablename__ = "road_line_shapes"
+    __table_args__ = tuple(
+        Index(
+            f"ix_road_line_shapes_geom_z{z}",
+            "geom",
+            postgresql_using="gist",
+            postgresql_where=text(f"zoom = {z}"),
+        )
+        for z in range(GENERALISED_ZOOMS)
+    )
+
+    zoom: Mapped[int] = mapped_column(SmallInteger, primary_key=True)
+    route_id: Mapped[int] = mapped_column(
+        ForeignKey("routes.id", ondelete="CASCADE"), primary_key=True
+    )
+    grp: Mapped[int] = mapped_column(Integer, primary_key=True)
     geom: Mapped[WKBElement] = mapped_column(
         Geometry("LINESTRING", srid=3857, spatial_index=False), nullable=False
     )

@@ -19,7 +19,7 @@ from sqlalchemy.orm import Session
 
 from server.errors import FieldProblem, InvalidInputError
 from server.schemas.fields import INT8_MAX
-from server.services.piece_state import PIECE_AGG_SQL, window_buckets
+from server.services.piece_state import PIECE_AGG_SQL, buckets_for
 
 BBox = tuple[float, float, float, float]
 
@@ -81,7 +81,7 @@ def pieces_features_json(
             text(_PIECES_SQL),
             {
                 **_bbox_params(bbox),
-                **window_buckets(window.since, window.until).params(),
+                **buckets_for(session, window.since, window.until).params(),
                 "route": route_id,
                 "observed_only": observed_only,
                 "unobserved": _UNOBSERVED,

@@ -34,7 +34,7 @@ from server.schemas.routes import (
     SegmentOut,
     SegmentPatch,
 )
-from server.services import map_refresh, route_publish
+from server.services import map_refresh, piece_state, route_publish
 from server.services.road_pieces import cut_into_pieces, line_length_m, sub_line
 from server.services.route_geometry import (
     AutoSegment,
@@ -230,6 +230,7 @@ def _rebuild_pieces(session: Session, route_id: int, coords: Coords) -> None:
         rows,
     )
     session.execute(text(FEATURE_HEAD_SQL), {"r": route_id})
+    piece_state.rebuild_lines(session, route_id)
     map_refresh.queue_runs_near(session, route_id)
 
 

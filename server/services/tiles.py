@@ -21,9 +21,16 @@ from sqlalchemy import text
 from sqlalchemy.orm import Session
 
 from server.errors import FieldProblem, InvalidInputError
+from server.models.road_pieces import GENERALISED_ZOOMS
 from server.services import treated
 from server.services.friction_map import BBox, Window
-from server.services.piece_state import PIECE_AGG_SQL, shape_zoom, window_buckets
+from server.services.piece_state import (
+    LINE_AGG_SQL,
+    PIECE_AGG_SQL,
+    buckets_for,
+    pieces_per_line,
+    shape_zoom,
+)
 
 EXTENT = 4096
 RAW_ZOOM = 15
@@ -55,6 +62,32 @@ SELECT ST_AsMVT(mvt, 'pieces', {EXTENT}, 'geom') FROM mvt
 """
 """The pieces' lines come pre-transformed to web Mercator, and below ``FULL_ZOOM``
 pre-simplified for the zoom (``road_piece_shapes``); their values from the current state."""
+
+_LINES_TILE = f"""
+WITH {_ENV},
+lines AS (
+    SELECT ln.route_id, ln.grp, ln.geom FROM road_line_shapes ln, env
+    WHERE ln.zoom = {{zoom}} AND ln.geom && env.e3857
+),
+pcs AS (
+    SELECT p.id, lines.route_id, lines.grp, lines.geom FROM lines
+    JOIN road_pieces p ON p.route_id = lines.route_id
+     AND p.seq >= lines.grp * {{per_line}} AND p.seq < (lines.grp + 1) * {{per_line}}
+),
+{PIECE_AGG_SQL},
+{LINE_AGG_SQL},
+mvt AS (
+    SELECT ST_AsMVTGeom(w.geom, env.e3857, {EXTENT}, 64, true) AS geom,
+           w.piece_id, w.route_id, w.pieces, w.latest_mu, w.min_mu,
+           extract(epoch FROM w.last_t)::bigint AS last_observed_at,
+           w.truck_id AS last_truck_id, w.treated
+    FROM line_worst w, env
+)
+SELECT ST_AsMVT(mvt, 'pieces', {EXTENT}, 'geom') FROM mvt
+"""
+"""Below ``GENERALISED_ZOOMS`` the layer ``pieces`` holds generalised lines: runs of
+``pieces_per_line(z)`` consecutive pieces of a route (``road_line_shapes``), each with the
+worst of its pieces (``piece_state.LINE_AGG_SQL``) and how many ``pieces`` it joins."""
 
 _OBS_RAW_TILE = f"""
 WITH {_ENV},
@@ -177,9 +210,14 @@ def tile(
         mvt = session.execute(text(_TREATED_TILE), {**params, "rows": rows}).scalar_one()
         out += bytes(mvt or b"")
     if "pieces" in layers:
-        buckets = window_buckets(window.since, window.until).params()
-        # the zoom inline (an int 0..13), so the planner takes that zoom's partial index
-        sql = _PIECES_TILE.replace("{shape_zoom}", str(int(shape_zoom(z))))
+        buckets = buckets_for(session, window.since, window.until).params()
+        # the zoom inline (an int), so the planner takes that zoom's partial index
+        if z < GENERALISED_ZOOMS:
+            sql = _LINES_TILE.replace("{zoom}", str(int(z))).replace(
+                "{per_line}", str(pieces_per_line(z))
+            )
+        else:
+            sql = _PIECES_TILE.replace("{shape_zoom}", str(int(shape_zoom(z))))
         out += bytes(session.execute(text(sql), {**params, **buckets}).scalar_one() or b"")
     if "observations" in layers:
         if z >= RAW_ZOOM:

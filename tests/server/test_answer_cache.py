@@ -52,6 +52,7 @@ def _min_mu(client: TestClient, accounts: Accounts, path: str, **params: str) ->
 def _tamper(session: Session) -> None:
     session.execute(text("UPDATE road_piece_hours SET min_mu = 0.001"))
     session.execute(text("UPDATE road_piece_days SET min_mu = 0.001"))
+    session.execute(text("UPDATE road_piece_since SET min_mu = 0.001"))
     session.commit()
 
 

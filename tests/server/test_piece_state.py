@@ -140,6 +140,9 @@ def test_the_pieces_map_equals_the_history_query_for_every_window(
     session: Session, history: dict
 ) -> None:
     observed = 0
+    live = [piece_state.buckets_for(session, w.since, w.until).s0 is not None for w in _windows()]
+    # the live windows with a day boundary read road_piece_since, the others the buckets
+    assert live == [True, NOW.hour < 2, True, True, False, False, False, False]
     for window in _windows():
         new = json.loads(friction_map.pieces_features_json(session, window, None))
         old = _legacy(session, window)
@@ -165,22 +168,21 @@ def test_the_pieces_map_equals_the_history_query_for_every_window(
         assert new == old and 0 < len(new) < 20
 
 
+def _legacy_tile(session: Session, z: int, x: int, y: int, window: Window) -> list[dict]:
+    mvt = session.execute(
+        text(_LEGACY_TILE), {"z": z, "x": x, "y": y, "since": window.since, "until": window.until}
+    ).scalar_one()
+    return decode(mvt or b"").get("pieces", [])
+
+
 def test_tiles_equal_the_history_query(session: Session, history: dict) -> None:
-    for z in (10, 13, 16):
+    for z in (12, 13, 16):
         x, y = tile_of(*ORIGIN, z)
         for window in _windows():
             new = decode(tiles.tile(session, z, x, y, window, ("pieces",)))
-            old = decode(
-                session.execute(
-                    text(_LEGACY_TILE),
-                    {"z": z, "x": x, "y": y, "since": window.since, "until": window.until},
-                ).scalar_one()
-                or b""
-            )
+            old = _legacy_tile(session, z, x, y, window)
             key = lambda f: f["piece_id"]  # noqa: E731
-            assert sorted(new.get("pieces", []), key=key) == sorted(
-                old.get("pieces", []), key=key
-            ), (z, window)
+            assert sorted(new.get("pieces", []), key=key) == sorted(old, key=key), (z, window)
         # the pre-simplified lines land within one tile unit of the full ones
         far = session.execute(
             text(
@@ -195,10 +197,77 @@ def test_tiles_equal_the_history_query(session: Session, history: dict) -> None:
         assert far is not None and far <= 1.0, z
 
 
+def _worst(pieces: list[dict]) -> dict:
+    """What a generalised line shows: the worst of its pieces (the history's answer)."""
+    seen = [f for f in pieces if "latest_mu" in f]
+    worst = min(seen, key=lambda f: (f["latest_mu"], -f["last_observed_at"]), default={})
+    return {
+        "piece_id": min(f["piece_id"] for f in pieces),
+        "route_id": pieces[0]["route_id"],
+        "pieces": len(pieces),
+        "treated": bool(seen) and all(f["treated"] for f in seen),
+        **({"min_mu": min(f["min_mu"] for f in seen)} if seen else {}),
+        **{k: worst[k] for k in ("latest_mu", "last_observed_at", "last_truck_id") if worst},
+    }
+
+
+def test_far_tiles_draw_generalised_lines_with_the_worst_of_their_pieces(
+    session: Session, history: dict
+) -> None:
+    seq = dict(session.execute(text("SELECT id, seq FROM road_pieces")).tuples().all())
+    for z in (10, 11):
+        per_line = piece_state.pieces_per_line(z)
+        x, y = tile_of(*ORIGIN, z)
+        for window in _windows():
+            lines = decode(tiles.tile(session, z, x, y, window, ("pieces",)))["pieces"]
+            groups: dict[int, list[dict]] = {}
+            for f in _legacy_tile(session, z, x, y, window):  # the whole route is in the tile
+                groups.setdefault(seq[f["piece_id"]] // per_line, []).append(f)
+            expected = sorted((_worst(g) for g in groups.values()), key=lambda f: f["piece_id"])
+            got = sorted(
+                ({k: v for k, v in f.items() if k != "_type"} for f in lines),
+                key=lambda f: f["piece_id"],
+            )
+            assert got == expected, (z, window)
+            assert len(lines) == -(-20 // per_line)  # 20 pieces: 3 lines at z10, 5 at z11
+        # the generalised lines land within one tile unit of the pieces' full lines
+        far = session.execute(
+            text(
+                "SELECT max(ST_HausdorffDistance("
+                "  ST_AsMVTGeom(full_line, ST_TileEnvelope(:z, :x, :y)),"
+                "  ST_AsMVTGeom(geom, ST_TileEnvelope(:z, :x, :y)))) FROM ("
+                "  SELECT ln.geom,"
+                "  ST_Transform(ST_MakeLine(p.geom ORDER BY p.seq), 3857) AS full_line"
+                "  FROM road_line_shapes ln JOIN road_pieces p ON p.route_id = ln.route_id"
+                "  AND p.seq / :k = ln.grp WHERE ln.zoom = :z"
+                "  GROUP BY ln.route_id, ln.grp, ln.geom) g"
+            ),
+            {"z": z, "x": x, "y": y, "k": per_line},
+        ).scalar_one()
+        assert far is not None and far <= 1.0, z
+    # a slippery reading on one piece colours its whole line: the line's worst changes
+    piece = session.execute(text("SELECT id FROM road_pieces WHERE seq = 5")).scalar_one()
+    window = _windows()[0]
+    x, y = tile_of(*ORIGIN, 10)
+    before = {f["piece_id"]: f for f in decode(tiles.tile(session, 10, x, y, window))["pieces"]}
+    session.execute(
+        text("UPDATE road_piece_latest SET last_mu = 0.01 WHERE piece_id = :p"), {"p": piece}
+    )
+    after = {f["piece_id"]: f for f in decode(tiles.tile(session, 10, x, y, window))["pieces"]}
+    first_of_line = min(pid for pid, s_ in seq.items() if s_ // 8 == 5 // 8)
+    assert (
+        before[first_of_line]["latest_mu"]
+        > 0.01
+        == pytest.approx(after[first_of_line]["latest_mu"])
+    )
+    assert all(after[k] == before[k] for k in before if k != first_of_line)
+    session.rollback()
+
+
 def _state(session: Session) -> dict[str, list[tuple]]:
     return {
         t: sorted(tuple(r) for r in session.execute(text(f"SELECT * FROM {t}")).all())
-        for t in ("road_piece_hours", "road_piece_days", "road_piece_latest")
+        for t in piece_state.STATE_TABLES
     }
 
 

@@ -50,8 +50,9 @@ def test_zoomed_out_tile_has_every_piece_and_a_grid_of_observations(
     assert set(decode(_tile(client, accounts, 10, x, y))) == {"pieces"}  # zoomed out: pieces
     layers = decode(_tile(client, accounts, 10, x, y, layers="pieces,observations"))
     assert set(layers) == {"pieces", "observations"}
-    pieces = layers["pieces"]
-    assert len(pieces) == 20 and all(p["_type"] == 2 for p in pieces)
+    pieces = layers["pieces"]  # zoomed out: lines of 8 consecutive pieces (generalised)
+    assert len(pieces) == 3 and all(p["_type"] == 2 for p in pieces)
+    assert sum(p["pieces"] for p in pieces) == 20
     assert min(p["min_mu"] for p in pieces) < 0.3
     cells = layers["observations"]
     assert sum(c["count"] for c in cells) == 1000  # every observation counted once
