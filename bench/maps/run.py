@@ -58,6 +58,9 @@ SPEED_MPS = 11.0
 DAYS = 30
 SECRET = "bench-secret"
 PROJ = LocalProjection(*CENTRE)
+COLD_TIMEOUT_S = 1800.0
+"""a first read that analyses every run of its window (the figures' material) may take
+minutes on a loaded machine"""
 
 
 def route_lines() -> list[list[list[float]]]:
@@ -337,7 +340,13 @@ def timed_304(client: httpx.Client, requests: list[tuple[str, dict]], cpu: Any) 
 
 
 def measure(
-    base: str, token: str, trucks: list[int], rng: np.random.Generator, n: int, cpu: Any
+    base: str,
+    token: str,
+    trucks: list[int],
+    rng: np.random.Generator,
+    n: int,
+    cpu: Any,
+    skip_figures: bool = False,
 ) -> dict:
     now = datetime.now(UTC)
     bbox = box_bbox()
@@ -383,7 +392,6 @@ def measure(
             out[f"spots with treatment, 20×20 km, {label}"] = timed(
                 c, [("/api/v1/maps/spots", {"bbox": bbox, **win(hours)})] * n, cpu
             )
-        out["fleet figures, 7 d"] = timed(c, [("/api/v1/maps/figures", win(168))] * n, cpu)
         lon, lat = PROJ.inverse([-2000.0, 2000.0], [-2000.0, 2000.0])
         small = f"{lon[0]},{lat[0]},{lon[1]},{lat[1]}"
         out["observations, 4×4 km, 7 d, first page of 5000"] = timed(
@@ -392,6 +400,21 @@ def measure(
         out["route package (20 km route, 24 h spots)"] = timed(
             c, [(f"/api/v1/routes/packages/{trucks[i % len(trucks)]}", {}) for i in range(n)], cpu
         )
+        if skip_figures:
+            return out
+        # the figures' material (issue 18) analyses every run of the window on its first
+        # read and keeps the analyses in memory: the first read is timed on its own
+        t0 = time.perf_counter()
+        c.get("/api/v1/maps/figures", params=win(24), timeout=COLD_TIMEOUT_S).raise_for_status()
+        out["fleet figures, 24 h, first read (every run's material analysed)"] = {
+            "n": 1,
+            "cpu_ms": None,
+            "p50_ms": round((time.perf_counter() - t0) * 1000, 1),
+            "p95_ms": None,
+            "max_ms": None,
+            "mean_kb": None,
+        }
+        out["fleet figures, 24 h"] = timed(c, [("/api/v1/maps/figures", win(24))] * n, cpu)
     return out
 
 
@@ -413,7 +436,13 @@ def measure_step(url: str, base_dir: Path, trucks: list[int], token: str, args: 
     load0 = os.getloadavg()
     try:
         timings = measure(
-            base, token, trucks, rng, args.requests, lambda: server_cpu_s(proc.pid, pm)
+            base,
+            token,
+            trucks,
+            rng,
+            args.requests,
+            lambda: server_cpu_s(proc.pid, pm),
+            args.skip_figures,
         )
     finally:
         proc.terminate()
@@ -441,6 +470,33 @@ def _existing(url: str) -> tuple[list[int], str]:
     return trucks, UserTokens(SECRET).issue(uid, "api", version=0)
 
 
+def grow(
+    url: str,
+    lines: list,
+    trucks: list[int],
+    token: str,
+    sizes: list[int],
+    rng: np.random.Generator,
+    base_dir: Path,
+    args: Any,
+    results: dict[str, Any],
+) -> None:
+    """Seed up to each size (from what the cluster holds), refresh, measure."""
+    have = counts(url)["observations"]
+    if have:  # a kept cluster grows with other runs than the ones it holds
+        rng = np.random.default_rng([2010, have])
+    for size in sizes:
+        print(f"seeding to {size:,} observations ...", flush=True)
+        seeded = seed(url, lines, trucks, size - have, rng) if size > have else {}
+        have += seeded.get("observations", 0)
+        print(f"  {seeded}", flush=True)
+        refreshed = refresh(url)
+        print(f"  {refreshed}", flush=True)
+        step = measure_step(url, base_dir, trucks, token, args)
+        results["steps"].append({"target": size, "seed": seeded, "refresh": refreshed, **step})
+        _write(results)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -449,6 +505,16 @@ def main() -> None:
     ap.add_argument("--requests", type=int, default=40, help="timed requests per query")
     ap.add_argument("--keep", action="store_true", help="keep the cluster (path printed)")
     ap.add_argument("--reuse", type=Path, help="measure again on a kept cluster (no seeding)")
+    ap.add_argument(
+        "--skip-figures",
+        action="store_true",
+        help="leave out the fleet figures (their first read analyses every run's material)",
+    )
+    ap.add_argument(
+        "--grow",
+        action="store_true",
+        help="with --reuse: seed the kept cluster up to each of --sizes, measuring at each",
+    )
     args = ap.parse_args()
     sizes = [int(v) for v in args.sizes.split(",")]
     rng = np.random.default_rng(2010)
@@ -462,6 +528,12 @@ def main() -> None:
     results: dict[str, Any] = {"started": datetime.now(UTC).isoformat(), "steps": []}
     url = cluster.url("bench")
     try:
+        if args.reuse and args.grow:
+            upgrade(url)
+            trucks, token = _existing(url)
+            lines = route_lines()
+            grow(url, lines, trucks, token, sizes, rng, base_dir, args, results)
+            return
         if args.reuse:
             upgrade(url)  # a cluster kept by older code gets the newer tables, filled
             trucks, token = _existing(url)
@@ -472,17 +544,7 @@ def main() -> None:
         create_database(cluster.url("postgres"), "bench")
         upgrade(url)
         lines, trucks, token = setup(url)
-        have = 0
-        for size in sizes:
-            print(f"seeding to {size:,} observations ...", flush=True)
-            seeded = seed(url, lines, trucks, size - have, rng)
-            have += seeded["observations"]
-            print(f"  {seeded}", flush=True)
-            refreshed = refresh(url)
-            print(f"  {refreshed}", flush=True)
-            step = measure_step(url, base_dir, trucks, token, args)
-            results["steps"].append({"target": size, "seed": seeded, "refresh": refreshed, **step})
-            _write(results)
+        grow(url, lines, trucks, token, sizes, rng, base_dir, args, results)
     finally:
         _write(results)
         if args.keep or args.reuse:
