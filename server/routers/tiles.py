@@ -25,8 +25,11 @@ TILE_CACHE = "private, max-age=30"
 @router.get(
     "/{z}/{x}/{y}.mvt",
     summary="A vector tile of road pieces and observations for a time window",
-    description="Layers: `pieces` (latest_mu, min_mu, last_observed_at in Unix seconds, "
-    "last_truck_id, treated) and `observations` (from zoom 15 each observation with mu, t, "
+    description="Layers: `pieces` (piece_id, route_id, latest_mu, min_mu, last_observed_at "
+    "in Unix seconds, last_truck_id, treated; below zoom 12 generalised: one line per run of "
+    "2^(13 - z) consecutive pieces of a route with its worst piece's latest_mu, the lowest "
+    "min_mu, treated only when every observed piece was, its first piece_id and `pieces`, "
+    "how many it joins) and `observations` (from zoom 15 each observation with mu, t, "
     "run_id, applicator_on; below, one point per 16-pixel cell with min_mu, mu and count). "
     "By default tiles below zoom 14 carry only `pieces`. An empty tile is an empty body.",
     response_class=Response,
