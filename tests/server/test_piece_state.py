@@ -305,6 +305,12 @@ def test_a_route_edit_rebuilds_the_shapes(
 ) -> None:
     count = "SELECT count(*) FROM road_piece_shapes sh JOIN road_pieces p ON p.id = sh.piece_id"
     assert session.execute(text(count)).scalar_one() == 20 * (piece_state.FULL_ZOOM + 1)
+
+    def lines() -> int:  # generalised lines of the route, every far zoom together
+        return int(session.execute(text("SELECT count(*) FROM road_line_shapes")).scalar_one())
+
+    per_zoom = [piece_state.pieces_per_line(z) for z in range(12)]
+    assert lines() == sum(-(-20 // k) for k in per_zoom)  # 20 pieces: 19 lines
     lon, lat = lonlat_at(np.array([0.0, 500.0]))
     r = client.patch(
         f"/api/v1/routes/{history['id']}",
@@ -322,6 +328,7 @@ def test_a_route_edit_rebuilds_the_shapes(
     assert session.execute(text("SELECT count(*) FROM road_piece_shapes")).scalar_one() == 10 * (
         piece_state.FULL_ZOOM + 1
     )
+    assert lines() == sum(-(-10 // k) for k in per_zoom)  # 10 pieces now: 15 lines
 
 
 def test_window_buckets_cover_the_hours_once() -> None:
