@@ -162,6 +162,19 @@ class RoadPieceLatest(Base):
     last_truck_id: Mapped[int] = mapped_column(Integer)
 
 
+def _gist_per_zoom(table: str, zooms: int) -> tuple[Index, ...]:
+    """One spatial index per zoom on ``table.geom``: a tile reads only its zoom's lines."""
+    return tuple(
+        Index(
+            f"ix_{table}_geom_z{z}",
+            "geom",
+            postgresql_using="gist",
+            postgresql_where=text(f"zoom = {z}"),
+        )
+        for z in range(zooms)
+    )
+
+
 SHAPE_ZOOMS = 14
 """zooms 0..13 have their own lines (``server.services.piece_state.FULL_ZOOM`` = 13 and up
 use the last)"""
@@ -173,16 +186,7 @@ class RoadPieceShape(Base):
     as it is from there on. Filled by a trigger when pieces are inserted."""
 
     __tablename__ = "road_piece_shapes"
-    __table_args__ = tuple(
-        Index(
-            f"ix_road_piece_shapes_geom_z{z}",
-            "geom",
-            postgresql_using="gist",
-            postgresql_where=text(f"zoom = {z}"),
-        )
-        for z in range(SHAPE_ZOOMS)
-    )
-    """one spatial index per zoom: a tile reads only its zoom's lines"""
+    __table_args__ = _gist_per_zoom("road_piece_shapes", SHAPE_ZOOMS)
 
     zoom: Mapped[int] = mapped_column(SmallInteger, primary_key=True)
     piece_id: Mapped[int] = mapped_column(
@@ -204,15 +208,7 @@ class RoadLineShape(Base):
     Mercator simplified as the zoom's piece shapes. Rebuilt with the route's pieces."""
 
     __tablename__ = "road_line_shapes"
-    __table_args__ = tuple(
-        Index(
-            f"ix_road_line_shapes_geom_z{z}",
-            "geom",
-            postgresql_using="gist",
-            postgresql_where=text(f"zoom = {z}"),
-        )
-        for z in range(GENERALISED_ZOOMS)
-    )
+    __table_args__ = _gist_per_zoom("road_line_shapes", GENERALISED_ZOOMS)
 
     zoom: Mapped[int] = mapped_column(SmallInteger, primary_key=True)
     route_id: Mapped[int] = mapped_column(
