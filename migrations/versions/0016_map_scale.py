@@ -3,8 +3,8 @@ everything from that day on, for live windows) and ``road_line_shapes`` (far zoo
 draw routes as generalised lines of consecutive pieces); both filled from what exists
 (``server/services/piece_state.py`` keeps them from then on).
 
-Revision ID: 0015_map_scale
-Revises: 0014_alerts
+Revision ID: 0016_map_scale
+Revises: 0015_alert_summaries
 Create Date: 2026-12-17
 """
 
@@ -12,8 +12,8 @@ import sqlalchemy as sa
 from alembic import op
 from geoalchemy2 import Geometry
 
-revision = "0015_map_scale"
-down_revision = "0014_alerts"
+revision = "0016_map_scale"
+down_revision = "0015_alert_summaries"
 branch_labels = None
 depends_on = None
 
