@@ -59,8 +59,8 @@ class XcorrCanceller:
         # a (near-)constant window has no correlation; the relative floor keeps the
         # rounding of the batch and streaming sums from breaking that tie differently
         live = (var_d > 1e-9 * (mdd + 1e-300)) & (var_u > 1e-9 * (muu + 1e-300))
-        denom = np.where(live, np.sqrt(var_u * var_d), 1.0)
-        c = np.where(live, np.abs(cov) / denom, 0.0)
+        denom = np.sqrt(var_u * var_d)  # 0 where tiny variances underflow: no correlation
+        c = np.divide(np.abs(cov), denom, out=np.zeros_like(denom), where=live & (denom > 0.0))
         best = np.argmax(c, axis=0)
         return np.take_along_axis(u_now, best[None, ...], axis=0)[0]
 
