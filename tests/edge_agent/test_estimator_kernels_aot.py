@@ -6,15 +6,13 @@ chosen with ``FRICTIONMAP_KERNELS=DIR``; the numba side with ``FRICTIONMAP_KERNE
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
-from edge_agent.estimator.kernels import KERNELS_ENV, build_ahead_of_time
+from edge_agent.estimator.kernels import build_ahead_of_time
 from tests.edge_agent.test_replay_cli import _write
+from tests.edge_agent.test_replay_imports import replay_in_fresh_process
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -29,30 +27,14 @@ def aot_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def _replay(run: Path, out: Path, kernels: str) -> list[str]:
-    """Replay through the command line with the loops from ``kernels``; the modules of
-    interest that the process loaded."""
-    probe = (
-        "import sys\n"
-        f"sys.argv = ['edge-agent', 'replay', {str(run)!r}, '--out', {str(out)!r}]\n"
-        "from edge_agent.cli import main\n"
-        "try:\n"
-        "    main()\n"
-        "except SystemExit as exc:\n"
-        "    assert not exc.code, exc.code\n"
-        "from edge_agent.estimator import kernels\n"
-        "print('LOADED', 'numba' in sys.modules, type(kernels.lms4_loop).__name__)\n"
+    """Replay with the loops from ``kernels``: whether numba was loaded, and the loops' type."""
+    return replay_in_fresh_process(
+        run,
+        out,
+        "'numba' in sys.modules, "
+        "type(sys.modules['edge_agent.estimator.kernels'].lms4_loop).__name__",
+        kernels,
     )
-    res = subprocess.run(
-        [sys.executable, "-c", probe],
-        cwd=REPO,
-        check=True,
-        capture_output=True,
-        text=True,
-        stdin=subprocess.DEVNULL,
-        env={**os.environ, KERNELS_ENV: kernels},
-    )
-    (last,) = [line for line in res.stdout.splitlines() if line.startswith("LOADED")]
-    return last.split()[1:]
 
 
 def test_the_build_replays_byte_for_byte_as_numba_does(tmp_path: Path, aot_dir: Path) -> None:

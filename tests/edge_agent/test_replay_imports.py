@@ -31,7 +31,9 @@ NOT_IN_A_REPLAY = {
 }
 
 
-def _replay_loads(run: Path, out: Path, names: list[str]) -> list[str]:
+def replay_in_fresh_process(run: Path, out: Path, report: str, kernels: str = "jit") -> list[str]:
+    """Run ``edge-agent replay RUN --out OUT`` in a fresh interpreter with the loops from
+    ``kernels`` (``KERNELS_ENV``); the words the expressions ``report`` printed after it."""
     probe = (
         "import sys\n"
         f"sys.argv = ['edge-agent', 'replay', {str(run)!r}, '--out', {str(out)!r}]\n"
@@ -40,7 +42,7 @@ def _replay_loads(run: Path, out: Path, names: list[str]) -> list[str]:
         "    main()\n"
         "except SystemExit as exc:\n"
         "    assert not exc.code, exc.code\n"
-        f"print('LOADED', *[n for n in {names!r} if n in sys.modules])\n"
+        f"print('LOADED', {report})\n"
     )
     res = subprocess.run(
         [sys.executable, "-c", probe],
@@ -49,11 +51,16 @@ def _replay_loads(run: Path, out: Path, names: list[str]) -> list[str]:
         capture_output=True,
         text=True,
         stdin=subprocess.DEVNULL,
-        env={**os.environ, KERNELS_ENV: "jit"},  # numba's path: its probes are the question
+        env={**os.environ, KERNELS_ENV: kernels},
     )
     assert "samples" in res.stdout, res.stdout + res.stderr
     (last,) = [line for line in res.stdout.splitlines() if line.startswith("LOADED")]
     return last.split()[1:]
+
+
+def _replay_loads(run: Path, out: Path, names: list[str]) -> list[str]:
+    """Which of ``names`` the replay loaded, on numba's path (its probes are the question)."""
+    return replay_in_fresh_process(run, out, f"*[n for n in {names!r} if n in sys.modules]")
 
 
 def test_a_replay_loads_none_of_what_it_does_not_use(tmp_path: Path) -> None:
