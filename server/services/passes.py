@@ -3,12 +3,14 @@ segments, where μ was low and where its material landed (the landing model of
 ``map_refresh.run_landing``, report §3.3). Material accounting and the shift report both
 read runs through here.
 
-Everything is in the run's own distance ``s`` (metres along the wheel's path). A run's
-observations are attributed to the nearest route within ``SNAP_TOLERANCE_M`` (ties: the
-lower route id), located along it in a local metric projection; a treatment segment of
-that route is the stretch of the run whose position along the route lies between the
-segment's ends (interpolated between observations, so a segment's edges are exact for a
-straight drive). Segments are the route's last *published* version (what the trucks
+Everything is in the run's own distance ``s`` (metres along the wheel's path). An
+observation is *on* every route within ``SNAP_TOLERANCE_M`` of it (``on_route``: road that
+two routes share is on both) and is attributed to the nearest of them (``route_of_obs``,
+ties: the lower route id; what material accounting splits by, so no metre counts twice).
+A treatment segment of a route is the stretch of the run on that route whose position
+along it lies between the segment's ends (interpolated between observations, so a
+segment's edges are exact for a straight drive): a pass over a shared stretch crosses the
+segments of every route there. Segments are the route's last *published* version (what the trucks
 had); a route never published uses its working copy's enabled segments.
 """
 
@@ -74,11 +76,13 @@ class RunPass:
     landed: Intervals
     low: list[spots_logic.Stretch]
     route_of_obs: NDArray[np.int64]
-    """route id per observation, -1 when on no route"""
+    """route id per observation (the nearest route), -1 when on no route"""
     routes: dict[int, RouteRef]
     crossings: list[Crossing] = field(default_factory=list)
     reported_rate: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
     """the controller's spread rate per observation, kg per lane-km (NaN: not reported)"""
+    on_route: dict[int, NDArray[np.bool_]] = field(default_factory=dict)
+    """per route near the run: whether each observation is within ``SNAP_TOLERANCE_M`` of it"""
 
     def time_at(self, s_m: float | NDArray[np.float64]) -> Any:
         """Seconds since the run's first observation when the wheel was at ``s_m``."""
@@ -263,16 +267,18 @@ def _analyse(session: Session, run_id: int, threshold: float) -> RunPass | None:
     route_of = np.full(n, -1, dtype=np.int64)
     best = np.full(n, np.inf)
     along_by: dict[int, NDArray[np.float64]] = {}
+    on_route: dict[int, NDArray[np.bool_]] = {}
     for ref, line in near:
         dist = np.asarray(shapely.distance(points, line), dtype=float)
-        closer = (dist <= SNAP_TOLERANCE_M) & (dist < best)
+        on_route[ref.id] = dist <= SNAP_TOLERANCE_M
+        closer = on_route[ref.id] & (dist < best)
         route_of[closer], best[closer] = ref.id, dist[closer]
         along_by[ref.id] = np.asarray(shapely.line_locate_point(line, points), dtype=float)
     crossings = [
         Crossing(sg, ref.id, a, b)
         for ref, _ in near
         for sg in ref.segments
-        for a, b in _crossings(s, along_by[ref.id], route_of == ref.id, sg.a_local, sg.b_local)
+        for a, b in _crossings(s, along_by[ref.id], on_route[ref.id], sg.a_local, sg.b_local)
     ]
     rates = reported_rates(session, run_id)
     if rates.size != n:  # rows arrived between the two reads: no reported rates this time
@@ -287,6 +293,7 @@ def _analyse(session: Session, run_id: int, threshold: float) -> RunPass | None:
         routes={ref.id: ref for ref, _ in near},
         crossings=crossings,
         reported_rate=rates,
+        on_route=on_route,
     )
 
 
