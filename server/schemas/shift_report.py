@@ -80,5 +80,11 @@ class ShiftReport(BaseModel):
     mu_threshold: float
     route_id: int | None
     truck_id: int | None
-    routes: list[RouteRecord]
-    trucks: list[TruckRecord]
+    routes: list[RouteRecord] = Field(
+        description="per route, all of its road: a pass or a stretch on road that several "
+        "routes share is under each of them"
+    )
+    trucks: list[TruckRecord] = Field(
+        description="fleet-wide (of the routes shown): each segment pass and low-μ stretch "
+        "once, however many routes share its road"
+    )

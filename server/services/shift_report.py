@@ -8,6 +8,12 @@ after the detection, and for a stretch left untreated whether a later pass in th
 treated it (a fully treated pass over the same place, or material landing on ≥ 90 % of it:
 ``spot_places``). What this proves and what not: docs/maps.md.
 
+Road that two routes share (an arterial both use, a route that is part of another) is in
+the report of each: a pass over it counts under every route it is on (``passes.on_route``),
+so each route's report covers all of its own road. The ``trucks`` block is fleet-wide and
+counts each thing once: a low-μ stretch by its spot, a pass over segment road by the
+stretch of the run (the segments of two routes over the same road are one pass).
+
 Material lands at road position p when the wheel is at p + L (L = wheel to applicator):
 whatever the applicator's delay, the material commanded at t lands at time t + delay where
 the wheel then is L ahead. So "treated at" is the time the wheel passed p + L, with p the
@@ -166,9 +172,16 @@ def _low_mu_entry(
     return entry
 
 
-def _route_of(rp: passes.RunPass, s_m: float) -> int:
-    k = int(np.clip(np.searchsorted(rp.s, s_m), 0, rp.s.size - 1))
-    return int(rp.route_of_obs[k])
+def _routes_of(rp: passes.RunPass, a: float, b: float) -> list[int]:
+    """Every route whose road the run's stretch ``a``..``b`` touches (``[OFF_ROUTE]``: none):
+    the routes its observations are on, else (a stretch between two observations) the
+    routes of the observation nearest its start."""
+    lo, hi = int(np.searchsorted(rp.s, a, "left")), int(np.searchsorted(rp.s, b, "right"))
+    if hi <= lo:
+        lo = int(np.clip(np.searchsorted(rp.s, a), 0, rp.s.size - 1))
+        hi = lo + 1
+    found = [rid for rid, on in rp.on_route.items() if on[lo:hi].any()]
+    return sorted(found) or [OFF_ROUTE]
 
 
 def shift_report(
@@ -199,7 +212,9 @@ def shift_report(
         for rid, seg, p in _segment_passes(rp, window, names):
             segments[rid].setdefault(seg["segment_id"], {**seg, "passes": []})["passes"].append(p)
         for sp in spots_by_run.get(run_id, []):
-            low[_route_of(rp, sp.start_m)].append(_low_mu_entry(rp, sp, names, places))
+            entry = _low_mu_entry(rp, sp, names, places)
+            for rid in _routes_of(rp, sp.start_m, sp.end_m):
+                low[rid].append(entry)
     route_ids = sorted(set(segments) | set(low), key=lambda r: (r == OFF_ROUTE, r))
     if route_id is not None:
         route_ids = [r for r in route_ids if r == route_id]
@@ -224,7 +239,31 @@ def shift_report(
     }
 
 
+def _road_passes(routes: list[dict[str, Any]]) -> list[tuple[int, bool]]:
+    """Passes over segment road, each once: (truck id, fully treated). The segment passes
+    of one run that overlap in time are one stretch of road (segments of several routes
+    over it), fully treated when each of them was."""
+    by_run: dict[int, list[dict[str, Any]]] = defaultdict(list)
+    for r in routes:
+        for seg in r["segments"]:
+            for p in seg["passes"]:
+                by_run[p["run_id"]].append(p)
+    out: list[tuple[int, bool]] = []
+    for ps in by_run.values():
+        ps.sort(key=lambda p: (p["entered_at"], p["left_at"]))
+        left_at, fully = ps[0]["left_at"], ps[0]["treatment"] == "fully"
+        for p in ps[1:]:
+            if p["entered_at"] < left_at:
+                left_at, fully = max(left_at, p["left_at"]), fully and p["treatment"] == "fully"
+                continue
+            out.append((ps[0]["truck_id"], fully))
+            left_at, fully = p["left_at"], p["treatment"] == "fully"
+        out.append((ps[0]["truck_id"], fully))
+    return out
+
+
 def _truck_summary(routes: list[dict[str, Any]], names: dict[int, str]) -> list[dict[str, Any]]:
+    """Fleet-wide per truck: a pass or a stretch on the road of several routes counts once."""
     by: dict[int, dict[str, int]] = defaultdict(
         lambda: dict.fromkeys(
             (
@@ -238,17 +277,15 @@ def _truck_summary(routes: list[dict[str, Any]], names: dict[int, str]) -> list[
             0,
         )
     )
-    for r in routes:
-        for seg in r["segments"]:
-            for p in seg["passes"]:
-                f = by[p["truck_id"]]
-                f["segment_passes"] += 1
-                f["segment_passes_fully_treated"] += p["treatment"] == "fully"
-        for x in r["low_mu"]:
-            f = by[x["truck_id"]]
-            f["low_mu_stretches"] += 1
-            key = {"treated": "low_mu_treated", "treated later": "low_mu_treated_later"}
-            f[key.get(x["status"], "low_mu_untreated")] += 1
+    for truck, fully in _road_passes(routes):
+        by[truck]["segment_passes"] += 1
+        by[truck]["segment_passes_fully_treated"] += fully
+    stretches = {x["spot_id"]: x for r in routes for x in r["low_mu"]}
+    for x in stretches.values():
+        f = by[x["truck_id"]]
+        f["low_mu_stretches"] += 1
+        key = {"treated": "low_mu_treated", "treated later": "low_mu_treated_later"}
+        f[key.get(x["status"], "low_mu_untreated")] += 1
     return [
         {"truck_id": t, "truck": names.get(t), **f}
         for t, f in sorted(by.items(), key=lambda kv: names.get(kv[0], ""))

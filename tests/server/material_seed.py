@@ -10,6 +10,7 @@ given wheel positions, and optionally the spread rate a controller reports. Truc
 from __future__ import annotations
 
 import uuid
+from collections.abc import Callable
 from datetime import timedelta
 
 import numpy as np
@@ -38,14 +39,17 @@ def upload(
     run_id: str,
     *,
     rate_kg_per_lane_km: float | None = None,
+    path: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None,
 ) -> int:
+    """Upload the plan's run; ``path`` maps the wheel's distance to (north, east) metres of
+    the local projection (default: due north along the route)."""
     step_m = SPEED_MPS / RATE_HZ
     s = np.arange(int(round(plan.length_m / step_m))) * step_m  # whole metres, exactly
     t_s = s / SPEED_MPS
     mu = np.full(s.size, plan.base_mu)
     for a, b, m in plan.mu_at:
         mu[(s >= a) & (s < b)] = m
-    lon, lat = lonlat_at(s)
+    lon, lat = lonlat_at(*path(s)) if path else lonlat_at(s)
     extra = (
         {} if rate_kg_per_lane_km is None else {"spread_rate_kg_per_lane_km": rate_kg_per_lane_km}
     )

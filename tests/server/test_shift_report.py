@@ -14,8 +14,10 @@ from datetime import UTC, datetime, timedelta
 
 import pytest
 from fastapi.testclient import TestClient
+from sqlalchemy.orm import Session
 
 from server.models import Role
+from server.services import map_refresh
 from tests.server.fleet import PASSWORD, Accounts, iso
 from tests.server.map_seed import SPEED_MPS, RunPlan, create_route
 from tests.server.material_seed import L_M, LAND_SHIFT_M, low_edges, upload
@@ -25,7 +27,7 @@ TB = T0 + timedelta(minutes=10)
 WINDOW = {"since": iso(T0 - timedelta(hours=1)), "until": iso(T0 + timedelta(hours=1))}
 
 
-def _seed(client: TestClient, accounts: Accounts) -> int:
+def _seed(client: TestClient, accounts: Accounts, session: Session) -> int:
     route = create_route(client, accounts)
     r = client.post(
         f"/api/v1/routes/{route['id']}/segments",
@@ -38,6 +40,9 @@ def _seed(client: TestClient, accounts: Accounts) -> int:
     b = RunPlan(start=TB, mu_at=ice[:1], on_off_m=((290.0, 390.0),), noise=0.0)
     upload(client, accounts.headers(Role.TRUCK, "plow-1"), a, "a")
     upload(client, accounts.headers(Role.TRUCK, "plow-2"), b, "b")
+    # every run's spots now (a request refreshes only for its time budget: on a loaded
+    # machine the second run could still be queued when the report is read)
+    map_refresh.refresh_pending(session, client.app.state.settings.mu_threshold)
     return int(route["id"])
 
 
@@ -51,9 +56,9 @@ def _close(value: str, expected: datetime, tol_s: float = 0.02) -> None:
 
 
 def test_segments_and_low_mu_stretches_with_their_times(
-    client: TestClient, accounts: Accounts
+    client: TestClient, accounts: Accounts, session: Session
 ) -> None:
-    route_id = _seed(client, accounts)
+    route_id = _seed(client, accounts, session)
     r = client.get(
         "/api/v1/fleet/shift-report", params=WINDOW, headers=accounts.headers(Role.SUPERVISOR)
     )
@@ -104,8 +109,10 @@ def test_segments_and_low_mu_stretches_with_their_times(
     assert trucks["plow-2"]["segment_passes_fully_treated"] == 0
 
 
-def test_truck_filter_csv_and_the_printable_page(client: TestClient, accounts: Accounts) -> None:
-    _seed(client, accounts)
+def test_truck_filter_csv_and_the_printable_page(
+    client: TestClient, accounts: Accounts, session: Session
+) -> None:
+    _seed(client, accounts, session)
     sup = accounts.headers(Role.SUPERVISOR)
     one = client.get(
         "/api/v1/fleet/shift-report",
