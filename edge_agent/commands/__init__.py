@@ -17,20 +17,22 @@ def fail(message: str, code: int = 2) -> typer.Exit:
     return typer.Exit(code=code)
 
 
-LAB_MODULES = ("numba", "matplotlib", "yaml", "tqdm")
-"""What ``frictionmap[lab]`` adds to a truck's install (pyproject.toml)."""
+LAB_MODULES = ("frictionlab", "numba", "matplotlib", "yaml", "tqdm")
+"""What a truck's install lacks for the lab's commands: the lab package itself (not in the
+truck's wheel, packages/edge-agent) and what ``frictionmap[lab]`` adds (pyproject.toml)."""
 
 
 def require_lab() -> None:
-    """First thing in a lab command: without ``frictionmap[lab]`` installed, say so.
+    """First thing in a lab command: without the lab installed, say so.
 
-    A truck installs ``frictionmap[agent]`` only; ``edge-agent replay`` there should name
-    the missing extra, not end in a ModuleNotFoundError traceback halfway through.
+    A truck installs ``frictionmap-edge-agent`` (or ``frictionmap[agent]``) only;
+    ``edge-agent replay`` there should name what is missing and how to get it, not end in a
+    ModuleNotFoundError traceback halfway through.
     """
     missing = [m for m in LAB_MODULES if importlib.util.find_spec(m) is None]
     if missing:
         raise fail(
-            f"this command needs the lab: pip install 'frictionmap[lab]' "
-            f"(missing {', '.join(missing)})",
+            "this command is the lab's, which a truck's install leaves out; install the whole "
+            f"project with it: pip install 'frictionmap[lab]' (missing {', '.join(missing)})",
             code=1,
         )

@@ -97,7 +97,7 @@ def test_the_batch_path_still_compiles_its_loops() -> None:
     assert _loaded(code, (kernels,)) == [kernels]
 
 
-def _closure(requirements: list[str]) -> set[str]:
+def dependency_closure(requirements: list[str]) -> set[str]:
     """The distributions these requirements install, with theirs (as installed here)."""
     seen: set[str] = set()
     todo = [Requirement(r) for r in requirements]
@@ -137,7 +137,9 @@ def test_a_replay_loads_neither_scipy_signal_nor_scipy_linalg() -> None:
 def test_what_the_agent_imports_comes_with_the_agent_extra() -> None:
     """Every distribution the truck's runtime loads is installed by ``frictionmap[agent]``."""
     project = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]
-    allowed = _closure(project["dependencies"] + project["optional-dependencies"]["agent"])
+    allowed = dependency_closure(
+        project["dependencies"] + project["optional-dependencies"]["agent"]
+    )
     probe = (
         "import json, sys, importlib.metadata as m\n"
         "import edge_agent.commands.run, edge_agent.runtime.build, edge_agent.runtime.fleet\n"
