@@ -1,9 +1,10 @@
 """The shift report on road that two routes share, against the real server and PostGIS.
 
-Route ``spur`` (created first, so the lower id: the nearest-route tie goes to it) runs north
-from 200 m to 700 m of route ``arterial`` and then 400 m east; the two share 200-700 m
-north. Each has its own bridge segment over the same bridge (arterial 400-500 m, spur
-200-300 m: north 400-500 m).
+Route ``spur`` runs north beside 200-700 m of route ``arterial``, drawn 2 m east of it (two
+routes digitised along one road), and then 400 m east; the two share that road. A run on
+the arterial is nearest to it and one on the spur nearest to the spur (the route each
+observation is attributed to), but both are within 15 m of both. Each route has its own
+bridge segment over the same bridge (arterial 400-500 m, spur 200-300 m: north 400-500 m).
 
 Run 1 (plow-1, 06:00) drives the arterial, ice on 420-460 m north (on the shared road,
 treated: applicator 390-510 m) and on 850-880 m (arterial only, untreated). Run 2 (plow-2,
@@ -32,17 +33,19 @@ TB = T0 + timedelta(minutes=10)
 WINDOW = {"since": iso(T0 - timedelta(hours=1)), "until": iso(T0 + timedelta(hours=1))}
 RATE = 100.0
 SPUR_START_N, SPUR_TURN_N, SPUR_EAST_M = 200.0, 700.0, 400.0
+SPUR_OFFSET_E = 2.0
+"""how far east of the arterial the spur's line runs beside it"""
 
 
 def _spur_path(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(north, east) of the spur's wheel at distance ``s`` along it."""
     leg = SPUR_TURN_N - SPUR_START_N
-    return SPUR_START_N + np.minimum(s, leg), np.maximum(s - leg, 0.0)
+    return SPUR_START_N + np.minimum(s, leg), SPUR_OFFSET_E + np.maximum(s - leg, 0.0)
 
 
 def _spur_line() -> list[list[float]]:
     north = np.array([SPUR_START_N, SPUR_TURN_N, SPUR_TURN_N])
-    lon, lat = lonlat_at(north, np.array([0.0, 0.0, SPUR_EAST_M]))
+    lon, lat = lonlat_at(north, SPUR_OFFSET_E + np.array([0.0, 0.0, SPUR_EAST_M]))
     return [[float(a), float(b), 250.0] for a, b in zip(lon, lat, strict=True)]
 
 
@@ -56,19 +59,21 @@ def _segment(client: TestClient, accounts: Accounts, route_id: int, a: float, b:
     return int(r.json()["id"])
 
 
-def _seed(client: TestClient, accounts: Accounts, session: Session) -> dict[str, dict[str, int]]:
+def _seed(
+    client: TestClient,
+    accounts: Accounts,
+    session: Session,
+    bridges: tuple[str, ...] = ("arterial", "spur"),
+) -> dict[str, dict[str, int]]:
+    """The two routes (with a bridge segment on those named) and the two runs."""
     spur = create_route(
         client, accounts, "spur", geometry={"type": "LineString", "coordinates": _spur_line()}
     )
     arterial = create_route(client, accounts, "arterial")
-    assert spur["id"] < arterial["id"]
-    ids = {
-        "spur": {"route": spur["id"], "bridge": _segment(client, accounts, spur["id"], 200, 300)},
-        "arterial": {
-            "route": arterial["id"],
-            "bridge": _segment(client, accounts, arterial["id"], 400, 500),
-        },
-    }
+    ids = {"spur": {"route": spur["id"]}, "arterial": {"route": arterial["id"]}}
+    for name, (a, b) in {"arterial": (400.0, 500.0), "spur": (200.0, 300.0)}.items():
+        if name in bridges:
+            ids[name]["bridge"] = _segment(client, accounts, ids[name]["route"], a, b)
     one = RunPlan(
         start=T0, mu_at=[(420.0, 460.0, 0.2), (850.0, 880.0, 0.2)], on_off_m=((390.0, 510.0),)
     )
@@ -232,3 +237,28 @@ def test_material_is_counted_once_fleet_wide(
     expected_kg = (120.0 + 40.0) / 1000.0 * RATE
     assert body["total"]["material_kg"] == pytest.approx(expected_kg, abs=0.01)
     assert sum(x["material_kg"] for x in body["rows"]) == pytest.approx(expected_kg, abs=0.01)
+
+
+def test_material_on_the_other_routes_segment_is_not_waste(
+    client: TestClient, accounts: Accounts, session: Session
+) -> None:
+    """Only the spur has the bridge as a segment, and plow-1 drives the arterial (its
+    nearest route): its material on the bridge is on a segment all the same. Landed
+    390.37-510.37 m: ice 419.67-459.33 m (low_edges), the rest of 400-500 m on the bridge,
+    20 m outside it (waste)."""
+    _seed(client, accounts, session, bridges=("spur",))
+    body = _report(client, accounts)
+    [spur] = [r for r in body["routes"] if r["route"] == "spur"]
+    assert [p["truck"] for p in spur["segments"][0]["passes"]] == ["plow-1", "plow-2"]
+    assert all(not r["segments"] for r in body["routes"] if r["route"] == "arterial")
+    r = client.get(
+        "/api/v1/fleet/material", params=WINDOW, headers=accounts.headers(Role.SUPERVISOR)
+    )
+    assert r.status_code == 200, r.text
+    [plow1] = [t for t in r.json()["trucks"] if t["truck"] == "plow-1"]
+    ice_a, ice_b = low_edges(420.0, 460.0)
+    kg_per_m = RATE / 1000.0
+    assert plow1["material_kg"] == pytest.approx(120.0 * kg_per_m, abs=0.01)
+    assert plow1["on_low_mu_kg"] == pytest.approx((ice_b - ice_a) * kg_per_m, abs=0.01)
+    assert plow1["on_segments_kg"] == pytest.approx((100.0 - (ice_b - ice_a)) * kg_per_m, abs=0.01)
+    assert plow1["waste_kg"] == pytest.approx(20.0 * kg_per_m, abs=0.01)
