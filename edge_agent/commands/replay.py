@@ -36,6 +36,7 @@ def replay(
     not the controller's distance-scheduled switching.
     """
     require_lab()
+    from edge_agent.batch import keep_freed_memory
     from edge_agent.calibration import CalibrationError, load_calibration
     from edge_agent.runlog import SENSORS_FILE, RunLogError
     from frictionlab.replay import replay_run
@@ -48,6 +49,7 @@ def replay(
         raise fail(str(exc)) from None
     sensors = run / SENSORS_FILE
     total = sensors.stat().st_size // BYTES_PER_ROW if sensors.is_file() else None
+    keep_freed_memory()  # each block's arrays reuse the last one's pages (edge_agent/batch.py)
     try:
         with contextlib.ExitStack() as stack:
             summary = replay_run(
