@@ -26,6 +26,7 @@ from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, fields
 
 import pynmea2
+from pynmea2.nmea_utils import dm_to_sd
 
 KNOT_MPS = 1852.0 / 3600.0
 """One knot in metres per second."""
@@ -234,7 +235,7 @@ class NmeaParser:
         if not isinstance(tod, dt.time):
             self.stats.malformed += 1
             return []
-        if msg.status != "A":
+        if _text(msg, "status") != "A":
             self.stats.void += 1
             return []
         date = _cached_field(msg, "datestamp")
@@ -249,8 +250,8 @@ class NmeaParser:
         self.stats.used += 1
         out, ep = self._epoch(tod)
         ep.has_rmc, ep.date, ep.lat, ep.lon = True, date, lat, lon
-        ep.speed_mps = _float_or_none(msg.spd_over_grnd, KNOT_MPS)
-        ep.course_deg = _float_or_none(msg.true_course)
+        ep.speed_mps = _float_or_none(_text(msg, "spd_over_grnd"), KNOT_MPS)
+        ep.course_deg = _float_or_none(_text(msg, "true_course"))
         self._ref = dt.datetime.combine(date, _naive(tod))
         out.extend(self._date_held())
         if ep.has_gga:
@@ -262,10 +263,10 @@ class NmeaParser:
         if not isinstance(tod, dt.time):
             self.stats.malformed += 1
             return []
-        gps_qual = msg.gps_qual
+        gps_qual = _text(msg, "gps_qual")
         try:
-            quality = int(gps_qual) if gps_qual not in (None, "") else 0
-        except (ValueError, TypeError):
+            quality = int(gps_qual) if gps_qual != "" else 0
+        except ValueError:
             self.stats.malformed += 1
             return []
         if quality == 0:
@@ -281,9 +282,9 @@ class NmeaParser:
         ep.has_gga, ep.quality = True, quality
         if not ep.has_rmc:
             ep.lat, ep.lon = lat, lon
-        ep.altitude_m = _float_or_none(msg.altitude)
-        ep.num_sats = _int_or_none(msg.num_sats)
-        ep.hdop = _float_or_none(msg.horizontal_dil)
+        ep.altitude_m = _float_or_none(_text(msg, "altitude"))
+        ep.num_sats = _int_or_none(_text(msg, "num_sats"))
+        ep.hdop = _float_or_none(_text(msg, "horizontal_dil"))
         if ep.has_rmc:
             out.extend(self._complete())
         return out
@@ -401,14 +402,21 @@ def nmea_checksum(body: str) -> int:
     return int(pynmea2.NMEASentence.checksum(body))
 
 
+def _text(msg: pynmea2.NMEASentence, name: str) -> str:
+    """The text of ``msg``'s field ``name`` ("" past the sentence's end): what pynmea2's
+    attribute access gives for a field it does not convert, without its ``__getattr__``
+    (a replay reads ~20 fields a fix)."""
+    i = type(msg).name_to_idx[name]
+    data = msg.data
+    return data[i] if i < len(data) else ""
+
+
 def _cached_field(msg: pynmea2.NMEASentence, name: str) -> object:
     """``msg.<name>`` as pynmea2 converts it, the conversion done once per distinct text:
     an RMC's date is the same all day and an epoch's RMC and GGA share their time, and
     pynmea2 converts on every access (the date with ``strptime``)."""
-    cls = type(msg)
-    i = cls.name_to_idx[name]
-    raw = msg.data[i] if i < len(msg.data) else ""
-    return None if raw == "" else _converted(cls.fields[i][2], raw)
+    raw = _text(msg, name)
+    return None if raw == "" else _converted(type(msg).fields[type(msg).name_to_idx[name]][2], raw)
 
 
 @functools.lru_cache(maxsize=256)
@@ -421,32 +429,48 @@ def _converted(convert: Callable[[str], object], raw: str) -> object:
 
 
 def _latlon(msg: pynmea2.RMC | pynmea2.GGA) -> tuple[float, float] | None:
-    """Decimal degrees of a sentence's position, or None when the fields are empty or torn."""
-    if not msg.lat or not msg.lon:
+    """Decimal degrees of a sentence's position, or None when the fields are empty or torn:
+    pynmea2's ``latitude``/``longitude`` (its ``dm_to_sd``, the sign from the hemisphere,
+    0 for another letter) from the fields' text."""
+    lat, lon = _text(msg, "lat"), _text(msg, "lon")
+    if not lat or not lon:
         return None
     try:
-        return float(msg.latitude), float(msg.longitude)
+        return (
+            _signed(dm_to_sd(lat), _text(msg, "lat_dir"), "N", "S"),
+            _signed(dm_to_sd(lon), _text(msg, "lon_dir"), "E", "W"),
+        )
     except (ValueError, TypeError):
         return None
+
+
+def _signed(degrees: float, hemisphere: str, plus: str, minus: str) -> float:
+    """pynmea2's ``LatLonFix`` sign rule for one coordinate."""
+    if hemisphere == plus:
+        return degrees
+    if hemisphere == minus:
+        return -degrees
+    return 0.0
 
 
 def _naive(tod: dt.time) -> dt.time:
     return tod.replace(tzinfo=None)
 
 
-def _float_or_none(v: object, scale: float = 1.0) -> float | None:
-    if v is None or v == "":
+def _float_or_none(text: str, scale: float = 1.0) -> float | None:
+    """A field's number as pynmea2's ``float`` conversion reads it, or None (empty, torn)."""
+    if text == "":
         return None
     try:
-        return float(v) * scale  # type: ignore[arg-type]
-    except (TypeError, ValueError):
+        return float(text) * scale
+    except ValueError:
         return None
 
 
-def _int_or_none(v: object) -> int | None:
-    if v is None or v == "":
+def _int_or_none(text: str) -> int | None:
+    if text == "":
         return None
     try:
-        return int(v)  # type: ignore[call-overload]
-    except (TypeError, ValueError):
+        return int(text)
+    except ValueError:
         return None
