@@ -13,7 +13,6 @@ from source again (~0.15 s of its start-up).
 
 from __future__ import annotations
 
-import compileall
 import importlib.util
 import shutil
 from collections.abc import Iterable
@@ -43,6 +42,8 @@ def compile_bytecode(dirs: Iterable[Path]) -> bool:
     still reads bytecode that is there). Stale files are harmless: a module whose source
     is newer than its bytecode is compiled again as if there were none. False if a
     module did not compile."""
+    import compileall  # here: the command line of every other command need not load it
+
     return all(compileall.compile_dir(d, quiet=1) for d in dirs)
 
 
