@@ -74,7 +74,7 @@ def parse_plain_decimals(chunk: bytes, ncols: int) -> NDArray[np.float64] | None
     if m.size != n_cells or m.max() >= _MAX_EXACT:
         return None
     values = m / _POW10[decimals]
-    np.negative(values, out=values, where=negative)
+    values *= np.where(negative, -1.0, 1.0)  # exact, -0.0 included; twice as fast as where=
     values[missing] = np.nan
     return values.reshape(-1, ncols)
 
