@@ -28,6 +28,7 @@ NOT_IN_A_REPLAY = {
     "cffi": "numba's probe of cffi is skipped (kernels.py)",
     "pycparser": "cffi's C parser, with it",
     "scipy": "numba's BLAS probe is skipped, the filters are compiled loops",
+    "compileall": "build-kernels' bytecode step imports it in the build, not at registration",
 }
 
 
