@@ -8,7 +8,13 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+from typer.testing import CliRunner
+
+import edge_agent.batch
+from edge_agent.cli import _register, app
 from edge_agent.commands.build_kernels import PACKAGES, compile_bytecode, package_dirs
+from tests.edge_agent.test_replay_cli import _write
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -41,6 +47,20 @@ def test_kept_memory_is_not_faulted_in_again_block_after_block() -> None:
     assert default > 10 * pages_per_block
     assert kept < 2 * pages_per_block
     assert kept < default / 5
+
+
+def test_the_replay_command_keeps_freed_memory(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The command sets it before the run (here recorded, not set: this is pytest's process)."""
+    calls: list[str] = []
+    monkeypatch.setattr(edge_agent.batch, "keep_freed_memory", lambda: calls.append("set"))
+    _write(tmp_path / "run", 21, 8.0, (3.0, 5.0))
+    _register()
+    res = CliRunner().invoke(app, ["replay", str(tmp_path / "run"), "--out", str(tmp_path / "o")])
+    assert res.exit_code == 0, res.output
+    assert calls == ["set"]
+    assert (tmp_path / "o" / "mu.csv").stat().st_size > 0
 
 
 PROBE = "import sys; sys.path.insert(0, sys.argv[1]); import pkg.mod; print(pkg.mod.VALUE)"
