@@ -3,6 +3,7 @@
 from server.models import (  # noqa: F401  (tables for the metadata)
     alerts,
     material,
+    observation_cells,
     road_pieces,
     route_packages,
     route_publications,

@@ -15,7 +15,10 @@ queues its run again:
   (the nearest piece per route, found with a shapely STRtree in a local metric
   projection), aggregated per piece and hour (``road_piece_stats``), and from those the
   map's current state of every piece-hour the run had or has (``piece_state``: all runs
-  per piece and hour, per day, and the latest).
+  per piece and hour, per day, and the latest);
+* its observations per grid cell of each zoom below the raw zoom and per UTC hour, and
+  the days of those cells over all runs (``observation_cells``: the zoomed-out tiles'
+  observation grid).
 
 The queue row is deleted *before* the run is read, in the same transaction, so an upload
 that commits meanwhile queues the run again instead of being lost.
@@ -37,7 +40,7 @@ from sqlalchemy.orm import Session
 
 from domain.landing import LandingModel
 from domain.vocabulary import ApplicatorKind
-from server.services import piece_state
+from server.services import observation_cells, piece_state
 from server.services import slippery_spots as spots_logic
 from server.services.alerts import triggers as alert_triggers
 from server.services.route_geometry import LocalProjection
@@ -190,8 +193,9 @@ def run_landing(run: RunData) -> tuple[np.ndarray, list[tuple[float, float]]]:
 
 
 def refresh_run(session: Session, run_id: int, threshold: float) -> None:
-    """Recompute the run's spots, hourly figures and piece aggregates, and the map's current
-    state of the piece-hours it had or has (in the caller's transaction)."""
+    """Recompute the run's spots, hourly figures and piece aggregates, the map's current
+    state of the piece-hours it had or has, and its observation grid cells (in the
+    caller's transaction)."""
     for table in ("slippery_spots", "run_hour_stats"):
         session.execute(text(f"DELETE FROM {table} WHERE run_id = :r"), {"r": run_id})
     touched: list[tuple[int, datetime]] = [
@@ -212,6 +216,7 @@ def refresh_run(session: Session, run_id: int, threshold: float) -> None:
         _store_hour_stats(session, run_id, run, s, low_by_hour)
         touched += _store_piece_stats(session, run_id, run, spots_logic.treated_mask(s, landed))
     piece_state.update(session, touched)
+    observation_cells.update_run(session, run_id)
 
 
 def _hour(t: datetime) -> datetime:

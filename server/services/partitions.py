@@ -13,6 +13,7 @@ from datetime import UTC, datetime
 from sqlalchemy import Connection, Engine, text
 
 from server.models.observations import PARTITION_PREFIX
+from server.services import observation_cells
 
 _LOCK_KEY = 0x6F62735F70617274  # advisory lock serialising partition DDL ("obs_part")
 
@@ -100,11 +101,14 @@ def list_months(conn: Connection) -> list[str]:
 
 
 def drop_month(engine: Engine, year: int, month: int) -> bool:
-    """Detach (concurrently: writers are not blocked) and drop one month of observations."""
+    """Detach (concurrently: writers are not blocked) and drop one month of observations,
+    and the observation grid's roll-up of that month with them."""
     name = partition_name(year, month)
     with engine.connect().execution_options(isolation_level="AUTOCOMMIT") as conn:
         if name not in list_months(conn):
             return False
         conn.execute(text(f"ALTER TABLE observations DETACH PARTITION {name} CONCURRENTLY"))
         conn.execute(text(f"DROP TABLE {name}"))
+    with engine.begin() as conn:
+        observation_cells.forget_between(conn, *_bounds(year, month))
     return True

@@ -3,13 +3,13 @@
 Layer ``pieces``: the road friction map's pieces with ``latest_mu``, ``min_mu``,
 ``last_observed_at`` (Unix seconds), ``last_truck_id`` and ``treated`` for the window.
 Layer ``observations``: from zoom ``RAW_ZOOM`` the observations themselves (at most
-``MAX_POINTS``, newest first); below it one point per 16 × 16 tile-pixel cell with the
-cell's ``min_mu``, ``mu`` (mean) and ``count``, so a zoomed-out tile stays small.
+``MAX_POINTS``, newest first, exact window); below it one point per 16 × 16 tile-pixel
+cell with the cell's ``min_mu``, ``mu`` (mean) and ``count``, so a zoomed-out tile stays
+small. The grid is read from its roll-up (``observation_cells``: per cell and hour, and
+per day), so like the pieces its window is widened to whole hours.
 
 By default a tile below ``OBSERVATIONS_MIN_ZOOM`` has only the pieces layer: zoomed out,
-the pieces (aggregated as data arrives) are the map, and gridding raw observations costs
-time in proportion to the observations in the tile and window (bench/maps). Ask for
-``layers=observations`` explicitly to get the grid anyway.
+the pieces are the map. Ask for ``layers=observations`` explicitly to get the grid too.
 """
 
 from __future__ import annotations
@@ -24,18 +24,24 @@ from server.errors import FieldProblem, InvalidInputError
 from server.models.road_pieces import GENERALISED_ZOOMS
 from server.services import treated
 from server.services.friction_map import BBox, Window
+from server.services.observation_cells import (
+    CELLS_OF_TILE,
+    CELLS_PER_TILE,
+    RAW_ZOOM,
+    WORLD_M,
+    tile_key,
+)
 from server.services.piece_state import (
     LINE_AGG_SQL,
     PIECE_AGG_SQL,
     buckets_for,
     pieces_per_line,
     shape_zoom,
+    window_buckets,
 )
 
 EXTENT = 4096
-RAW_ZOOM = 15
 MAX_POINTS = 20_000
-CELL_PX = 16
 LAYERS = ("pieces", "observations", "treated")
 """``treated`` (where material landed, as ``GET /maps/treated``) only when asked for."""
 OBSERVATIONS_MIN_ZOOM = 14
@@ -106,14 +112,7 @@ SELECT ST_AsMVT(mvt, 'observations', {EXTENT}, 'geom') FROM mvt
 
 _OBS_GRID_TILE = f"""
 WITH {_ENV},
-cells AS (
-    SELECT ST_SnapToGrid(ST_Transform(o.geom, 3857), ST_XMin(env.e3857), ST_YMin(env.e3857),
-                         :cell, :cell) AS g,
-           min(o.mu) AS min_mu, avg(o.mu)::real AS mu, count(*) AS count
-    FROM observations o, env
-    WHERE o.geom && env.e4326 AND o.t >= :since AND o.t < :until
-    GROUP BY 1
-),
+{CELLS_OF_TILE},
 mvt AS (
     SELECT ST_AsMVTGeom(cells.g, env.e3857, {EXTENT}, 0, true) AS geom,
            cells.min_mu, cells.mu, cells.count
@@ -121,8 +120,8 @@ mvt AS (
 )
 SELECT ST_AsMVT(mvt, 'observations', {EXTENT}, 'geom') FROM mvt
 """
-
-_WORLD_M = 2 * 20037508.342789244
+"""The grid from the roll-up: the cells of the window's hours and days, not the raw
+observations (``observation_cells``)."""
 
 
 _TREATED_TILE = f"""
@@ -223,6 +222,11 @@ def tile(
         if z >= RAW_ZOOM:
             sql, extra = _OBS_RAW_TILE, {}
         else:
-            sql, extra = _OBS_GRID_TILE, {"cell": _WORLD_M / (1 << z) / EXTENT * CELL_PX}
+            sql = _OBS_GRID_TILE
+            extra = {
+                "tile": tile_key(z, x, y),
+                "cell_m": WORLD_M / (1 << z) / CELLS_PER_TILE,
+                **window_buckets(window.since, window.until).params(),
+            }
         out += bytes(session.execute(text(sql), {**params, **extra}).scalar_one() or b"")
     return out

@@ -61,8 +61,9 @@ def _value(buf: bytes) -> Any:
     return bool(v)
 
 
-def decode(tile: bytes) -> dict[str, list[dict[str, Any]]]:
-    """Layer name → list of feature property dicts (plus ``_type`` 1/2/3)."""
+def decode(tile: bytes, *, geometry: bool = False) -> dict[str, list[dict[str, Any]]]:
+    """Layer name → list of feature property dicts (plus ``_type`` 1/2/3, and with
+    ``geometry`` the encoded commands and coordinates as ``_geom``)."""
     layers: dict[str, list[dict[str, Any]]] = {}
     for num, layer_buf in _fields(tile):
         if num != 3:
@@ -79,6 +80,8 @@ def decode(tile: bytes) -> dict[str, list[dict[str, Any]]]:
             tags = next((_packed(v) for k, v in ff if k == 2), [])
             props = {keys[tags[j]]: values[tags[j + 1]] for j in range(0, len(tags), 2)}
             props["_type"] = next((v for k, v in ff if k == 3), 0)
+            if geometry:
+                props["_geom"] = tuple(next((_packed(v) for k, v in ff if k == 4), []))
             feats.append(props)
         layers[name] = feats
     return layers

@@ -8,7 +8,7 @@ from alembic import command
 from sqlalchemy import Engine, text
 
 from server.migrate import alembic_config
-from server.services import partitions
+from server.services import observation_cells, partitions
 
 
 def test_months_between_crosses_years() -> None:
@@ -41,6 +41,8 @@ def test_partitions_are_created_once_ignored_by_autogenerate_and_dropped(
             text("SELECT count(*) FROM pg_indexes WHERE tablename = 'observations_2026_01'")
         ).scalar()
     assert idx == 3  # primary key, GiST on geom, BRIN on t: inherited from the parent
+    with engine.begin() as conn:  # the observation grid's roll-up of both months
+        observation_cells.update_run(conn, 1)
     assert partitions.drop_month(engine, 2026, 1) is True
     assert partitions.drop_month(engine, 2026, 1) is False
     with engine.connect() as conn:
@@ -48,3 +50,11 @@ def test_partitions_are_created_once_ignored_by_autogenerate_and_dropped(
         assert conn.execute(text("SELECT mu FROM observations")).scalars().all() == [
             conn.execute(text("SELECT 0.4::real")).scalar()
         ]
+        # the dropped month's cells went with it (one per zoom below the raw zoom is left)
+        for table, col in (("observation_cell_hours", "hour"), ("observation_cell_days", "day")):
+            months = conn.execute(
+                text(f"SELECT DISTINCT date_trunc('month', {col}, 'UTC') FROM {table}")
+            ).scalars()
+            assert [m.month for m in months] == [2], table
+        cells = conn.execute(text("SELECT count(*) FROM observation_cell_days")).scalar()
+        assert cells == observation_cells.RAW_ZOOM

@@ -1,0 +1,96 @@
+"""The observation grid's roll-up: ``observation_cell_hours`` (per grid cell of each zoom
+below the raw zoom, run and UTC hour) and ``observation_cell_days`` (per cell and UTC day
+over all runs), filled from the observations there are
+(``server/services/observation_cells.py`` keeps them from then on).
+
+Revision ID: 0017_grid_rollup
+Revises: 0016_map_scale
+Create Date: 2026-12-17
+"""
+
+import sqlalchemy as sa
+from alembic import op
+
+revision = "0017_grid_rollup"
+down_revision = "0016_map_scale"
+branch_labels = None
+depends_on = None
+
+# frozen copies of server.services.observation_cells' constants and SQL as of this revision
+_FINEST = 14
+_WORLD_M = 2 * 20037508.342789244
+_HALF_CELL_M = _WORLD_M / (1 << _FINEST) / 512
+_HOURS = f"""
+INSERT INTO observation_cell_hours (zoom, tile, hour, cell, run_id, n, mu_sum, min_mu)
+SELECT z, (ax >> 9) * (1 << z) + ((1 << z) - 1 - (ay >> 9)),
+       hour, (((ax & 511) + 1) >> 1) * 257 + (((ay & 511) + 1) >> 1),
+       run_id, sum(n), sum(mu_sum), min(min_mu)
+FROM (
+    SELECT z, f.run_id, f.hour, f.ux >> ({_FINEST} - z) AS ax, f.uy >> ({_FINEST} - z) AS ay,
+           f.n, f.mu_sum, f.min_mu
+    FROM (
+        SELECT o.run_id, date_trunc('hour', o.t, 'UTC') AS hour,
+               floor((ST_X(o.p) + {_WORLD_M / 2!r}) / {_HALF_CELL_M!r})::int AS ux,
+               floor((ST_Y(o.p) + {_WORLD_M / 2!r}) / {_HALF_CELL_M!r})::int AS uy,
+               count(*) AS n, sum(o.mu::float8) AS mu_sum, min(o.mu) AS min_mu
+        FROM (
+            SELECT run_id, t, mu, ST_Transform(geom, 3857) AS p FROM observations
+            WHERE run_id = ANY(:runs) AND ST_Y(geom) BETWEEN -85.0511 AND 85.0511
+        ) o
+        GROUP BY 1, 2, 3, 4
+    ) f, generate_series(0, {_FINEST}) AS z
+    WHERE f.ux >= 0 AND f.ux < {1 << (_FINEST + 9)} AND f.uy >= 0 AND f.uy < {1 << (_FINEST + 9)}
+) h
+GROUP BY 1, 2, 3, 4, 5"""
+_DAYS = """
+INSERT INTO observation_cell_days (zoom, tile, day, cell, n, mu_sum, min_mu)
+SELECT h.zoom, h.tile, date_trunc('day', h.hour, 'UTC'), h.cell,
+       sum(h.n), sum(h.mu_sum), min(h.min_mu)
+FROM observation_cell_hours h WHERE h.zoom = :z
+GROUP BY 1, 2, 3, 4"""
+_RUNS_PER_STATEMENT = 20
+"""a statement groups ~15 zooms × its runs' half cells: bounded, whatever the history"""
+
+
+def _bucket_columns() -> list[sa.Column]:
+    return [
+        sa.Column("zoom", sa.SmallInteger(), nullable=False),
+        sa.Column("tile", sa.Integer(), nullable=False),
+        sa.Column("cell", sa.Integer(), nullable=False),
+        sa.Column("n", sa.Integer(), nullable=False),
+        sa.Column("mu_sum", sa.Float(), nullable=False),
+        sa.Column("min_mu", sa.REAL(), nullable=False),
+    ]
+
+
+def upgrade() -> None:
+    op.create_table(
+        "observation_cell_hours",
+        *_bucket_columns(),
+        sa.Column("hour", sa.DateTime(timezone=True), nullable=False),
+        sa.Column("run_id", sa.BigInteger(), nullable=False),
+        sa.PrimaryKeyConstraint(
+            "zoom", "tile", "hour", "cell", "run_id", name=op.f("pk_observation_cell_hours")
+        ),
+    )
+    op.create_index("ix_observation_cell_hours_run_id", "observation_cell_hours", ["run_id"])
+    op.create_table(
+        "observation_cell_days",
+        *_bucket_columns(),
+        sa.Column("day", sa.DateTime(timezone=True), nullable=False),
+        sa.PrimaryKeyConstraint(
+            "zoom", "tile", "day", "cell", name=op.f("pk_observation_cell_days")
+        ),
+    )
+    bind = op.get_bind()
+    runs = list(bind.execute(sa.text("SELECT id FROM runs ORDER BY id")).scalars())
+    for i in range(0, len(runs), _RUNS_PER_STATEMENT):
+        bind.execute(sa.text(_HOURS), {"runs": runs[i : i + _RUNS_PER_STATEMENT]})
+    for z in range(_FINEST + 1):
+        bind.execute(sa.text(_DAYS), {"z": z})
+
+
+def downgrade() -> None:
+    op.drop_table("observation_cell_days")
+    op.drop_index("ix_observation_cell_hours_run_id", table_name="observation_cell_hours")
+    op.drop_table("observation_cell_hours")
