@@ -1,7 +1,9 @@
 """The observation grid's roll-up: ``observation_cell_hours`` (per grid cell of each zoom
 below the raw zoom, run and UTC hour) and ``observation_cell_days`` (per cell and UTC day
 over all runs), filled from the observations there are
-(``server/services/observation_cells.py`` keeps them from then on).
+(``server/services/observation_cells.py`` keeps them from then on); and a btree on
+observations (t, run_id), the observations page's order, so its first page stops after
+the rows it needs instead of sorting every row of the box and window.
 
 Revision ID: 0017_grid_rollup
 Revises: 0016_map_scale
@@ -82,6 +84,7 @@ def upgrade() -> None:
             "zoom", "tile", "day", "cell", name=op.f("pk_observation_cell_days")
         ),
     )
+    op.create_index("ix_observations_t_run_id", "observations", ["t", "run_id"])
     bind = op.get_bind()
     runs = list(bind.execute(sa.text("SELECT id FROM runs ORDER BY id")).scalars())
     for i in range(0, len(runs), _RUNS_PER_STATEMENT):
@@ -91,6 +94,7 @@ def upgrade() -> None:
 
 
 def downgrade() -> None:
+    op.drop_index("ix_observations_t_run_id", table_name="observations")
     op.drop_table("observation_cell_days")
     op.drop_index("ix_observation_cell_hours_run_id", table_name="observation_cell_hours")
     op.drop_table("observation_cell_hours")
