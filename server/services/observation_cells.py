@@ -84,16 +84,23 @@ _KEYS = (
     "CAST(:cell AS int[])) AS k(zoom, tile, day, cell)"
 )
 _DAYS_OF_KEYS = f"""
-WITH k AS (SELECT * FROM {_KEYS}),
-td AS (SELECT DISTINCT zoom, tile, day FROM k)
+WITH k AS MATERIALIZED (SELECT * FROM {_KEYS}),
+h AS MATERIALIZED (
+    SELECT td.day, h.zoom, h.tile, h.cell, h.n, h.mu_sum, h.min_mu
+    FROM (SELECT DISTINCT zoom, tile, day FROM k) td
+    CROSS JOIN LATERAL (
+        SELECT * FROM observation_cell_hours h
+        WHERE h.zoom = td.zoom AND h.tile = td.tile
+          AND h.hour >= td.day AND h.hour < td.day + interval '1 day'
+    ) h
+)
 INSERT INTO observation_cell_days (zoom, tile, day, cell, n, mu_sum, min_mu)
-SELECT h.zoom, h.tile, td.day, h.cell, sum(h.n), sum(h.mu_sum), min(h.min_mu)
-FROM td JOIN observation_cell_hours h ON h.zoom = td.zoom AND h.tile = td.tile
- AND h.hour >= td.day AND h.hour < td.day + interval '1 day'
-WHERE (h.zoom, h.tile, td.day, h.cell) IN (SELECT zoom, tile, day, cell FROM k)
+SELECT h.zoom, h.tile, h.day, h.cell, sum(h.n), sum(h.mu_sum), min(h.min_mu)
+FROM h JOIN k ON k.zoom = h.zoom AND k.tile = h.tile AND k.day = h.day AND k.cell = h.cell
 GROUP BY 1, 2, 3, 4"""
-"""the days of the keys from their hours: each tile-day's hours are scanned once (the
-hours' key leads with zoom, tile and hour), not once per cell"""
+"""the days of the keys from their hours: each tile-day's hours are read once, by the
+hours' key (zoom, tile, hour), then matched to the keys (not a scan of the tile's hours
+per key)"""
 
 TABLES = ("observation_cell_days", "observation_cell_hours")
 
@@ -109,6 +116,8 @@ def _day_keys(rows: Iterable[tuple[int, int, datetime, int]]) -> dict[str, list[
 
 
 _DAY = "date_trunc('day', hour, 'UTC')"
+_RUN = "truck_id = (SELECT truck_id FROM runs WHERE id = :r) AND run_id = :r"
+"""one run's observations by the primary key's prefix (truck, run)"""
 
 
 def update_run(session: Session | Connection, run_id: int) -> None:
@@ -125,10 +134,7 @@ def update_run(session: Session | Connection, run_id: int) -> None:
         ).all()
     )
     rows += session.execute(
-        text(
-            HOURS_FROM_OBSERVATIONS.format(where="run_id = :r")
-            + f" RETURNING zoom, tile, {_DAY}, cell"
-        ),
+        text(HOURS_FROM_OBSERVATIONS.format(where=_RUN) + f" RETURNING zoom, tile, {_DAY}, cell"),
         {"r": run_id},
     ).all()
     if not rows:
