@@ -37,11 +37,11 @@ FROM (
                count(*) AS n, sum(o.mu::float8) AS mu_sum, min(o.mu) AS min_mu
         FROM (
             SELECT run_id, t, mu, ST_Transform(geom, 3857) AS p FROM observations
-            WHERE run_id = ANY(:runs) AND ST_Y(geom) BETWEEN -85.0511 AND 85.0511
+            WHERE truck_id = :truck AND run_id = ANY(:runs) AND ST_Y(geom) BETWEEN -85.0511 AND 85.0511
+              AND ST_X(geom) >= -180 AND ST_X(geom) < 180
         ) o
         GROUP BY 1, 2, 3, 4
     ) f, generate_series(0, {_FINEST}) AS z
-    WHERE f.ux >= 0 AND f.ux < {1 << (_FINEST + 9)} AND f.uy >= 0 AND f.uy < {1 << (_FINEST + 9)}
 ) h
 GROUP BY 1, 2, 3, 4, 5"""
 _DAYS = """
@@ -66,31 +66,39 @@ def _bucket_columns() -> list[sa.Column]:
 
 
 def upgrade() -> None:
+    # the keys and indexes are made after the fill: one build each instead of ~10 M inserts
     op.create_table(
         "observation_cell_hours",
         *_bucket_columns(),
         sa.Column("hour", sa.DateTime(timezone=True), nullable=False),
         sa.Column("run_id", sa.BigInteger(), nullable=False),
-        sa.PrimaryKeyConstraint(
-            "zoom", "tile", "hour", "cell", "run_id", name=op.f("pk_observation_cell_hours")
-        ),
     )
-    op.create_index("ix_observation_cell_hours_run_id", "observation_cell_hours", ["run_id"])
     op.create_table(
         "observation_cell_days",
         *_bucket_columns(),
         sa.Column("day", sa.DateTime(timezone=True), nullable=False),
-        sa.PrimaryKeyConstraint(
-            "zoom", "tile", "day", "cell", name=op.f("pk_observation_cell_days")
-        ),
     )
-    op.create_index("ix_observations_t_run_id", "observations", ["t", "run_id"])
     bind = op.get_bind()
-    runs = list(bind.execute(sa.text("SELECT id FROM runs ORDER BY id")).scalars())
-    for i in range(0, len(runs), _RUNS_PER_STATEMENT):
-        bind.execute(sa.text(_HOURS), {"runs": runs[i : i + _RUNS_PER_STATEMENT]})
+    bind.execute(sa.text("SET LOCAL work_mem = '256MB'"))
+    by_truck: dict[int, list[int]] = {}
+    for run_id, truck_id in bind.execute(sa.text("SELECT id, truck_id FROM runs ORDER BY id")):
+        by_truck.setdefault(truck_id, []).append(run_id)
+    for truck_id, runs in by_truck.items():  # (truck, run): the observations' key prefix
+        for i in range(0, len(runs), _RUNS_PER_STATEMENT):
+            batch = runs[i : i + _RUNS_PER_STATEMENT]
+            bind.execute(sa.text(_HOURS), {"truck": truck_id, "runs": batch})
     for z in range(_FINEST + 1):
         bind.execute(sa.text(_DAYS), {"z": z})
+    op.create_primary_key(
+        op.f("pk_observation_cell_hours"),
+        "observation_cell_hours",
+        ["zoom", "tile", "hour", "cell", "run_id"],
+    )
+    op.create_index("ix_observation_cell_hours_run_id", "observation_cell_hours", ["run_id"])
+    op.create_primary_key(
+        op.f("pk_observation_cell_days"), "observation_cell_days", ["zoom", "tile", "day", "cell"]
+    )
+    op.create_index("ix_observations_t_run_id", "observations", ["t", "run_id"])
 
 
 def downgrade() -> None:

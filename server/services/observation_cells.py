@@ -51,10 +51,12 @@ SELECT o.run_id, date_trunc('hour', o.t, 'UTC') AS hour,
 FROM (
     SELECT run_id, t, mu, ST_Transform(geom, 3857) AS p FROM observations
     WHERE {{where}} AND ST_Y(geom) BETWEEN -85.0511 AND 85.0511
+      AND ST_X(geom) >= -180 AND ST_X(geom) < 180
 ) o
 GROUP BY 1, 2, 3, 4"""
 """per run and hour, the observations per half cell of the finest grid zoom (web Mercator
-from the world's south-west corner); beyond web Mercator's ±85.05° there are no tiles"""
+from the world's south-west corner); beyond web Mercator's ±85.05° there are no tiles.
+The bounds are tested on lon/lat, so each point is transformed once."""
 
 HOURS_FROM_OBSERVATIONS = f"""
 INSERT INTO observation_cell_hours (zoom, tile, hour, cell, run_id, n, mu_sum, min_mu)
@@ -65,7 +67,6 @@ FROM (
     SELECT z, f.run_id, f.hour, f.ux >> ({_FINEST} - z) AS ax, f.uy >> ({_FINEST} - z) AS ay,
            f.n, f.mu_sum, f.min_mu
     FROM ({_HALF_CELLS}) f, generate_series(0, {_FINEST}) AS z
-    WHERE f.ux >= 0 AND f.ux < {1 << (_FINEST + 9)} AND f.uy >= 0 AND f.uy < {1 << (_FINEST + 9)}
 ) h
 GROUP BY 1, 2, 3, 4, 5"""
 """each zoom's cells from the half cells: ``ax >> 9`` is the tile (512 half cells along its
@@ -124,6 +125,8 @@ def update_run(session: Session | Connection, run_id: int) -> None:
     """Replace the run's cell-hours with those of its observations now, and recompute the
     days of every cell it had or has (in the caller's transaction)."""
     session.execute(text("SELECT pg_advisory_xact_lock(:k)"), {"k": _LOCK_KEY})
+    # the zooms' grouping of a run (~100,000 rows) sorts in memory, not on disk
+    session.execute(text("SET LOCAL work_mem = '64MB'"))
     rows: list[Any] = list(
         session.execute(
             text(
