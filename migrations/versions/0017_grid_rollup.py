@@ -22,28 +22,33 @@ depends_on = None
 _FINEST = 14
 _WORLD_M = 2 * 20037508.342789244
 _HALF_CELL_M = _WORLD_M / (1 << _FINEST) / 512
-_HOURS = f"""
-INSERT INTO observation_cell_hours (zoom, tile, hour, cell, run_id, n, mu_sum, min_mu)
-SELECT z, (ax >> 9) * (1 << z) + ((1 << z) - 1 - (ay >> 9)),
-       hour, (((ax & 511) + 1) >> 1) * 257 + (((ay & 511) + 1) >> 1),
-       run_id, sum(n), sum(mu_sum), min(min_mu)
+_HALF_CELLS = f"""
+SELECT o.run_id, date_trunc('hour', o.t, 'UTC') AS hour,
+       floor((ST_X(o.p) + {_WORLD_M / 2!r}) / {_HALF_CELL_M!r})::int AS ux,
+       floor((ST_Y(o.p) + {_WORLD_M / 2!r}) / {_HALF_CELL_M!r})::int AS uy,
+       count(*) AS n, sum(o.mu::float8) AS mu_sum, min(o.mu) AS min_mu
 FROM (
-    SELECT z, f.run_id, f.hour, f.ux >> ({_FINEST} - z) AS ax, f.uy >> ({_FINEST} - z) AS ay,
-           f.n, f.mu_sum, f.min_mu
-    FROM (
-        SELECT o.run_id, date_trunc('hour', o.t, 'UTC') AS hour,
-               floor((ST_X(o.p) + {_WORLD_M / 2!r}) / {_HALF_CELL_M!r})::int AS ux,
-               floor((ST_Y(o.p) + {_WORLD_M / 2!r}) / {_HALF_CELL_M!r})::int AS uy,
-               count(*) AS n, sum(o.mu::float8) AS mu_sum, min(o.mu) AS min_mu
-        FROM (
-            SELECT run_id, t, mu, ST_Transform(geom, 3857) AS p FROM observations
-            WHERE truck_id = :truck AND run_id = ANY(:runs) AND ST_Y(geom) BETWEEN -85.0511 AND 85.0511
-              AND ST_X(geom) >= -180 AND ST_X(geom) < 180
-        ) o
-        GROUP BY 1, 2, 3, 4
-    ) f, generate_series(0, {_FINEST}) AS z
-) h
-GROUP BY 1, 2, 3, 4, 5"""
+    SELECT run_id, t, mu, ST_Transform(geom, 3857) AS p FROM observations
+    WHERE truck_id = :truck AND run_id = ANY(:runs) AND ST_Y(geom) BETWEEN -85.0511 AND 85.0511
+      AND ST_X(geom) >= -180 AND ST_X(geom) < 180
+) o
+GROUP BY 1, 2, 3, 4"""
+_HALF = [f"f{_FINEST} AS MATERIALIZED ({_HALF_CELLS})"] + [
+    f"f{z} AS MATERIALIZED (SELECT run_id, hour, ux >> 1 AS ux, uy >> 1 AS uy, "
+    f"sum(n) AS n, sum(mu_sum) AS mu_sum, min(min_mu) AS min_mu FROM f{z + 1} GROUP BY 1, 2, 3, 4)"
+    for z in range(_FINEST - 1, -1, -1)
+]
+_CELLS = [
+    f"SELECT {z}, (ux >> 9) * {1 << z} + ({(1 << z) - 1} - (uy >> 9)), hour, "
+    "(((ux & 511) + 1) >> 1) * 257 + (((uy & 511) + 1) >> 1), run_id, "
+    f"sum(n), sum(mu_sum), min(min_mu) FROM f{z} GROUP BY 2, 3, 4, 5"
+    for z in range(_FINEST, -1, -1)
+]
+_HOURS = (
+    "WITH " + ",\n".join(_HALF) + "\n"
+    "INSERT INTO observation_cell_hours (zoom, tile, hour, cell, run_id, n, mu_sum, min_mu)\n"
+    + "\nUNION ALL\n".join(_CELLS)
+)
 _DAYS = """
 INSERT INTO observation_cell_days (zoom, tile, day, cell, n, mu_sum, min_mu)
 SELECT h.zoom, h.tile, date_trunc('day', h.hour, 'UTC'), h.cell,

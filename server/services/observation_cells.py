@@ -58,20 +58,34 @@ GROUP BY 1, 2, 3, 4"""
 from the world's south-west corner); beyond web Mercator's ±85.05° there are no tiles.
 The bounds are tested on lon/lat, so each point is transformed once."""
 
-HOURS_FROM_OBSERVATIONS = f"""
-INSERT INTO observation_cell_hours (zoom, tile, hour, cell, run_id, n, mu_sum, min_mu)
-SELECT z, (ax >> 9) * (1 << z) + ((1 << z) - 1 - (ay >> 9)),
-       hour, (((ax & 511) + 1) >> 1) * 257 + (((ay & 511) + 1) >> 1),
-       run_id, sum(n), sum(mu_sum), min(min_mu)
-FROM (
-    SELECT z, f.run_id, f.hour, f.ux >> ({_FINEST} - z) AS ax, f.uy >> ({_FINEST} - z) AS ay,
-           f.n, f.mu_sum, f.min_mu
-    FROM ({_HALF_CELLS}) f, generate_series(0, {_FINEST}) AS z
-) h
-GROUP BY 1, 2, 3, 4, 5"""
-"""each zoom's cells from the half cells: ``ax >> 9`` is the tile (512 half cells along its
-edge, tile rows counted from the south), ``((ax & 511) + 1) >> 1`` the node (half cells
-``2k − 1`` and ``2k`` round to node k)"""
+
+def _hours_sql() -> str:
+    """Each zoom's cells from its half cells, the half cells of zoom z from those of z + 1
+    (two by two: they nest), so a coarser zoom groups fewer rows. In a zoom's half cells,
+    ``ax >> 9`` is the tile (512 half cells along its edge, tile rows counted from the
+    south) and ``((ax & 511) + 1) >> 1`` the node (half cells ``2k − 1`` and ``2k`` round
+    to node k)."""
+    half = [f"f{_FINEST} AS MATERIALIZED ({_HALF_CELLS})"]
+    for z in range(_FINEST - 1, -1, -1):
+        half.append(
+            f"f{z} AS MATERIALIZED (SELECT run_id, hour, ux >> 1 AS ux, uy >> 1 AS uy, "
+            f"sum(n) AS n, sum(mu_sum) AS mu_sum, min(min_mu) AS min_mu FROM f{z + 1} "
+            "GROUP BY 1, 2, 3, 4)"
+        )
+    cells = [
+        f"SELECT {z}, (ux >> 9) * {1 << z} + ({(1 << z) - 1} - (uy >> 9)), hour, "
+        "(((ux & 511) + 1) >> 1) * 257 + (((uy & 511) + 1) >> 1), run_id, "
+        f"sum(n), sum(mu_sum), min(min_mu) FROM f{z} GROUP BY 2, 3, 4, 5"
+        for z in range(_FINEST, -1, -1)
+    ]
+    return (
+        "WITH " + ",\n".join(half) + "\n"
+        "INSERT INTO observation_cell_hours (zoom, tile, hour, cell, run_id, n, mu_sum, min_mu)\n"
+        + "\nUNION ALL\n".join(cells)
+    )
+
+
+HOURS_FROM_OBSERVATIONS = _hours_sql()
 
 DAYS_FROM_HOURS = """
 INSERT INTO observation_cell_days (zoom, tile, day, cell, n, mu_sum, min_mu)
@@ -80,77 +94,71 @@ SELECT h.zoom, h.tile, date_trunc('day', h.hour, 'UTC'), h.cell,
 FROM observation_cell_hours h {where}
 GROUP BY 1, 2, 3, 4"""
 
-_KEYS = (
-    "unnest(CAST(:zoom AS smallint[]), CAST(:tile AS int[]), CAST(:day AS timestamptz[]), "
-    "CAST(:cell AS int[])) AS k(zoom, tile, day, cell)"
+_TILE_DAYS = (
+    "unnest(CAST(:zoom AS smallint[]), CAST(:tile AS int[]), CAST(:day AS timestamptz[])) "
+    "AS k(zoom, tile, day)"
 )
-_DAYS_OF_KEYS = f"""
-WITH k AS MATERIALIZED (SELECT * FROM {_KEYS}),
-h AS MATERIALIZED (
-    SELECT td.day, h.zoom, h.tile, h.cell, h.n, h.mu_sum, h.min_mu
-    FROM (SELECT DISTINCT zoom, tile, day FROM k) td
-    CROSS JOIN LATERAL (
-        SELECT * FROM observation_cell_hours h
-        WHERE h.zoom = td.zoom AND h.tile = td.tile
-          AND h.hour >= td.day AND h.hour < td.day + interval '1 day'
-    ) h
-)
+_DAYS_OF_TILE_DAYS = f"""
 INSERT INTO observation_cell_days (zoom, tile, day, cell, n, mu_sum, min_mu)
-SELECT h.zoom, h.tile, h.day, h.cell, sum(h.n), sum(h.mu_sum), min(h.min_mu)
-FROM h JOIN k ON k.zoom = h.zoom AND k.tile = h.tile AND k.day = h.day AND k.cell = h.cell
+SELECT k.zoom, k.tile, k.day, h.cell, sum(h.n), sum(h.mu_sum), min(h.min_mu)
+FROM {_TILE_DAYS}
+CROSS JOIN LATERAL (
+    SELECT h.cell, h.n, h.mu_sum, h.min_mu FROM observation_cell_hours h
+    WHERE h.zoom = k.zoom AND h.tile = k.tile
+      AND h.hour >= k.day AND h.hour < k.day + interval '1 day'
+) h
 GROUP BY 1, 2, 3, 4"""
-"""the days of the keys from their hours: each tile-day's hours are read once, by the
-hours' key (zoom, tile, hour), then matched to the keys (not a scan of the tile's hours
-per key)"""
+"""the days of whole tile-days from their hours, each read by the hours' key prefix (zoom,
+tile, hour): a run touches a few dozen tile-days, and a plan per tile-day cannot turn into
+a scan of the days or of a tile's whole history per cell"""
 
 TABLES = ("observation_cell_days", "observation_cell_hours")
 
 
-def _day_keys(rows: Iterable[tuple[int, int, datetime, int]]) -> dict[str, list[object]]:
-    keys = sorted({(z, tile, day, cell) for z, tile, day, cell in rows})
-    return {
-        "zoom": [k[0] for k in keys],
-        "tile": [k[1] for k in keys],
-        "day": [k[2] for k in keys],
-        "cell": [k[3] for k in keys],
-    }
+def _tile_days(rows: Iterable[tuple[int, int, datetime]]) -> dict[str, list[object]]:
+    keys = sorted(set(rows))
+    return {"zoom": [k[0] for k in keys], "tile": [k[1] for k in keys], "day": [k[2] for k in keys]}
 
 
-_DAY = "date_trunc('day', hour, 'UTC')"
+_TILE_DAY = "zoom, tile, date_trunc('day', hour, 'UTC')"
 _RUN = "truck_id = (SELECT truck_id FROM runs WHERE id = :r) AND run_id = :r"
 """one run's observations by the primary key's prefix (truck, run)"""
 
 
 def update_run(session: Session | Connection, run_id: int) -> None:
     """Replace the run's cell-hours with those of its observations now, and recompute the
-    days of every cell it had or has (in the caller's transaction)."""
+    days of every tile-day it had or has (in the caller's transaction)."""
     session.execute(text("SELECT pg_advisory_xact_lock(:k)"), {"k": _LOCK_KEY})
     # the zooms' grouping of a run (~100,000 rows) sorts in memory, not on disk
     session.execute(text("SET LOCAL work_mem = '64MB'"))
     rows: list[Any] = list(
         session.execute(
             text(
-                f"DELETE FROM observation_cell_hours WHERE run_id = :r "
-                f"RETURNING zoom, tile, {_DAY}, cell"
+                "WITH d AS (DELETE FROM observation_cell_hours WHERE run_id = :r "
+                f"RETURNING {_TILE_DAY}) SELECT DISTINCT * FROM d"
             ),
             {"r": run_id},
         ).all()
     )
     rows += session.execute(
-        text(HOURS_FROM_OBSERVATIONS.format(where=_RUN) + f" RETURNING zoom, tile, {_DAY}, cell"),
+        text(
+            "WITH i AS ("
+            + HOURS_FROM_OBSERVATIONS.format(where=_RUN)
+            + f" RETURNING {_TILE_DAY}) SELECT DISTINCT * FROM i"
+        ),
         {"r": run_id},
     ).all()
     if not rows:
         return
-    keys = _day_keys(rows)
+    keys = _tile_days(rows)
     session.execute(
         text(
-            f"DELETE FROM observation_cell_days d USING {_KEYS} WHERE d.zoom = k.zoom "
-            "AND d.tile = k.tile AND d.day = k.day AND d.cell = k.cell"
+            f"DELETE FROM observation_cell_days d USING {_TILE_DAYS} "
+            "WHERE d.zoom = k.zoom AND d.tile = k.tile AND d.day = k.day"
         ),
         keys,
     )
-    session.execute(text(_DAYS_OF_KEYS), keys)
+    session.execute(text(_DAYS_OF_TILE_DAYS), keys)
 
 
 def rebuild(session: Session) -> None:
