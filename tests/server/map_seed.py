@@ -13,6 +13,8 @@ from datetime import datetime, timedelta
 
 import numpy as np
 from fastapi.testclient import TestClient
+from sqlalchemy import text
+from sqlalchemy.orm import Session
 
 from server.models import Role
 from server.services.route_geometry import LocalProjection
@@ -106,3 +108,12 @@ def upload_run(client: TestClient, headers: dict[str, str], plan: RunPlan, run_i
     r = client.post("/api/v1/uploads", json=batch, headers=headers)
     assert r.status_code in (200, 201), r.text
     return int(r.json()["run_id"])
+
+
+def table_rows(session: Session, tables: Sequence[str]) -> dict[str, list[tuple]]:
+    """Every row of each table, sorted: to compare derived tables kept run by run with a
+    rebuild."""
+    return {
+        t: sorted(tuple(r) for r in session.execute(text(f"SELECT * FROM {t}")).all())
+        for t in tables
+    }

@@ -26,7 +26,7 @@ from server.services import map_refresh, observation_cells, tiles
 from server.services.friction_map import Window
 from server.services.piece_state import window_buckets
 from tests.server.fleet import Accounts, iso
-from tests.server.map_seed import ORIGIN
+from tests.server.map_seed import ORIGIN, table_rows
 from tests.server.mvt import decode
 from tests.server.test_tiles import tile_of
 
@@ -181,10 +181,7 @@ def test_the_grid_equals_gridding_the_raw_observations(session: Session, scatter
 
 
 def _rollup(session: Session) -> dict[str, list[tuple]]:
-    return {
-        t: sorted(tuple(r) for r in session.execute(text(f"SELECT * FROM {t}")).all())
-        for t in observation_cells.TABLES
-    }
+    return table_rows(session, observation_cells.TABLES)
 
 
 def test_refreshing_runs_keeps_the_roll_up_equal_to_a_rebuild(

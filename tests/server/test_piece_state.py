@@ -22,7 +22,14 @@ from server.models import Role
 from server.services import friction_map, map_refresh, piece_state, tiles
 from server.services.friction_map import Window
 from tests.server.fleet import Accounts
-from tests.server.map_seed import ORIGIN, RunPlan, create_route, lonlat_at, upload_run
+from tests.server.map_seed import (
+    ORIGIN,
+    RunPlan,
+    create_route,
+    lonlat_at,
+    table_rows,
+    upload_run,
+)
 from tests.server.mvt import decode
 from tests.server.test_tiles import tile_of
 
@@ -265,10 +272,7 @@ def test_far_tiles_draw_generalised_lines_with_the_worst_of_their_pieces(
 
 
 def _state(session: Session) -> dict[str, list[tuple]]:
-    return {
-        t: sorted(tuple(r) for r in session.execute(text(f"SELECT * FROM {t}")).all())
-        for t in piece_state.STATE_TABLES
-    }
+    return table_rows(session, piece_state.STATE_TABLES)
 
 
 def test_refreshing_runs_keeps_the_state_equal_to_a_rebuild(
