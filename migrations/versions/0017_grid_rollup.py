@@ -1,9 +1,7 @@
 """The observation grid's roll-up: ``observation_cell_hours`` (per grid cell of each zoom
 below the raw zoom, run and UTC hour) and ``observation_cell_days`` (per cell and UTC day
 over all runs), filled from the observations there are
-(``server/services/observation_cells.py`` keeps them from then on); and a btree on
-observations (t, run_id), the observations page's order, so its first page stops after
-the rows it needs instead of sorting every row of the box and window.
+(``server/services/observation_cells.py`` keeps them from then on).
 
 Revision ID: 0017_grid_rollup
 Revises: 0016_map_scale
@@ -103,11 +101,9 @@ def upgrade() -> None:
     op.create_primary_key(
         op.f("pk_observation_cell_days"), "observation_cell_days", ["zoom", "tile", "day", "cell"]
     )
-    op.create_index("ix_observations_t_run_id", "observations", ["t", "run_id"])
 
 
 def downgrade() -> None:
-    op.drop_index("ix_observations_t_run_id", table_name="observations")
     op.drop_table("observation_cell_days")
     op.drop_index("ix_observation_cell_hours_run_id", table_name="observation_cell_hours")
     op.drop_table("observation_cell_hours")

@@ -40,7 +40,6 @@ class Observation(Base):
     __table_args__ = (
         one_of("applicator_reason", ApplicatorReason, "applicator_reason"),
         Index("ix_observations_t_brin", "t", postgresql_using="brin"),
-        Index("ix_observations_t_run_id", "t", "run_id"),
         ForeignKeyConstraint(
             ["truck_id", "run_id"],
             ["runs.truck_id", "runs.id"],

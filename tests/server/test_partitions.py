@@ -40,7 +40,7 @@ def test_partitions_are_created_once_ignored_by_autogenerate_and_dropped(
         idx = conn.execute(
             text("SELECT count(*) FROM pg_indexes WHERE tablename = 'observations_2026_01'")
         ).scalar()
-    assert idx == 4  # primary key, GiST on geom, BRIN and btree on t: from the parent
+    assert idx == 3  # primary key, GiST on geom, BRIN on t: inherited from the parent
     with engine.begin() as conn:  # the observation grid's roll-up of both months
         observation_cells.update_run(conn, 1)
     assert partitions.drop_month(engine, 2026, 1) is True
