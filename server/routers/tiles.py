@@ -30,7 +30,8 @@ TILE_CACHE = "private, max-age=30"
     "2^(13 - z) consecutive pieces of a route with its worst piece's latest_mu, the lowest "
     "min_mu, treated only when every observed piece was, its first piece_id and `pieces`, "
     "how many it joins) and `observations` (from zoom 15 each observation with mu, t, "
-    "run_id, applicator_on; below, one point per 16-pixel cell with min_mu, mu and count). "
+    "run_id, applicator_on; below, one point per 16-pixel cell with min_mu, mu and count, "
+    "kept per hour, so its window is widened to whole hours as the pieces'). "
     "By default tiles below zoom 14 carry only `pieces`. An empty tile is an empty body.",
     response_class=Response,
     responses={
