@@ -246,6 +246,7 @@ class FrictionEstimator:
         detector: DetectorBank,
         vibration: VibrationLevel,
         cfg: EstimatorConfig,
+        lateral_gain: float = 0.0,
     ) -> None:
         self.method = method
         self.sample_rate_hz = float(sample_rate_hz)
@@ -277,6 +278,12 @@ class FrictionEstimator:
         self.gaps = 0
         self._unloaded_n = max(1, int(round(cfg.unloaded_hold_s * sample_rate_hz)))
         self._since_unloaded = self._unloaded_n  # samples since the wheel was last unloaded
+        # the unloaded gate's lift: the loaded samples' force, steering share out (calibrated)
+        self._lateral_gain = float(lateral_gain)
+        n_loaded = max(0, int(round(cfg.loaded_window_s * sample_rate_hz)))
+        self._loaded_window_n = n_loaded
+        self._loaded_sum = MovingWeightedSum(np.ones(max(n_loaded, 1)))
+        self._loaded_count = MovingWeightedSum(np.ones(max(n_loaded, 1)))
         n_force = max(2, int(round(cfg.vibration_window_s * sample_rate_hz)))
         self._force_mean = MovingWeightedSum(np.full(n_force, 1.0 / n_force))  # standstill
         self._loaded_hold_n = max(1, int(round(cfg.standstill_hold_s * sample_rate_hz)))
@@ -294,6 +301,8 @@ class FrictionEstimator:
         self.vibration.reset()
         self._force_mean.reset()
         self._loaded_n = 0
+        self._loaded_sum.reset()
+        self._loaded_count.reset()
 
     def step(
         self,
@@ -345,7 +354,8 @@ class FrictionEstimator:
         else:
             self._since_unloaded = min(self._since_unloaded + 1, self._unloaded_n)
         # the force says nothing about mu while the wheel is unloaded (DetectorBank)
-        unloaded = self._since_unloaded < self._unloaded_n
+        says_low = self._loaded_force_low_step(mu_inst, x)
+        unloaded = self._since_unloaded < self._unloaded_n and not says_low
         state = self.detector.step(mu, level, self.fallback is not None and not ok, unloaded)
         self._since_reset += 1
         if not rolling or self._since_reset <= self._warm_n:
@@ -412,9 +422,10 @@ class FrictionEstimator:
             level = np.where(ok_v[sl], level, 1.0)
             rolling[sl] = roll | ~ok_v[sl] | self._force_says_rolling(mu_inst)
             warm = self._since_reset + np.arange(1, hi - lo + 1) > self._warm_n
+            unloaded = self._recently_unloaded(mu_inst) & ~self._loaded_force_low(mu_inst, x[sl])
             self._since_reset += hi - lo
             fb = ~ok[sl] if self.fallback is not None else None
-            states = self.detector.run(mu[sl], level, fb, self._recently_unloaded(mu_inst))
+            states = self.detector.run(mu[sl], level, fb, unloaded)
             seg = np.where(rolling[sl] & warm, states, UNDECIDED)
             state[sl] = seg
         low, decisions = self.decision.run(t, state)
@@ -459,6 +470,37 @@ class FrictionEstimator:
         if n:
             self._since_unloaded = int(since[-1])
         return np.asarray(since < self._unloaded_n)
+
+    def _loaded_force_low_step(self, mu_inst: float, x: float) -> bool:
+        """One sample of :meth:`_loaded_force_low`."""
+        if self._loaded_window_n == 0:
+            return False
+        loaded = abs(mu_inst) >= self.cfg.loaded_mu
+        total = self._loaded_sum.step(mu_inst - self._lateral_gain * x if loaded else 0.0)
+        count = self._loaded_count.step(1.0 if loaded else 0.0)
+        full = self._since_reset + 1 >= self._loaded_window_n
+        return full and count > 0 and total < self.cfg.threshold_mu * count
+
+    def _loaded_force_low(self, mu_inst: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """Per sample: does the force itself say mu is below the threshold? (as step)
+
+        The mean of the force (mu units, the calibrated steering share out) over the
+        samples of the last ``loaded_window_s`` where the wheel is loaded (``loaded_mu``).
+        A landing on dry road dips the fast estimate, not the force of the loaded
+        samples around it (0.8 and more on dry road, whatever the load swing); a wheel
+        hopping on ice reads ice whenever it touches. So the unloaded-wheel gate holds
+        only while this is not below the threshold. The window must have filled since
+        the start or a gap (its padding is the first sample's).
+        """
+        n = mu_inst.size
+        if self._loaded_window_n == 0:
+            return np.zeros(n, dtype=bool)
+        loaded = np.abs(mu_inst) >= self.cfg.loaded_mu
+        lateral = mu_inst - self._lateral_gain * x
+        total = self._loaded_sum.run(np.where(loaded, lateral, 0.0))
+        count = self._loaded_count.run(loaded.astype(float))
+        full = self._since_reset + np.arange(1, n + 1) >= self._loaded_window_n
+        return np.asarray(full & (count > 0) & (total < self.cfg.threshold_mu * count))
 
     def _run_segment(
         self, f: np.ndarray, u: np.ndarray, x: np.ndarray, ok: np.ndarray

@@ -53,6 +53,10 @@ class EstimatorConfig:
     standstill_hold_s: float = 2.0  # the force says rolling once clear of zero this long
     unloaded_mu: float = 0.03  # |force| in mu units below this: the wheel is (nearly) in the air
     unloaded_hold_s: float = 0.1  # no LOW decision this long after an unloaded sample
+    # ... unless the force itself, over its loaded samples of this last stretch, is below
+    # the threshold: a wheel hopping on ice, not a landing on dry road (0: no lift)
+    loaded_window_s: float = 0.5
+    loaded_mu: float = 0.1  # a sample counts as loaded when its |force| (mu units) is above
     report_memory_s: float = 1.0  # averaging of the reported mu between detected changes
     threshold_mu: float = MU_THRESHOLD_DEFAULT
     hysteresis_mu: float = 0.1

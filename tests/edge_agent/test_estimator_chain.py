@@ -192,6 +192,45 @@ def test_wheel_lift_off_is_not_ice_and_the_gate_streams_like_the_batch() -> None
     np.testing.assert_array_equal([e.low_friction for e in stepped], np.concatenate(low))
 
 
+def _hopping_on(r: dict[str, np.ndarray], t0: float, t1: float) -> dict[str, np.ndarray]:
+    """From t0 to t1 the wheel is in the air for 60 ms of every 100 ms (a rough patch)."""
+    r = {k: v.copy() for k, v in r.items()}
+    for k in range(int(t0 * RATE_HZ), int(t1 * RATE_HZ), 25):
+        r["force"][k : k + 15] = 35.0 + 5.0 * np.random.default_rng(k).normal(size=15)
+    return r
+
+
+def test_a_wheel_hopping_on_ice_is_not_muted_by_the_unloaded_gate() -> None:
+    """The unloaded-wheel gate holds the windows' LOW back after every lift-off; on a patch
+    where the wheel hops all the time it would mute them for the whole patch (too short
+    for the 1 s sign test). The force of the loaded samples between the hops reads ice,
+    so the gate lifts and the patch is found; the dry landings stay gated (the lift-off
+    test above), and step, run and chunks agree."""
+    from dataclasses import replace
+
+    r = _hopping_on(synthetic_run(10, seconds=10.0, ice=(6.0, 6.6)), 6.0, 6.6)
+    ons = [sw.t - r["t"][0] for sw in _run("lms", r, _calibration()).decisions if sw.on]
+    assert len(ons) == 1 and 6.0 <= ons[0] < 6.6, ons
+    no_lift = replace(EstimatorConfig(), loaded_window_s=0.0)
+    est = make_estimator("lms", Facts(), _calibration(), no_lift)
+    muted = est.run(r["t"], r["force"], r["acc_vert"], r["acc_lat"], r["acc_long"])
+    assert not [sw for sw in muted.decisions if sw.on and sw.t - r["t"][0] < 6.6]
+    est = make_estimator("lms", Facts(), _calibration())
+    stepped = [
+        est.step(*vals)
+        for vals in zip(r["t"], r["force"], r["acc_vert"], r["acc_lat"], r["acc_long"], strict=True)
+    ]
+    est2 = make_estimator("lms", Facts(), _calibration())
+    parts = [0, 60, 124, 1500, 1530, 1560]
+    low = []
+    for lo, hi in zip(parts, [*parts[1:], len(r["t"])], strict=True):
+        sl = slice(lo, hi)
+        low.append(
+            est2.run(r["t"][sl], r["force"][sl], r["acc_vert"][sl], r["acc_lat"][sl]).low_friction
+        )
+    np.testing.assert_array_equal([e.low_friction for e in stepped], np.concatenate(low))
+
+
 def test_method_correction_is_not_shrunk_by_the_estimates_noise() -> None:
     """The per-method affine correction must not pull mu toward the mean when the raw
     estimate is noisy (regression dilution): fitted raw-on-labels and inverted."""
