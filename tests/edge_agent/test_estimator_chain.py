@@ -174,15 +174,21 @@ def test_wheel_lift_off_is_not_ice_and_the_gate_streams_like_the_batch() -> None
     raw = est.run(r["t"], r["force"], r["acc_vert"], r["acc_lat"], r["acc_long"])
     assert [sw for sw in raw.decisions if sw.on]
     # step, run and chunks agree on the gated decision
-    est = make_estimator("lms", Facts(), _calibration(), replace(EstimatorConfig(), detector_z=0.8))
+    _assert_low_streams_like_chunks(
+        r, replace(EstimatorConfig(), detector_z=0.8), [0, 625, 630, 1127, 1500]
+    )
+
+
+def _assert_low_streams_like_chunks(
+    r: dict[str, np.ndarray], cfg: EstimatorConfig, parts: list[int]
+) -> None:
+    """The applicator command sample by sample equals the one from ``run`` in chunks."""
+    est = make_estimator("lms", Facts(), _calibration(), cfg)
     stepped = [
         est.step(*vals)
         for vals in zip(r["t"], r["force"], r["acc_vert"], r["acc_lat"], r["acc_long"], strict=True)
     ]
-    est2 = make_estimator(
-        "lms", Facts(), _calibration(), replace(EstimatorConfig(), detector_z=0.8)
-    )
-    parts = [0, 625, 630, 1127, 1500]
+    est2 = make_estimator("lms", Facts(), _calibration(), cfg)
     low = []
     for lo, hi in zip(parts, [*parts[1:], len(r["t"])], strict=True):
         sl = slice(lo, hi)
@@ -215,20 +221,7 @@ def test_a_wheel_hopping_on_ice_is_not_muted_by_the_unloaded_gate() -> None:
     est = make_estimator("lms", Facts(), _calibration(), no_lift)
     muted = est.run(r["t"], r["force"], r["acc_vert"], r["acc_lat"], r["acc_long"])
     assert not [sw for sw in muted.decisions if sw.on and sw.t - r["t"][0] < 6.6]
-    est = make_estimator("lms", Facts(), _calibration())
-    stepped = [
-        est.step(*vals)
-        for vals in zip(r["t"], r["force"], r["acc_vert"], r["acc_lat"], r["acc_long"], strict=True)
-    ]
-    est2 = make_estimator("lms", Facts(), _calibration())
-    parts = [0, 60, 124, 1500, 1530, 1560]
-    low = []
-    for lo, hi in zip(parts, [*parts[1:], len(r["t"])], strict=True):
-        sl = slice(lo, hi)
-        low.append(
-            est2.run(r["t"][sl], r["force"][sl], r["acc_vert"][sl], r["acc_lat"][sl]).low_friction
-        )
-    np.testing.assert_array_equal([e.low_friction for e in stepped], np.concatenate(low))
+    _assert_low_streams_like_chunks(r, EstimatorConfig(), [0, 60, 124, 1500, 1530, 1560])
 
 
 def test_method_correction_is_not_shrunk_by_the_estimates_noise() -> None:
