@@ -15,7 +15,10 @@ queues its run again:
   (the nearest piece per route, found with a shapely STRtree in a local metric
   projection), aggregated per piece and hour (``road_piece_stats``), and from those the
   map's current state of every piece-hour the run had or has (``piece_state``: all runs
-  per piece and hour, per day, and the latest).
+  per piece and hour, per day, and the latest);
+* once the queue is empty, the material tally of every run whose tally is stale: its data,
+  its truck, its spread rates, the routes, their segments or publications changed since
+  it was tallied (``material.refresh_tally``, ``material_tally``).
 
 The queue row is deleted *before* the run is read, in the same transaction, so an upload
 that commits meanwhile queues the run again instead of being lost.
@@ -105,6 +108,7 @@ def refresh_pending(
         ).scalar_one_or_none()
         if run_id is None:
             session.commit()
+            _refresh_material(session, threshold, started, budget_s)
             return done, 0
         try:
             refresh_run(session, run_id, threshold)
@@ -122,6 +126,19 @@ def refresh_pending(
             return done, pending_runs(session)
         done += 1
     return done, pending_runs(session)
+
+
+def _refresh_material(
+    session: Session, threshold: float, started: float, budget_s: float | None
+) -> None:
+    """With the queue empty, tally the runs whose material tally is stale, in what is left
+    of the budget (``material.refresh_tally``)."""
+    # imported here: the accounting reads runs through passes, which reads them through us
+    from server.services import material
+
+    material.refresh_tally(
+        session, threshold, deadline=None if budget_s is None else started + budget_s
+    )
 
 
 def load_run(session: Session, run_id: int) -> RunData | None:

@@ -24,9 +24,11 @@ observations more than ``MAX_STEP_M`` apart is a data gap: neither driven nor tr
 
 from __future__ import annotations
 
+import logging
+import time
 from collections import defaultdict
 from dataclasses import dataclass
-from datetime import datetime, timedelta
+from datetime import UTC, datetime, timedelta
 from typing import Any
 
 import numpy as np
@@ -39,12 +41,14 @@ from server.errors import ConflictError, FieldProblem, InvalidInputError, NotFou
 from server.models import Truck
 from server.models.material import TruckSpreadRate
 from server.schemas.material import SpreadRateIn, SpreadRateOut
-from server.services import exports, passes
+from server.services import exports, material_tally, passes
 from server.services.friction_map import Window
 
 UNSPECIFIED = "unspecified"
 """material name of passes with neither a set rate nor a truck material"""
 MAX_RUNS = 500
+
+log = logging.getLogger(__name__)
 
 
 # ---- spread rates ------------------------------------------------------------------------
@@ -135,16 +139,10 @@ def _rate_tables(session: Session, truck_ids: list[int]) -> dict[int, _RateTable
 
 # ---- accounting ----------------------------------------------------------------------------
 
-_LENGTHS = (
-    "km_driven",
-    "lane_km_driven",
-    "lane_km_treated",
-    "low_mu_lane_km",
-    "low_mu_treated_lane_km",
-    "unrated_lane_km",
-)
-_MASSES = ("material_kg", "on_low_mu_kg", "on_segments_kg", "waste_kg", "always_on_kg")
-_SUMS = (*_LENGTHS, *_MASSES)
+_LENGTHS = material_tally.SUMS[:6]
+_MASSES = material_tally.SUMS[6:]
+_SUMS = material_tally.SUMS
+HOUR = timedelta(hours=1)
 
 
 @dataclass
@@ -160,6 +158,11 @@ class _Tally:
         self.runs |= other.runs
         for k in _SUMS:
             self.sums[k] += other.sums[k]
+
+    def add_part(self, part: material_tally.Part) -> None:
+        self.runs.add(part.run_id)
+        for k in _SUMS:
+            self.sums[k] += part.sums[k]
 
     def figures(self) -> dict[str, Any]:
         f = self.sums
@@ -178,14 +181,29 @@ Key = tuple[int, int, str]
 """(truck id, route id or -1, material)"""
 
 
-def _tally_run(rp: passes.RunPass, window: Window, rates: _RateTable | None) -> dict[Key, _Tally]:
-    """Cut the run into pieces at every edge and add each piece to its (truck, route,
-    material) tally; see the module docstring."""
+def _floor_hour(t: datetime) -> datetime:
+    return t.astimezone(UTC).replace(minute=0, second=0, microsecond=0)
+
+
+def _ceil_hour(t: datetime) -> datetime:
+    h = _floor_hour(t)
+    return h if h == t else h + HOUR
+
+
+def _tally_run(
+    rp: passes.RunPass, window: Window, rates: _RateTable | None
+) -> list[material_tally.Part]:
+    """Cut the run into pieces at every edge (and every whole UTC hour) and add each piece
+    to the sums of its hour, route and material; see the module docstring."""
     s, run = rp.s, rp.run
     t0 = run.t[0]
+    first = _floor_hour(t0)
+    hour_s = [(first - t0).total_seconds()]
+    while hour_s[-1] <= run.t_s[-1]:
+        hour_s.append(hour_s[-1] + 3600.0)
     seg = [(c.s_start, c.s_end) for c in rp.crossings]
     w0, w1 = ((w - t0).total_seconds() for w in (window.since, window.until))
-    cut_t = [x for x in (w0, w1) if run.t_s[0] < x < run.t_s[-1]]
+    cut_t = [x for x in (w0, w1, *hour_s) if run.t_s[0] < x < run.t_s[-1]]
     edges = [
         s,
         np.interp(cut_t, run.t_s, s),
@@ -193,12 +211,12 @@ def _tally_run(rp: passes.RunPass, window: Window, rates: _RateTable | None) -> 
     ]
     b = np.unique(np.clip(np.concatenate(edges), s[0], s[-1]))
     if b.size < 2:
-        return {}
+        return []
     mid, length = (b[1:] + b[:-1]) / 2, np.diff(b)
     t_mid = rp.time_at(mid)
     keep = (t_mid >= w0) & (t_mid < w1) & passes.inside(mid, rp.driven())
     if not keep.any():
-        return {}
+        return []
     mid, length, t_mid = mid[keep], length[keep], t_mid[keep]
     landed = passes.inside(mid, rp.landed)
     low = passes.inside(mid, rp.low_intervals)
@@ -206,6 +224,7 @@ def _tally_run(rp: passes.RunPass, window: Window, rates: _RateTable | None) -> 
     near = np.clip(np.searchsorted(s, mid), 1, s.size - 1)
     near -= (mid - s[near - 1]) < (s[near] - mid)  # index of the nearest observation
     route = rp.route_of_obs[near]
+    hour = np.searchsorted(np.asarray(hour_s), t_mid, side="right") - 1
     rate = rp.reported_rate[near] if rp.reported_rate.size else np.full(mid.size, np.nan)
     lanes = np.ones(mid.size)
     material = np.full(mid.size, -1, dtype=np.int64)
@@ -216,16 +235,16 @@ def _tally_run(rp: passes.RunPass, window: Window, rates: _RateTable | None) -> 
         rate = np.where(np.isnan(rate) & has, set_rate, rate)
         lanes = np.where(has, np.asarray([r.lanes for r in rates.rows])[np.clip(k, 0, None)], 1.0)
         material = np.where(has, k, -1)
-    out: dict[Key, _Tally] = {}
-    for key in sorted(set(zip(route.tolist(), material.tolist(), strict=True))):
-        sel = (route == key[0]) & (material == key[1])
-        name = UNSPECIFIED if key[1] < 0 or rates is None else rates.rows[key[1]].material
-        tally = out.setdefault((run.truck_id, key[0], name), _Tally.new())
-        tally.runs.add(rp.run_id)
-        _accumulate(
-            tally.sums, length[sel], lanes[sel], rate[sel], landed[sel], low[sel], on_seg[sel]
-        )
-    return out
+    out: dict[tuple[int, int, str], dict[str, float]] = {}
+    for key in sorted(set(zip(hour.tolist(), route.tolist(), material.tolist(), strict=True))):
+        sel = (hour == key[0]) & (route == key[1]) & (material == key[2])
+        name = UNSPECIFIED if key[2] < 0 or rates is None else rates.rows[key[2]].material
+        sums = out.setdefault((key[0], key[1], name), dict.fromkeys(_SUMS, 0.0))
+        _accumulate(sums, length[sel], lanes[sel], rate[sel], landed[sel], low[sel], on_seg[sel])
+    return [
+        material_tally.Part(rp.run_id, run.truck_id, first + h * HOUR, r, name, sums)
+        for (h, r, name), sums in out.items()
+    ]
 
 
 def _accumulate(
@@ -253,6 +272,95 @@ def _accumulate(
     f["always_on_kg"] += float(kg.sum())
 
 
+def _analysed(
+    session: Session, run_id: int, window: Window, threshold: float
+) -> list[material_tally.Part]:
+    """The run's parts in the window, from analysing the run (``passes.run_pass``)."""
+    rp = passes.run_pass(session, run_id, threshold)
+    if rp is None:
+        return []
+    return _tally_run(rp, window, _rate_tables(session, [rp.run.truck_id]).get(rp.run.truck_id))
+
+
+def tally_run(session: Session, run_id: int, threshold: float) -> None:
+    """Store the run's tally over all its hours, with the state it was computed from (in
+    the caller's transaction)."""
+    state = material_tally.state_of(session, run_id, threshold)
+    if state is None:
+        return
+    rp = passes.run_pass(session, run_id, threshold)
+    parts: list[material_tally.Part] = []
+    if rp is not None:
+        whole = Window(_floor_hour(rp.run.t[0]), _floor_hour(rp.run.t[-1]) + HOUR)
+        rates = _rate_tables(session, [rp.run.truck_id]).get(rp.run.truck_id)
+        parts = _tally_run(rp, whole, rates)
+    material_tally.store(session, run_id, state, parts)
+
+
+def refresh_tally(session: Session, threshold: float, *, deadline: float | None = None) -> int:
+    """Tally the stale runs (newest first), each in its own transaction, until none is
+    left or ``time.monotonic()`` passes ``deadline``. Returns the runs tallied."""
+    done = 0
+    for run_id in material_tally.stale(session, threshold):
+        if deadline is not None and time.monotonic() >= deadline:
+            break
+        try:
+            tally_run(session, run_id, threshold)
+            session.commit()
+        except Exception:
+            # it stays stale: the report analyses it per read, as before the tally
+            session.rollback()
+            log.exception("material tally of run %s failed; it stays stale", run_id)
+            break
+        done += 1
+    session.commit()
+    return done
+
+
+_OVERLAPPING_SQL = text(
+    "SELECT id FROM runs WHERE (started_at IS NULL OR started_at < :until) "
+    "AND (ended_at IS NULL OR ended_at >= :since) "
+    "AND (CAST(:truck AS int) IS NULL OR truck_id = :truck)"
+)
+
+
+def _parts(
+    session: Session, window: Window, threshold: float, truck_id: int | None
+) -> list[material_tally.Part]:
+    """The window's parts, in a fixed order: the stored tally for the whole hours of the
+    window, and for runs whose tally is stale and for the window's partial first and last
+    hours, the runs analysed (the same sums either way)."""
+    since, until = window.since, window.until
+    candidates = session.execute(
+        _OVERLAPPING_SQL, {"since": since, "until": until, "truck": truck_id}
+    ).scalars()
+    stale = set(material_tally.stale(session, threshold, candidates))
+    a, b = _ceil_hour(since), _floor_hour(until)
+    stored = material_tally.read(
+        session, _floor_hour(since), _ceil_hour(until), truck_id=truck_id, exclude=stale
+    )
+    if a > b:  # since and until in the same hour, neither on it
+        edges = [(Window(since, until), _floor_hour(since))]
+    else:
+        edges = [(Window(since, a), _floor_hour(since))] if since < a else []
+        edges += [(Window(b, until), b)] if b < until else []
+    parts = [p for p in stored if a <= p.hour < b]
+    counted = stale | {p.run_id for p in stored}
+    if len(counted) > MAX_RUNS:
+        raise InvalidInputError(
+            f"the window holds more than {MAX_RUNS} runs; at most {MAX_RUNS} are reported at "
+            "once: give a shorter window (since, until) or one truck (truck_id)",
+            [FieldProblem(field="since", message="window too large", type="too_many_runs")],
+        )
+    for run_id in sorted(stale):
+        parts += _analysed(session, run_id, window, threshold)
+    for edge, hour in edges:
+        for run_id in sorted({p.run_id for p in stored if p.hour == hour}):
+            parts += _analysed(session, run_id, edge, threshold)
+    parts.sort(key=lambda p: p.order)
+    return parts
+
+
 def material_report(
     session: Session,
     window: Window,
@@ -262,22 +370,19 @@ def material_report(
     route_id: int | None = None,
 ) -> dict[str, Any]:
     """The window's material figures per truck, route and material, and their total."""
-    run_ids = passes.runs_in(session, window.since, window.until, truck_id, MAX_RUNS)
     tallies: dict[Key, _Tally] = defaultdict(_Tally.new)
-    route_names: dict[int, str] = {}
-    rate_cache: dict[int, _RateTable] | None = None
-    for run_id in run_ids:
-        rp = passes.run_pass(session, run_id, threshold)
-        if rp is None:
-            continue
-        if rate_cache is None or rp.run.truck_id not in rate_cache:
-            rate_cache = {**(rate_cache or {}), **_rate_tables(session, [rp.run.truck_id])}
-        route_names.update({r.id: r.name for r in rp.routes.values()})
-        for key, t in _tally_run(rp, window, rate_cache.get(rp.run.truck_id)).items():
-            if route_id is None or key[1] == route_id:
-                tallies[key].add(t)
+    for part in _parts(session, window, threshold, truck_id):
+        if route_id is None or part.route_id == route_id:
+            tallies[(part.truck_id, part.route_id, part.material)].add_part(part)
     names: dict[int, str] = {
         r.id: r.name for r in session.execute(text("SELECT id, name FROM trucks"))
+    }
+    route_ids = sorted({k[1] for k in tallies if k[1] != material_tally.NO_ROUTE})
+    route_names: dict[int, str] = {
+        r.id: r.name
+        for r in session.execute(
+            text("SELECT id, name FROM routes WHERE id = ANY(:ids)"), {"ids": route_ids}
+        )
     }
     rows = [
         {

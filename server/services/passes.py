@@ -217,16 +217,25 @@ of the supervisor's page; a run still receiving data changes its key with each b
 _cache: OrderedDict[tuple[Any, ...], RunPass | None] = OrderedDict()
 _cache_lock = threading.Lock()
 
+RUN_STATE = (
+    "concat_ws('|', r.observation_count, r.event_count, r.last_received_at, "
+    "t.wheel_to_applicator_m, t.applicator_kind, t.applicator_delay_s, t.drop_height_m, "
+    "g.routes, g.segments, g.publications)"
+)
+"""everything a run's analysis depends on, as one text: its data, its truck's geometry,
+the routes, their segments and publications (over ``RUN_STATE_FROM``)"""
+RUN_STATE_FROM = (
+    "runs r JOIN trucks t ON t.id = r.truck_id CROSS JOIN (SELECT "
+    "(SELECT count(*) || ' ' || coalesce(max(updated_at)::text, '') FROM routes) AS routes, "
+    "(SELECT count(*) || ' ' || coalesce(max(updated_at)::text, '') FROM treatment_segments)"
+    " AS segments, "
+    "(SELECT count(*) || ' ' || coalesce(max(published_at)::text, '') FROM route_publications)"
+    " AS publications) g"
+)
 _STATE_SQL = text(
     "SELECT (SELECT oid FROM pg_database WHERE datname = current_database()), "
-    "r.observation_count, r.event_count, r.last_received_at, t.wheel_to_applicator_m, "
-    "t.applicator_kind, "
-    "(SELECT count(*) || ' ' || coalesce(max(updated_at)::text, '') FROM routes), "
-    "(SELECT count(*) || ' ' || coalesce(max(updated_at)::text, '') FROM treatment_segments), "
-    "(SELECT count(*) || ' ' || coalesce(max(published_at)::text, '') FROM route_publications) "
-    "FROM runs r JOIN trucks t ON t.id = r.truck_id WHERE r.id = :r"
+    f"{RUN_STATE} FROM {RUN_STATE_FROM} WHERE r.id = :r"
 )
-"""everything a run's analysis depends on: its data, its truck's geometry, the routes"""
 
 
 def run_pass(session: Session, run_id: int, threshold: float) -> RunPass | None:
