@@ -42,11 +42,12 @@ from server.models import Role  # noqa: E402
 from server.schemas.routes import LineString, RouteCreate  # noqa: E402
 from server.schemas.users import UserCreate  # noqa: E402
 from server.security import UserTokens  # noqa: E402
-from server.services import map_refresh, partitions  # noqa: E402
+from server.services import map_refresh, material_tally, partitions  # noqa: E402
 from server.services import routes as route_service  # noqa: E402
 from server.services import users as user_service  # noqa: E402
 from server.services.copy_format import ewkb_point_hex  # noqa: E402
 from server.services.route_geometry import LocalProjection  # noqa: E402
+from server.settings import Settings  # noqa: E402
 
 CENTRE = (-93.27, 44.98)
 BOX_M = 20_000.0
@@ -59,8 +60,11 @@ DAYS = 30
 SECRET = "bench-secret"
 PROJ = LocalProjection(*CENTRE)
 COLD_TIMEOUT_S = 1800.0
-"""a first read that analyses every run of its window (the figures' material) may take
-minutes on a loaded machine"""
+"""the figures' first read analysed every run of its window before the material tally
+(``material_tally``) and took minutes on a loaded machine; kept for measuring old code"""
+MU_THRESHOLD = float(Settings.model_fields["mu_threshold"].default)
+"""the server's threshold, which the refresh here must use too (the material tally is
+kept for it)"""
 
 
 def route_lines() -> list[list[list[float]]]:
@@ -196,14 +200,22 @@ def refresh(url: str) -> dict:
     engine = make_engine(url, pool_size=1)
     session = make_session_factory(engine)()
     queued = map_refresh.pending_runs(session)
+    untallied = len(material_tally.stale(session, MU_THRESHOLD))
+    session.rollback()
     t0 = time.perf_counter()
-    done, left = map_refresh.refresh_pending(session, 0.4)
+    done, left = map_refresh.refresh_pending(session, MU_THRESHOLD)
     elapsed = time.perf_counter() - t0
     session.close()
     with engine.begin() as conn:
         conn.execute(_sql("ANALYZE"))
     engine.dispose()
-    return {"queued_runs": queued, "refreshed_runs": done, "left": left, "refresh_s": elapsed}
+    return {
+        "queued_runs": queued,
+        "refreshed_runs": done,
+        "left": left,
+        "untallied_runs": untallied,
+        "refresh_s": elapsed,
+    }
 
 
 def counts(url: str) -> dict:
@@ -402,11 +414,11 @@ def measure(
         )
         if skip_figures:
             return out
-        # the figures' material (issue 18) analyses every run of the window on its first
-        # read and keeps the analyses in memory: the first read is timed on its own
+        # the figures' material (issue 18) reads the tally the refresh keeps; before it,
+        # the first read analysed every run of the window: the first read is timed alone
         t0 = time.perf_counter()
         c.get("/api/v1/maps/figures", params=win(24), timeout=COLD_TIMEOUT_S).raise_for_status()
-        out["fleet figures, 24 h, first read (every run's material analysed)"] = {
+        out["fleet figures, 24 h, first read"] = {
             "n": 1,
             "cpu_ms": None,
             "p50_ms": round((time.perf_counter() - t0) * 1000, 1),
@@ -536,9 +548,15 @@ def main() -> None:
             return
         if args.reuse:
             upgrade(url)  # a cluster kept by older code gets the newer tables, filled
+            refreshed = refresh(url)  # and what the refresh keeps (e.g. the material tally)
+            print(f"  {refreshed}", flush=True)
             trucks, token = _existing(url)
             results["steps"].append(
-                {"reused": str(base_dir), **measure_step(url, base_dir, trucks, token, args)}
+                {
+                    "reused": str(base_dir),
+                    "refresh": refreshed,
+                    **measure_step(url, base_dir, trucks, token, args),
+                }
             )
             return
         create_database(cluster.url("postgres"), "bench")

@@ -282,12 +282,14 @@ def _analysed(
     return _tally_run(rp, window, _rate_tables(session, [rp.run.truck_id]).get(rp.run.truck_id))
 
 
-def tally_run(session: Session, run_id: int, threshold: float) -> None:
+def tally_run(session: Session, run_id: int, threshold: float) -> bool:
     """Store the run's tally over all its hours, with the state it was computed from (in
-    the caller's transaction)."""
+    the caller's transaction). False when another process is tallying the run."""
+    if not material_tally.claim(session, run_id):
+        return False
     state = material_tally.state_of(session, run_id, threshold)
     if state is None:
-        return
+        return True
     rp = passes.run_pass(session, run_id, threshold)
     parts: list[material_tally.Part] = []
     if rp is not None:
@@ -295,6 +297,7 @@ def tally_run(session: Session, run_id: int, threshold: float) -> None:
         rates = _rate_tables(session, [rp.run.truck_id]).get(rp.run.truck_id)
         parts = _tally_run(rp, whole, rates)
     material_tally.store(session, run_id, state, parts)
+    return True
 
 
 def refresh_tally(session: Session, threshold: float, *, deadline: float | None = None) -> int:
@@ -305,14 +308,14 @@ def refresh_tally(session: Session, threshold: float, *, deadline: float | None 
         if deadline is not None and time.monotonic() >= deadline:
             break
         try:
-            tally_run(session, run_id, threshold)
+            tallied = tally_run(session, run_id, threshold)
             session.commit()
         except Exception:
             # it stays stale: the report analyses it per read, as before the tally
             session.rollback()
             log.exception("material tally of run %s failed; it stays stale", run_id)
             break
-        done += 1
+        done += tallied
     session.commit()
     return done
 

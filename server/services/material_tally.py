@@ -78,6 +78,20 @@ def stale(session: Session, threshold: float, run_ids: Iterable[int] | None = No
     return list(session.execute(_STALE_SQL, {"thr": threshold, "ids": ids}).scalars())
 
 
+_LOCK_CLASS = 0x6D746C79  # advisory lock space of the tally ("mtly"), one key per run
+
+
+def claim(session: Session, run_id: int) -> bool:
+    """Take the run for tallying until the transaction ends; False when another process
+    (the map worker, a request's refresh) has it: two writers would collide on the keys."""
+    return bool(
+        session.execute(
+            text("SELECT pg_try_advisory_xact_lock(:c, CAST(:r % 2147483647 AS int))"),
+            {"c": _LOCK_CLASS, "r": run_id},
+        ).scalar_one()
+    )
+
+
 def state_of(session: Session, run_id: int, threshold: float) -> str | None:
     """The run's current state, None for no such run. Read it *before* analysing the run:
     data arriving meanwhile then makes the stored tally stale, never wrongly fresh."""

@@ -258,6 +258,44 @@ def run_pass(session: Session, run_id: int, threshold: float) -> RunPass | None:
     return result
 
 
+def _snap(
+    points: NDArray[np.object_], near: list[tuple[RouteRef, shapely.LineString]]
+) -> tuple[NDArray[np.int64], dict[int, NDArray[np.float64]]]:
+    """The route of each point (the nearest within ``SNAP_TOLERANCE_M``, ties: the lower
+    route id; -1 for none) and, per route, each point's position along it (NaN off it).
+
+    Only the points near a route are measured against it: a tree of the routes' single
+    segments finds them (a point on no route costs nothing but the tree query)."""
+    n = len(points)
+    route_of = np.full(n, -1, dtype=np.int64)
+    best = np.full(n, np.inf)
+    pieces: list[NDArray[np.object_]] = []
+    owner: list[int] = []
+    for k, (_, line) in enumerate(near):
+        xy = shapely.get_coordinates(line)
+        pieces.append(np.asarray(shapely.linestrings(np.stack([xy[:-1], xy[1:]], axis=1))))
+        owner += [k] * (len(xy) - 1)
+    if owner and n:
+        obs_i, piece_i = shapely.STRtree(np.concatenate(pieces)).query(
+            points, predicate="dwithin", distance=SNAP_TOLERANCE_M
+        )
+        route_k = np.asarray(owner, dtype=np.int64)[piece_i]
+    else:
+        obs_i, route_k = np.zeros(0, np.intp), np.zeros(0, np.int64)
+    for k, (ref, line) in enumerate(near):  # in route id order: ties go to the lower id
+        cand = np.unique(obs_i[route_k == k])
+        dist = np.asarray(shapely.distance(points[cand], line), dtype=float)
+        closer = (dist <= SNAP_TOLERANCE_M) & (dist < best[cand])
+        route_of[cand[closer]], best[cand[closer]] = ref.id, dist[closer]
+    along_by: dict[int, NDArray[np.float64]] = {}
+    for ref, line in near:
+        on = np.flatnonzero(route_of == ref.id)
+        along = np.full(n, np.nan)
+        along[on] = np.asarray(shapely.line_locate_point(line, points[on]), dtype=float)
+        along_by[ref.id] = along
+    return route_of, along_by
+
+
 def _analyse(session: Session, run_id: int, threshold: float) -> RunPass | None:
     run = map_refresh.load_run(session, run_id)
     if run is None or run.t_s.size < 2:
@@ -266,17 +304,9 @@ def _analyse(session: Session, run_id: int, threshold: float) -> RunPass | None:
     low = spots_logic.find_stretches(s, run.mu, threshold, max_sample_gap_m=MAX_STEP_M)
     proj = LocalProjection.centred_on(run.lon, run.lat)
     x, y = proj.forward(run.lon, run.lat)
-    points = shapely.points(x, y)
+    points: NDArray[np.object_] = np.asarray(shapely.points(x, y), dtype=object)
     near = _routes_near(session, run, proj)
-    n = s.size
-    route_of = np.full(n, -1, dtype=np.int64)
-    best = np.full(n, np.inf)
-    along_by: dict[int, NDArray[np.float64]] = {}
-    for ref, line in near:
-        dist = np.asarray(shapely.distance(points, line), dtype=float)
-        closer = (dist <= SNAP_TOLERANCE_M) & (dist < best)
-        route_of[closer], best[closer] = ref.id, dist[closer]
-        along_by[ref.id] = np.asarray(shapely.line_locate_point(line, points), dtype=float)
+    route_of, along_by = _snap(points, near)
     crossings = [
         Crossing(sg, ref.id, a, b)
         for ref, _ in near
@@ -284,8 +314,8 @@ def _analyse(session: Session, run_id: int, threshold: float) -> RunPass | None:
         for a, b in _crossings(s, along_by[ref.id], route_of == ref.id, sg.a_local, sg.b_local)
     ]
     rates = reported_rates(session, run_id)
-    if rates.size != n:  # rows arrived between the two reads: no reported rates this time
-        rates = np.full(n, np.nan)
+    if rates.size != s.size:  # rows arrived between the two reads: no reported rates this time
+        rates = np.full(s.size, np.nan)
     return RunPass(
         run_id=run_id,
         run=run,
