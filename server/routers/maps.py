@@ -91,12 +91,21 @@ def bounding_box(
 
 def fresh_maps(session: SessionDep, settings: SettingsDep) -> None:
     """Bring the map aggregates up to date (within ``REFRESH_BUDGET_S``)."""
+    map_refresh.refresh_pending(
+        session, settings.mu_threshold, budget_s=REFRESH_BUDGET_S, tally=False
+    )
+
+
+def fresh_material(session: SessionDep, settings: SettingsDep) -> None:
+    """Bring the map aggregates and the material tally up to date (within
+    ``REFRESH_BUDGET_S``; a run whose tally is still stale is analysed by the read)."""
     map_refresh.refresh_pending(session, settings.mu_threshold, budget_s=REFRESH_BUDGET_S)
 
 
 WindowDep = Annotated[Window, Depends(time_window)]
 BBoxDep = Annotated[BBox | None, Depends(bounding_box)]
 Fresh = Annotated[None, Depends(fresh_maps)]
+FreshMaterial = Annotated[None, Depends(fresh_material)]
 Answers = Annotated[answer_cache.AnswerCache, Depends(answer_cache.for_app)]
 """answers kept by ETag: the same question at the same data version is answered once"""
 
@@ -220,7 +229,7 @@ def get_spots(
     responses=problem_responses(401, 403, 422),
 )
 def get_fleet_figures(
-    _: Reader, __: Fresh, session: ReadSessionDep, settings: SettingsDep, window: WindowDep
+    _: Reader, __: FreshMaterial, session: ReadSessionDep, settings: SettingsDep, window: WindowDep
 ) -> dict[str, Any]:
     return fleet_figures.fleet_figures(session, window, settings.mu_threshold)
 

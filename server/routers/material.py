@@ -12,7 +12,7 @@ from sqlalchemy.orm import Session
 from server.auth import Admin, Reader
 from server.deps import ReadSessionDep, SessionDep, SettingsDep
 from server.errors import problem_responses
-from server.routers.maps import Fresh, WindowDep
+from server.routers.maps import FreshMaterial, WindowDep
 from server.schemas.fields import Id
 from server.schemas.material import MaterialReport, SpreadRateIn, SpreadRateOut
 from server.services import material
@@ -94,7 +94,7 @@ def _report(session: Session, settings: Settings, q: FleetQuery) -> dict[str, An
     responses=problem_responses(401, 403, 422),
 )
 def get_material(
-    _: Reader, __: Fresh, session: ReadSessionDep, settings: SettingsDep, q: FleetQueryDep
+    _: Reader, __: FreshMaterial, session: ReadSessionDep, settings: SettingsDep, q: FleetQueryDep
 ) -> dict[str, Any]:
     return _report(session, settings, q)
 
@@ -105,7 +105,7 @@ def get_material(
     responses={200: {"content": {"text/csv": {}}}, **problem_responses(401, 403, 422)},
 )
 def get_material_csv(
-    _: Reader, __: Fresh, session: ReadSessionDep, settings: SettingsDep, q: FleetQueryDep
+    _: Reader, __: FreshMaterial, session: ReadSessionDep, settings: SettingsDep, q: FleetQueryDep
 ) -> Response:
     body = material.material_csv(_report(session, settings, q), settings.units)
     return csv_response(body, material.csv_filename(q.window))

@@ -151,7 +151,9 @@ def map_snapshot(
     if page_user(request) is None:
         return _login_redirect(request)
     settings: Settings = request.app.state.settings
-    map_refresh.refresh_pending(session, settings.mu_threshold, budget_s=REFRESH_BUDGET_S)
+    map_refresh.refresh_pending(
+        session, settings.mu_threshold, budget_s=REFRESH_BUDGET_S, tally=False
+    )
     pieces = json.loads(
         friction_map.pieces_geojson(
             session, window, bbox, settings.mu_threshold, observed_only=True

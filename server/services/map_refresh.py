@@ -92,10 +92,12 @@ def queue_all_runs(session: Session) -> None:
 
 
 def refresh_pending(
-    session: Session, threshold: float, *, budget_s: float | None = None
+    session: Session, threshold: float, *, budget_s: float | None = None, tally: bool = True
 ) -> tuple[int, int]:
     """Process queued runs, each in its own transaction, until the queue is empty or
-    ``budget_s`` has passed. Returns (runs processed, runs still queued)."""
+    ``budget_s`` has passed; then, with ``tally``, the stale material tallies in what is
+    left of it (a map read that shows no material passes False: its answer must not wait
+    for that). Returns (runs processed, runs still queued)."""
     started = time.monotonic()
     done = 0
     while budget_s is None or time.monotonic() - started < budget_s:
@@ -108,7 +110,8 @@ def refresh_pending(
         ).scalar_one_or_none()
         if run_id is None:
             session.commit()
-            _refresh_material(session, threshold, started, budget_s)
+            if tally:
+                _refresh_material(session, threshold, started, budget_s)
             return done, 0
         try:
             refresh_run(session, run_id, threshold)

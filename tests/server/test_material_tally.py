@@ -20,7 +20,7 @@ from sqlalchemy import text
 from sqlalchemy.orm import Session
 
 from server.models import Role
-from server.services import material, material_tally, passes
+from server.services import map_refresh, material, material_tally, passes
 from server.services.friction_map import Window
 from server.settings import Settings
 from tests.server.fleet import Accounts, iso
@@ -64,14 +64,10 @@ def seeded(client: TestClient, accounts: Accounts) -> Iterator[dict[str, Any]]:
     yield {"route_id": route_id, "runs": runs, "one": one}
 
 
-def _refresh(client: TestClient, accounts: Accounts) -> None:
-    """A map read: the refresh runs before it answers (and tallies the stale runs)."""
-    r = client.get(
-        "/api/v1/maps/figures",
-        params={"since": iso(WHOLE.since), "until": iso(WHOLE.until)},
-        headers=accounts.headers(Role.SUPERVISOR),
-    )
-    assert r.status_code == 200, r.text
+def _refresh(session: Session, settings: Settings) -> None:
+    """The map refresh with no time budget (the map worker's, the bench's): the queue,
+    then every stale tally."""
+    map_refresh.refresh_pending(session, settings.mu_threshold)
 
 
 def _analysed(session: Session, window: Window, threshold: float) -> dict[str, Any]:
@@ -110,7 +106,7 @@ def _check(
 ) -> dict[str, Any]:
     """Refresh, then every window's tallied report equals its analysed one; returns the
     whole window's."""
-    _refresh(client, accounts)
+    _refresh(session, settings)
     thr = settings.mu_threshold
     for w in WINDOWS:
         assert _tallied(session, w, thr, monkeypatch) == _analysed(session, w, thr), w
@@ -237,6 +233,13 @@ def test_a_stale_run_is_analysed_not_read(
         valid_from=iso(T0 - timedelta(hours=2)),
     )
     assert material_tally.stale(session, thr) != []
+    session.rollback()
+    # a map read that shows no material does not spend its time on the tally
+    sup = accounts.headers(Role.SUPERVISOR)
+    window = {"since": iso(WHOLE.since), "until": iso(WHOLE.until)}
+    assert client.get("/api/v1/maps/pieces", params=window, headers=sup).status_code == 200
+    assert material_tally.stale(session, thr) != []
+    session.rollback()
     now = material.material_report(session, WHOLE, thr)
     session.rollback()
     assert now == _analysed(session, WHOLE, thr)
@@ -249,3 +252,8 @@ def test_a_stale_run_is_analysed_not_read(
     session.rollback()
     # 300 instead of 100 kg per lane-km: three times what the stale tally holds
     assert material.by_truck(now)[plow_1]["material_kg"] == pytest.approx(3 * stored, rel=1e-6)
+    # the material read itself brings the tally up to date, and answers the same
+    r = client.get("/api/v1/fleet/material", params=window, headers=sup)
+    assert r.status_code == 200, r.text
+    assert material_tally.stale(session, thr) == []
+    assert r.json()["total"] == now["total"]
