@@ -320,13 +320,6 @@ def refresh_tally(session: Session, threshold: float, *, deadline: float | None 
     return done
 
 
-_OVERLAPPING_SQL = text(
-    "SELECT id FROM runs WHERE (started_at IS NULL OR started_at < :until) "
-    "AND (ended_at IS NULL OR ended_at >= :since) "
-    "AND (CAST(:truck AS int) IS NULL OR truck_id = :truck)"
-)
-
-
 def _parts(
     session: Session, window: Window, threshold: float, truck_id: int | None
 ) -> list[material_tally.Part]:
@@ -334,10 +327,9 @@ def _parts(
     window, and for runs whose tally is stale and for the window's partial first and last
     hours, the runs analysed (the same sums either way)."""
     since, until = window.since, window.until
-    candidates = session.execute(
-        _OVERLAPPING_SQL, {"since": since, "until": until, "truck": truck_id}
-    ).scalars()
-    stale = set(material_tally.stale(session, threshold, candidates))
+    stale = set(
+        material_tally.stale(session, threshold, since=since, until=until, truck_id=truck_id)
+    )
     a, b = _ceil_hour(since), _floor_hour(until)
     stored = material_tally.read(
         session, _floor_hour(since), _ceil_hour(until), truck_id=truck_id, exclude=stale

@@ -46,7 +46,9 @@ _STATE_FROM = (
 )
 _STALE_SQL = text(
     f"SELECT r.id FROM {_STATE_FROM} "
-    "WHERE (CAST(:ids AS bigint[]) IS NULL OR r.id = ANY(:ids)) AND NOT EXISTS ("
+    "WHERE (CAST(:since AS timestamptz) IS NULL OR r.ended_at IS NULL OR r.ended_at >= :since) "
+    "AND (CAST(:until AS timestamptz) IS NULL OR r.started_at IS NULL OR r.started_at < :until) "
+    "AND (CAST(:truck AS int) IS NULL OR r.truck_id = :truck) AND NOT EXISTS ("
     f" SELECT 1 FROM run_material_state m WHERE m.run_id = r.id AND m.state = {_STATE}) "
     "ORDER BY r.id DESC"
 )
@@ -69,13 +71,19 @@ class Part:
         return (self.run_id, self.hour, self.route_id, self.material)
 
 
-def stale(session: Session, threshold: float, run_ids: Iterable[int] | None = None) -> list[int]:
-    """The runs (of ``run_ids``, default all) whose tally is missing or out of date,
-    newest first."""
-    ids = None if run_ids is None else list(run_ids)
-    if ids is not None and not ids:
-        return []
-    return list(session.execute(_STALE_SQL, {"thr": threshold, "ids": ids}).scalars())
+def stale(
+    session: Session,
+    threshold: float,
+    *,
+    since: datetime | None = None,
+    until: datetime | None = None,
+    truck_id: int | None = None,
+) -> list[int]:
+    """The runs whose tally is missing or out of date, newest first: all, or those whose
+    device times (``started_at``..``ended_at``) reach into ``[since, until)``, of one
+    truck if given."""
+    params = {"thr": threshold, "since": since, "until": until, "truck": truck_id}
+    return list(session.execute(_STALE_SQL, params).scalars())
 
 
 _LOCK_CLASS = 0x6D746C79  # advisory lock space of the tally ("mtly"), one key per run
