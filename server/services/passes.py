@@ -260,9 +260,10 @@ def run_pass(session: Session, run_id: int, threshold: float) -> RunPass | None:
 
 def _snap(
     points: NDArray[np.object_], near: list[tuple[RouteRef, shapely.LineString]]
-) -> tuple[NDArray[np.int64], dict[int, NDArray[np.float64]]]:
+) -> tuple[NDArray[np.int64], dict[int, NDArray[np.bool_]], dict[int, NDArray[np.float64]]]:
     """The route of each point (the nearest within ``SNAP_TOLERANCE_M``, ties: the lower
-    route id; -1 for none) and, per route, each point's position along it (NaN off it).
+    route id; -1 for none), per route whether each point is within ``SNAP_TOLERANCE_M`` of
+    it, and per route each such point's position along it (NaN elsewhere).
 
     Only the points near a route are measured against it: a tree of the routes' single
     segments finds them (a point on no route costs nothing but the tree query)."""
@@ -282,18 +283,19 @@ def _snap(
         route_k = np.asarray(owner, dtype=np.int64)[piece_i]
     else:
         obs_i, route_k = np.zeros(0, np.intp), np.zeros(0, np.int64)
+    on_route: dict[int, NDArray[np.bool_]] = {}
+    along_by: dict[int, NDArray[np.float64]] = {}
     for k, (ref, line) in enumerate(near):  # in route id order: ties go to the lower id
         cand = np.unique(obs_i[route_k == k])
         dist = np.asarray(shapely.distance(points[cand], line), dtype=float)
+        on = cand[dist <= SNAP_TOLERANCE_M]
         closer = (dist <= SNAP_TOLERANCE_M) & (dist < best[cand])
         route_of[cand[closer]], best[cand[closer]] = ref.id, dist[closer]
-    along_by: dict[int, NDArray[np.float64]] = {}
-    for ref, line in near:
-        on = np.flatnonzero(route_of == ref.id)
-        along = np.full(n, np.nan)
-        along[on] = np.asarray(shapely.line_locate_point(line, points[on]), dtype=float)
-        along_by[ref.id] = along
-    return route_of, along_by
+        on_route[ref.id] = np.zeros(n, dtype=bool)
+        on_route[ref.id][on] = True
+        along_by[ref.id] = np.full(n, np.nan)
+        along_by[ref.id][on] = np.asarray(shapely.line_locate_point(line, points[on]), dtype=float)
+    return route_of, on_route, along_by
 
 
 def _analyse(session: Session, run_id: int, threshold: float) -> RunPass | None:
@@ -306,7 +308,7 @@ def _analyse(session: Session, run_id: int, threshold: float) -> RunPass | None:
     x, y = proj.forward(run.lon, run.lat)
     points: NDArray[np.object_] = np.asarray(shapely.points(x, y), dtype=object)
     near = _routes_near(session, run, proj)
-    route_of, along_by = _snap(points, near)
+    route_of, _, along_by = _snap(points, near)
     crossings = [
         Crossing(sg, ref.id, a, b)
         for ref, _ in near

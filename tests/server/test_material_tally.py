@@ -14,7 +14,9 @@ from dataclasses import astuple
 from datetime import datetime, timedelta
 from typing import Any
 
+import numpy as np
 import pytest
+import shapely
 from fastapi.testclient import TestClient
 from sqlalchemy import text
 from sqlalchemy.orm import Session
@@ -22,6 +24,8 @@ from sqlalchemy.orm import Session
 from server.models import Role
 from server.services import map_refresh, material, material_tally, passes
 from server.services.friction_map import Window
+from server.services.map_refresh import SNAP_TOLERANCE_M
+from server.services.passes import RouteRef, _snap
 from server.settings import Settings
 from tests.server.fleet import Accounts, iso
 from tests.server.map_seed import RunPlan, route_line
@@ -257,3 +261,29 @@ def test_a_stale_run_is_analysed_not_read(
     assert r.status_code == 200, r.text
     assert material_tally.stale(session, thr) == []
     assert r.json()["total"] == now["total"]
+
+
+def test_snapping_by_tree_equals_measuring_every_point_against_every_route() -> None:
+    """What filling the tally costs is mostly snapping; the tree of route segments must
+    give the same routes and positions as measuring every point against every route."""
+    rng = np.random.default_rng(7)
+    lines = [
+        shapely.LineString([(0, 0), (500, 3), (1000, 0)]),
+        shapely.LineString([(0, 8), (1000, 8)]),  # shares road with the first
+        shapely.LineString([(300, -400), (320, 400)]),  # crosses both
+    ]
+    near = [(RouteRef(k + 1, f"r{k}", ()), line) for k, line in enumerate(lines)]
+    x, y = rng.uniform(-20, 1020, 4000), rng.uniform(-60, 60, 4000)
+    points = np.asarray(shapely.points(x, y), dtype=object)
+    route_of, on_route, along_by = _snap(points, near)
+    best = np.full(points.size, np.inf)
+    want = np.full(points.size, -1)
+    for ref, line in near:
+        dist = shapely.distance(points, line)
+        on = dist <= SNAP_TOLERANCE_M
+        closer = on & (dist < best)
+        want[closer], best[closer] = ref.id, dist[closer]
+        assert np.array_equal(on_route[ref.id], on)
+        assert np.array_equal(along_by[ref.id][on], shapely.line_locate_point(line, points[on]))
+    assert np.array_equal(route_of, want)
+    assert {1, 2, 3, -1} <= set(route_of.tolist())
