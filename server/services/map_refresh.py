@@ -18,7 +18,10 @@ queues its run again:
   per piece and hour, per day, and the latest);
 * its observations per grid cell of each zoom below the raw zoom and per UTC hour, and
   the days of those cells over all runs (``observation_cells``: the zoomed-out tiles'
-  observation grid).
+  observation grid);
+* once the queue is empty, the material tally of every run whose tally is stale: its data,
+  its truck, its spread rates, the routes, their segments or publications changed since
+  it was tallied (``material.refresh_tally``, ``material_tally``).
 
 The queue row is deleted *before* the run is read, in the same transaction, so an upload
 that commits meanwhile queues the run again instead of being lost.
@@ -92,10 +95,12 @@ def queue_all_runs(session: Session) -> None:
 
 
 def refresh_pending(
-    session: Session, threshold: float, *, budget_s: float | None = None
+    session: Session, threshold: float, *, budget_s: float | None = None, tally: bool = True
 ) -> tuple[int, int]:
     """Process queued runs, each in its own transaction, until the queue is empty or
-    ``budget_s`` has passed. Returns (runs processed, runs still queued)."""
+    ``budget_s`` has passed; then, with ``tally``, the stale material tallies in what is
+    left of it (a map read that shows no material passes False: its answer must not wait
+    for that). Returns (runs processed, runs still queued)."""
     started = time.monotonic()
     done = 0
     while budget_s is None or time.monotonic() - started < budget_s:
@@ -108,6 +113,8 @@ def refresh_pending(
         ).scalar_one_or_none()
         if run_id is None:
             session.commit()
+            if tally:
+                _refresh_material(session, threshold, started, budget_s)
             return done, 0
         try:
             refresh_run(session, run_id, threshold)
@@ -125,6 +132,19 @@ def refresh_pending(
             return done, pending_runs(session)
         done += 1
     return done, pending_runs(session)
+
+
+def _refresh_material(
+    session: Session, threshold: float, started: float, budget_s: float | None
+) -> None:
+    """With the queue empty, tally the runs whose material tally is stale, in what is left
+    of the budget (``material.refresh_tally``)."""
+    # imported here: the accounting reads runs through passes, which reads them through us
+    from server.services import material
+
+    material.refresh_tally(
+        session, threshold, deadline=None if budget_s is None else started + budget_s
+    )
 
 
 def load_run(session: Session, run_id: int) -> RunData | None:
