@@ -43,7 +43,7 @@ from edge_agent.estimator.maneuver import LateralCanceller
 from edge_agent.estimator.scaling import CalibratedScaling, MetaScaling
 from edge_agent.estimator.smoother import RestartingAverage
 from edge_agent.estimator.vibration import VibrationLevel
-from edge_agent.estimator.window import MovingWeightedSum
+from edge_agent.estimator.window import MovingMin, MovingWeightedSum
 from edge_agent.estimator.xcorr import XcorrCanceller
 
 
@@ -277,6 +277,8 @@ class FrictionEstimator:
         self.gaps = 0
         self._unloaded_n = max(1, int(round(cfg.unloaded_hold_s * sample_rate_hz)))
         self._since_unloaded = self._unloaded_n  # samples since the wheel was last unloaded
+        # the force's recent minimum: a force rising fast from it is a landing's rebuild
+        self._force_min = MovingMin(max(1, int(round(cfg.rebuild_window_s * sample_rate_hz))))
         n_force = max(2, int(round(cfg.vibration_window_s * sample_rate_hz)))
         self._force_mean = MovingWeightedSum(np.full(n_force, 1.0 / n_force))  # standstill
         self._loaded_hold_n = max(1, int(round(cfg.standstill_hold_s * sample_rate_hz)))
@@ -293,6 +295,7 @@ class FrictionEstimator:
         self.detector.reset()
         self.vibration.reset()
         self._force_mean.reset()
+        self._force_min.reset()
         self._loaded_n = 0
 
     def step(
@@ -340,12 +343,14 @@ class FrictionEstimator:
         else:
             self._loaded_n = 0
         rolling = rolling or self._loaded_n >= self._loaded_hold_n
-        if abs(mu_inst) < self.cfg.unloaded_mu:
+        if mu_inst < self.cfg.unloaded_mu:
             self._since_unloaded = 0
         else:
             self._since_unloaded = min(self._since_unloaded + 1, self._unloaded_n)
-        # the force says nothing about mu while the wheel is unloaded (DetectorBank)
-        unloaded = self._since_unloaded < self._unloaded_n
+        rise = mu_inst - self._force_min.step(mu_inst)
+        # the force says nothing about mu while the wheel is unloaded or the force is
+        # rebuilding after a landing (DetectorBank; _recently_unloaded)
+        unloaded = self._since_unloaded < self._unloaded_n or rise > self.cfg.rebuild_rise_mu
         state = self.detector.step(mu, level, self.fallback is not None and not ok, unloaded)
         self._since_reset += 1
         if not rolling or self._since_reset <= self._warm_n:
@@ -448,9 +453,20 @@ class FrictionEstimator:
         return np.asarray(run_n >= self._loaded_hold_n)
 
     def _recently_unloaded(self, mu_inst: np.ndarray) -> np.ndarray:
-        """Per sample: was the wheel unloaded within the last ``unloaded_hold_s``? (as step)"""
+        """Per sample: may the windows not say LOW? (as step)
+
+        While the wheel is unloaded and ``unloaded_hold_s`` after: the force at or below
+        ``unloaded_mu``. One-sided, because the calibration's affine map puts the load
+        cell's zero within a few hundredths of 0 on either side (and the wheel's lateral
+        inertia adds to it), so a wheel in the air can read -0.05. And while the force is
+        rebuilding after a landing: more than ``rebuild_rise_mu`` above its minimum over
+        the last ``rebuild_window_s``. Entering ice the force falls; after a landing it
+        rises back over the tyre's relaxation length (σ / v: 5-35 ms), while the fast
+        estimate, behind it, still dips.
+        """
         n = mu_inst.size
-        hit = np.abs(mu_inst) < self.cfg.unloaded_mu
+        rebuilding = mu_inst - self._force_min.run(mu_inst) > self.cfg.rebuild_rise_mu
+        hit = mu_inst < self.cfg.unloaded_mu
         k = np.arange(n)
         last = np.maximum.accumulate(np.where(hit, k, -1))
         # samples since the last unloaded one; before the first, carry on from the state
@@ -458,7 +474,7 @@ class FrictionEstimator:
         since = np.minimum(since, self._unloaded_n)
         if n:
             self._since_unloaded = int(since[-1])
-        return np.asarray(since < self._unloaded_n)
+        return np.asarray((since < self._unloaded_n) | rebuilding)
 
     def _run_segment(
         self, f: np.ndarray, u: np.ndarray, x: np.ndarray, ok: np.ndarray

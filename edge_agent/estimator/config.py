@@ -36,7 +36,7 @@ class EstimatorConfig:
     bqmf_window_s: float = 0.1
     fallback_window_s: float = 0.05  # the BQMF that stands in while the accelerometer fails
     detector_windows_s: tuple[float, ...] = (0.02, 0.05, 0.1, 0.2, 0.4)
-    detector_z: float = 1.6  # deviation in noise sigmas that eq. 2.17's threshold stands for
+    detector_z: float = 1.5  # deviation in noise sigmas that eq. 2.17's threshold stands for
     sign_window_s: float = 1.0  # sign test: LOW when, of this last stretch of estimates, ...
     sign_share: float = 0.8  # ... this share was below the threshold (0: no sign test)
     noise_online: bool = True  # measure the window means' noise on the road (noise.py)
@@ -51,8 +51,12 @@ class EstimatorConfig:
     rolling_floor_ms2: float = 0.3  # standing: the accelerometer's RMS below this ...
     standstill_mu: float = 0.03  # ... and the force's mean over vibration_window_s below this
     standstill_hold_s: float = 2.0  # the force says rolling once clear of zero this long
-    unloaded_mu: float = 0.03  # |force| in mu units below this: the wheel is (nearly) in the air
+    unloaded_mu: float = 0.03  # force in mu units below this (or negative): the wheel is in the air
     unloaded_hold_s: float = 0.1  # no LOW decision this long after an unloaded sample
+    rebuild_rise_mu: float = (
+        0.3  # nor while the force rose more than this (a landing's rebuild) ...
+    )
+    rebuild_window_s: float = 0.04  # ... above its minimum over this last stretch
     report_memory_s: float = 1.0  # averaging of the reported mu between detected changes
     threshold_mu: float = MU_THRESHOLD_DEFAULT
     hysteresis_mu: float = 0.1

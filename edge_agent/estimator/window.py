@@ -61,3 +61,42 @@ class MovingWeightedSum:
         else:
             self._hist = np.concatenate([x[::-1], past[: self.n - x.size]])
         return np.asarray(y, dtype=float)
+
+
+class MovingMin:
+    """The smallest of the last ``n`` samples, with state (padded like the sums above)."""
+
+    def __init__(self, n: int) -> None:
+        if n < 1:
+            raise ValueError(f"n must be >= 1; got {n}")
+        self.n = int(n)
+        self._hist: np.ndarray | None = None  # newest first, length n
+
+    def reset(self) -> None:
+        """Forget the history; the next sample pads the window again."""
+        self._hist = None
+
+    def step(self, x: float) -> float:
+        """Add one sample and return the window's minimum."""
+        if self._hist is None:
+            self._hist = np.full(self.n, x, dtype=float)
+        else:
+            self._hist[1:] = self._hist[:-1]
+            self._hist[0] = x
+        return float(self._hist.min())
+
+    def run(self, x: np.ndarray) -> np.ndarray:
+        """Add an array of samples; one minimum per sample, as :meth:`step`."""
+        x = np.asarray(x, dtype=float)
+        if x.size == 0:
+            return x.copy()
+        if self._hist is None:
+            self._hist = np.full(self.n, x[0], dtype=float)
+        past = self._hist
+        ext = np.concatenate([past[: self.n - 1][::-1], x])
+        y = np.lib.stride_tricks.sliding_window_view(ext, self.n).min(axis=1)
+        if x.size >= self.n:
+            self._hist = x[::-1][: self.n].copy()
+        else:
+            self._hist = np.concatenate([x[::-1], past[: self.n - x.size]])
+        return np.asarray(y, dtype=float)

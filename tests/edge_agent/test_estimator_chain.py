@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -151,28 +152,40 @@ def test_accelerometer_failure_falls_back_to_bqmf() -> None:
     assert not np.isnan(out.mu[250:]).any()
 
 
-def _lift_offs(r: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """The wheel leaves the road for 60 ms, five times: the force falls to its offset."""
+def _lift_offs(
+    r: dict[str, np.ndarray], air_mu: float = 0.0, rebuild_s: float = 0.0, ms: int = 60
+) -> dict[str, np.ndarray]:
+    """The wheel leaves the road for ``ms``, five times: the load cell reads ``air_mu``
+    (its zero as the calibration's map puts it), then the force rebuilds over
+    ``rebuild_s`` (the tyre's relaxation length over the speed) to the road's."""
     r = {k: v.copy() for k, v in r.items()}
+    air = 35.0 - air_mu * LOAD_N  # the synthetic load cell's sign is -1
+    n_air = int(round(ms * RATE_HZ / 1000))
     for t0 in (2.5, 3.5, 4.5, 5.5, 7.0):
         k = int(t0 * RATE_HZ)
-        r["force"][k : k + 15] = 35.0 + 5.0 * np.random.default_rng(k).normal(size=15)
+        r["force"][k : k + n_air] = air + 5.0 * np.random.default_rng(k).normal(size=n_air)
+        if rebuild_s > 0:
+            m = int(round(5 * rebuild_s * RATE_HZ))
+            w = 1.0 - np.exp(-np.arange(1, m + 1) / (rebuild_s * RATE_HZ))
+            sl = slice(k + n_air, k + n_air + m)
+            r["force"][sl] = air + w * (r["force"][sl] - air)
     return r
+
+
+def _switch_ons(r: dict[str, np.ndarray], cfg: EstimatorConfig | None = None) -> list[float]:
+    est = make_estimator("lms", Facts(), _calibration(), cfg)
+    out = est.run(r["t"], r["force"], r["acc_vert"], r["acc_lat"], r["acc_long"])
+    return [sw.t - r["t"][0] for sw in out.decisions if sw.on]
 
 
 def test_wheel_lift_off_is_not_ice_and_the_gate_streams_like_the_batch() -> None:
     from dataclasses import replace
 
-    from edge_agent.estimator import EstimatorConfig
-
     r = _lift_offs(synthetic_run(8, seconds=10.0, ice=(20.0, 21.0)))
-    out = _run("lms", r, _calibration())
-    assert not [sw for sw in out.decisions if sw.on]
+    assert not _switch_ons(r)
     # without the unloaded-wheel gate the same lift-offs look like ice
-    ungated = replace(EstimatorConfig(), unloaded_mu=0.0)
-    est = make_estimator("lms", Facts(), _calibration(), ungated)
-    raw = est.run(r["t"], r["force"], r["acc_vert"], r["acc_lat"], r["acc_long"])
-    assert [sw for sw in raw.decisions if sw.on]
+    ungated = replace(EstimatorConfig(), unloaded_mu=-math.inf, rebuild_rise_mu=math.inf)
+    assert _switch_ons(r, ungated)
     # step, run and chunks agree on the gated decision
     est = make_estimator("lms", Facts(), _calibration(), replace(EstimatorConfig(), detector_z=0.8))
     stepped = [
@@ -190,6 +203,31 @@ def test_wheel_lift_off_is_not_ice_and_the_gate_streams_like_the_batch() -> None
             est2.run(r["t"][sl], r["force"][sl], r["acc_vert"][sl], r["acc_lat"][sl]).low_friction
         )
     np.testing.assert_array_equal([e.low_friction for e in stepped], np.concatenate(low))
+
+
+def test_a_wheel_in_the_air_reading_below_zero_is_unloaded() -> None:
+    """The calibration's map puts the load cell's zero a few hundredths off: a wheel in the
+    air that reads -0.06 is as unloaded as one that reads 0 (the gate is one-sided)."""
+    from dataclasses import replace
+
+    r = _lift_offs(synthetic_run(8, seconds=10.0, ice=(20.0, 21.0)), air_mu=-0.06)
+    only_gate = replace(EstimatorConfig(), rebuild_rise_mu=math.inf)
+    assert not _switch_ons(r, only_gate)
+    assert _switch_ons(r, replace(only_gate, unloaded_mu=-math.inf))
+
+
+def test_a_landing_the_gate_misses_is_held_while_the_force_rebuilds() -> None:
+    """A 12 ms lift-off; the load cell's zero reads 0.06 (above the unloaded gate); the
+    force rebuilds over 35 ms: the fast estimate dips behind the rising force, and only the
+    rebuild test keeps that from an ice decision. Ice after it is still found."""
+    from dataclasses import replace
+
+    r = _lift_offs(
+        synthetic_run(8, seconds=12.0, ice=(9.0, 11.0)), air_mu=0.06, rebuild_s=0.035, ms=12
+    )
+    ons = _switch_ons(r)
+    assert len(ons) == 1 and 9.0 <= ons[0] < 9.2
+    assert min(_switch_ons(r, replace(EstimatorConfig(), rebuild_rise_mu=math.inf))) < 8.0
 
 
 def test_method_correction_is_not_shrunk_by_the_estimates_noise() -> None:
@@ -315,3 +353,14 @@ def test_a_truck_without_a_fitted_lateral_gain_still_learns_it() -> None:
     est.run(r["t"][dry], r["force"][dry], r["acc_vert"][dry], r["acc_lat"][dry])
     learned = est.core.lateral.gain  # type: ignore[attr-defined]
     assert 0.5 * _calibration().lateral_gain < learned < 1.5 * _calibration().lateral_gain
+
+
+def test_moving_min_steps_like_it_runs() -> None:
+    from edge_agent.estimator.window import MovingMin
+
+    x = np.random.default_rng(3).normal(size=300)
+    a, b = MovingMin(10), MovingMin(10)
+    stepped = [a.step(v) for v in x]
+    chunks = [b.run(x[lo:hi]) for lo, hi in ((0, 3), (3, 4), (4, 150), (150, 300))]
+    np.testing.assert_array_equal(stepped, np.concatenate(chunks))
+    assert stepped[20] == x[11:21].min() and stepped[2] == x[:3].min()
