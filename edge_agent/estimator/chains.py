@@ -246,8 +246,12 @@ class FrictionEstimator:
         detector: DetectorBank,
         vibration: VibrationLevel,
         cfg: EstimatorConfig,
+        lateral_gain: float = 0.0,
     ) -> None:
         self.method = method
+        # the wheel's lateral inertia in the force (§2.12), calibrated: the unloaded-wheel
+        # gate looks at the force without it (a wheel in the air reads -k a_lat)
+        self.lateral_gain = float(lateral_gain)
         self.sample_rate_hz = float(sample_rate_hz)
         self.cfg = cfg
         self.scaling = scaling
@@ -343,11 +347,12 @@ class FrictionEstimator:
         else:
             self._loaded_n = 0
         rolling = rolling or self._loaded_n >= self._loaded_hold_n
-        if mu_inst < self.cfg.unloaded_mu:
+        contact = mu_inst - self.lateral_gain * x  # the tyre's share of the force
+        if contact < self.cfg.unloaded_mu:
             self._since_unloaded = 0
         else:
             self._since_unloaded = min(self._since_unloaded + 1, self._unloaded_n)
-        rise = mu_inst - self._force_min.step(mu_inst)
+        rise = contact - self._force_min.step(contact)
         # the force says nothing about mu while the wheel is unloaded or the force is
         # rebuilding after a landing (DetectorBank; _recently_unloaded)
         unloaded = self._since_unloaded < self._unloaded_n or rise > self.cfg.rebuild_rise_mu
@@ -419,7 +424,8 @@ class FrictionEstimator:
             warm = self._since_reset + np.arange(1, hi - lo + 1) > self._warm_n
             self._since_reset += hi - lo
             fb = ~ok[sl] if self.fallback is not None else None
-            states = self.detector.run(mu[sl], level, fb, self._recently_unloaded(mu_inst))
+            contact = mu_inst - self.lateral_gain * x[sl]  # the tyre's share, as step
+            states = self.detector.run(mu[sl], level, fb, self._recently_unloaded(contact))
             seg = np.where(rolling[sl] & warm, states, UNDECIDED)
             state[sl] = seg
         low, decisions = self.decision.run(t, state)
@@ -452,21 +458,21 @@ class FrictionEstimator:
             self._loaded_n = int(run_n[-1])
         return np.asarray(run_n >= self._loaded_hold_n)
 
-    def _recently_unloaded(self, mu_inst: np.ndarray) -> np.ndarray:
+    def _recently_unloaded(self, contact: np.ndarray) -> np.ndarray:
         """Per sample: may the windows not say LOW? (as step)
 
-        While the wheel is unloaded and ``unloaded_hold_s`` after: the force at or below
-        ``unloaded_mu``. One-sided, because the calibration's affine map puts the load
-        cell's zero within a few hundredths of 0 on either side (and the wheel's lateral
-        inertia adds to it), so a wheel in the air can read -0.05. And while the force is
+        ``contact`` is the calibrated force without the wheel's lateral inertia. While
+        the wheel is unloaded and ``unloaded_hold_s`` after: that force at or below
+        ``unloaded_mu``, negative readings included (a tyre cannot pull; what is left of
+        the inertia and the load cell's noise can read below zero). And while the force is
         rebuilding after a landing: more than ``rebuild_rise_mu`` above its minimum over
         the last ``rebuild_window_s``. Entering ice the force falls; after a landing it
         rises back over the tyre's relaxation length (σ / v: 5-35 ms), while the fast
         estimate, behind it, still dips.
         """
-        n = mu_inst.size
-        rebuilding = mu_inst - self._force_min.run(mu_inst) > self.cfg.rebuild_rise_mu
-        hit = mu_inst < self.cfg.unloaded_mu
+        n = contact.size
+        rebuilding = contact - self._force_min.run(contact) > self.cfg.rebuild_rise_mu
+        hit = contact < self.cfg.unloaded_mu
         k = np.arange(n)
         last = np.maximum.accumulate(np.where(hit, k, -1))
         # samples since the last unloaded one; before the first, carry on from the state

@@ -36,7 +36,7 @@ class EstimatorConfig:
     bqmf_window_s: float = 0.1
     fallback_window_s: float = 0.05  # the BQMF that stands in while the accelerometer fails
     detector_windows_s: tuple[float, ...] = (0.02, 0.05, 0.1, 0.2, 0.4)
-    detector_z: float = 1.5  # deviation in noise sigmas that eq. 2.17's threshold stands for
+    detector_z: float = 1.3  # deviation in noise sigmas that eq. 2.17's threshold stands for
     sign_window_s: float = 1.0  # sign test: LOW when, of this last stretch of estimates, ...
     sign_share: float = 0.8  # ... this share was below the threshold (0: no sign test)
     noise_online: bool = True  # measure the window means' noise on the road (noise.py)

@@ -138,4 +138,5 @@ def make_estimator(
         detector=detector,
         vibration=vibration,
         cfg=cfg,
+        lateral_gain=lat,
     )

@@ -155,20 +155,21 @@ def test_accelerometer_failure_falls_back_to_bqmf() -> None:
 def _lift_offs(
     r: dict[str, np.ndarray], air_mu: float = 0.0, rebuild_s: float = 0.0, ms: int = 60
 ) -> dict[str, np.ndarray]:
-    """The wheel leaves the road for ``ms``, five times: the load cell reads ``air_mu``
-    (its zero as the calibration's map puts it), then the force rebuilds over
+    """The wheel leaves the road for ``ms``, five times: the load cell reads its zero
+    offset by ``air_mu`` and the wheel's lateral inertia, then the force rebuilds over
     ``rebuild_s`` (the tyre's relaxation length over the speed) to the road's."""
     r = {k: v.copy() for k, v in r.items()}
-    air = 35.0 - air_mu * LOAD_N  # the synthetic load cell's sign is -1
     n_air = int(round(ms * RATE_HZ / 1000))
     for t0 in (2.5, 3.5, 4.5, 5.5, 7.0):
         k = int(t0 * RATE_HZ)
+        # the synthetic load cell's sign is -1; 20 kg of lateral mass
+        air = 35.0 - air_mu * LOAD_N - 20.0 * r["acc_lat"][k : k + n_air]
         r["force"][k : k + n_air] = air + 5.0 * np.random.default_rng(k).normal(size=n_air)
         if rebuild_s > 0:
             m = int(round(5 * rebuild_s * RATE_HZ))
             w = 1.0 - np.exp(-np.arange(1, m + 1) / (rebuild_s * RATE_HZ))
             sl = slice(k + n_air, k + n_air + m)
-            r["force"][sl] = air + w * (r["force"][sl] - air)
+            r["force"][sl] = air[-1] + w * (r["force"][sl] - air[-1])
     return r
 
 
@@ -364,3 +365,20 @@ def test_moving_min_steps_like_it_runs() -> None:
     chunks = [b.run(x[lo:hi]) for lo, hi in ((0, 3), (3, 4), (4, 150), (150, 300))]
     np.testing.assert_array_equal(stepped, np.concatenate(chunks))
     assert stepped[20] == x[11:21].min() and stepped[2] == x[:3].min()
+
+
+def test_a_wheel_in_the_air_in_a_curve_is_unloaded() -> None:
+    """In the air the load cell reads the wheel's lateral inertia (here 4 m/s² in a curve:
+    0.09 in mu units, above the gate); the gate looks at the force without it."""
+    r = _lift_offs(synthetic_run(8, seconds=10.0, ice=(20.0, 21.0)), air_mu=0.0, ms=60)
+    s = r["t"] - r["t"][0]
+    curve = np.zeros(s.size)
+    for t0 in (2.5, 3.5, 4.5, 5.5, 7.0):
+        curve[(s > t0 - 0.25) & (s < t0 + 0.3)] = 4.0
+    r["acc_lat"] = r["acc_lat"] + curve
+    r["force"] = r["force"] - 20.0 * curve  # the inertia, in the air and on the road
+    assert not _switch_ons(r)
+    est = make_estimator("lms", Facts(), _calibration())
+    est.lateral_gain = 0.0  # a gate blind to the inertia
+    out = est.run(r["t"], r["force"], r["acc_vert"], r["acc_lat"], r["acc_long"])
+    assert [sw for sw in out.decisions if sw.on]
