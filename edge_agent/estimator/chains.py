@@ -43,7 +43,7 @@ from edge_agent.estimator.maneuver import LateralCanceller
 from edge_agent.estimator.scaling import CalibratedScaling, MetaScaling
 from edge_agent.estimator.smoother import RestartingAverage
 from edge_agent.estimator.vibration import VibrationLevel
-from edge_agent.estimator.window import MovingWeightedSum
+from edge_agent.estimator.window import MovingMin, MovingWeightedSum
 from edge_agent.estimator.xcorr import XcorrCanceller
 
 
@@ -249,6 +249,9 @@ class FrictionEstimator:
         lateral_gain: float = 0.0,
     ) -> None:
         self.method = method
+        # the wheel's lateral inertia in the force (§2.12), calibrated: the unloaded-wheel
+        # gate looks at the force without it (a wheel in the air reads -k a_lat)
+        self.lateral_gain = float(lateral_gain)
         self.sample_rate_hz = float(sample_rate_hz)
         self.cfg = cfg
         self.scaling = scaling
@@ -279,11 +282,12 @@ class FrictionEstimator:
         self._unloaded_n = max(1, int(round(cfg.unloaded_hold_s * sample_rate_hz)))
         self._since_unloaded = self._unloaded_n  # samples since the wheel was last unloaded
         # the unloaded gate's lift: the loaded samples' force, steering share out (calibrated)
-        self._lateral_gain = float(lateral_gain)
         n_loaded = max(0, int(round(cfg.loaded_window_s * sample_rate_hz)))
         self._loaded_window_n = n_loaded
         self._loaded_sum = MovingWeightedSum(np.ones(max(n_loaded, 1)))
         self._loaded_count = MovingWeightedSum(np.ones(max(n_loaded, 1)))
+        # the force's recent minimum: a force rising fast from it is a landing's rebuild
+        self._force_min = MovingMin(max(1, int(round(cfg.rebuild_window_s * sample_rate_hz))))
         n_force = max(2, int(round(cfg.vibration_window_s * sample_rate_hz)))
         self._force_mean = MovingWeightedSum(np.full(n_force, 1.0 / n_force))  # standstill
         self._loaded_hold_n = max(1, int(round(cfg.standstill_hold_s * sample_rate_hz)))
@@ -300,6 +304,7 @@ class FrictionEstimator:
         self.detector.reset()
         self.vibration.reset()
         self._force_mean.reset()
+        self._force_min.reset()
         self._loaded_n = 0
         self._loaded_sum.reset()
         self._loaded_count.reset()
@@ -349,13 +354,19 @@ class FrictionEstimator:
         else:
             self._loaded_n = 0
         rolling = rolling or self._loaded_n >= self._loaded_hold_n
-        if abs(mu_inst) < self.cfg.unloaded_mu:
+        contact = mu_inst - self.lateral_gain * x  # the tyre's share of the force
+        if contact < self.cfg.unloaded_mu:
             self._since_unloaded = 0
         else:
             self._since_unloaded = min(self._since_unloaded + 1, self._unloaded_n)
-        # the force says nothing about mu while the wheel is unloaded (DetectorBank)
+        rise = contact - self._force_min.step(contact)
+        # the force says nothing about mu while the wheel is unloaded or the force is
+        # rebuilding after a landing (DetectorBank; _recently_unloaded), unless the loaded
+        # samples' force itself reads below the threshold (a wheel hopping on ice)
         says_low = self._loaded_force_low_step(mu_inst, x)
-        unloaded = self._since_unloaded < self._unloaded_n and not says_low
+        unloaded = (
+            self._since_unloaded < self._unloaded_n or rise > self.cfg.rebuild_rise_mu
+        ) and not says_low
         state = self.detector.step(mu, level, self.fallback is not None and not ok, unloaded)
         self._since_reset += 1
         if not rolling or self._since_reset <= self._warm_n:
@@ -422,7 +433,8 @@ class FrictionEstimator:
             level = np.where(ok_v[sl], level, 1.0)
             rolling[sl] = roll | ~ok_v[sl] | self._force_says_rolling(mu_inst)
             warm = self._since_reset + np.arange(1, hi - lo + 1) > self._warm_n
-            unloaded = self._recently_unloaded(mu_inst) & ~self._loaded_force_low(mu_inst, x[sl])
+            contact = mu_inst - self.lateral_gain * x[sl]  # the tyre's share, as step
+            unloaded = self._recently_unloaded(contact) & ~self._loaded_force_low(mu_inst, x[sl])
             self._since_reset += hi - lo
             fb = ~ok[sl] if self.fallback is not None else None
             states = self.detector.run(mu[sl], level, fb, unloaded)
@@ -458,10 +470,21 @@ class FrictionEstimator:
             self._loaded_n = int(run_n[-1])
         return np.asarray(run_n >= self._loaded_hold_n)
 
-    def _recently_unloaded(self, mu_inst: np.ndarray) -> np.ndarray:
-        """Per sample: was the wheel unloaded within the last ``unloaded_hold_s``? (as step)"""
-        n = mu_inst.size
-        hit = np.abs(mu_inst) < self.cfg.unloaded_mu
+    def _recently_unloaded(self, contact: np.ndarray) -> np.ndarray:
+        """Per sample: may the windows not say LOW? (as step)
+
+        ``contact`` is the calibrated force without the wheel's lateral inertia. While
+        the wheel is unloaded and ``unloaded_hold_s`` after: that force at or below
+        ``unloaded_mu``, negative readings included (a tyre cannot pull; what is left of
+        the inertia and the load cell's noise can read below zero). And while the force is
+        rebuilding after a landing: more than ``rebuild_rise_mu`` above its minimum over
+        the last ``rebuild_window_s``. Entering ice the force falls; after a landing it
+        rises back over the tyre's relaxation length (σ / v: 5-35 ms), while the fast
+        estimate, behind it, still dips.
+        """
+        n = contact.size
+        rebuilding = contact - self._force_min.run(contact) > self.cfg.rebuild_rise_mu
+        hit = contact < self.cfg.unloaded_mu
         k = np.arange(n)
         last = np.maximum.accumulate(np.where(hit, k, -1))
         # samples since the last unloaded one; before the first, carry on from the state
@@ -469,14 +492,14 @@ class FrictionEstimator:
         since = np.minimum(since, self._unloaded_n)
         if n:
             self._since_unloaded = int(since[-1])
-        return np.asarray(since < self._unloaded_n)
+        return np.asarray((since < self._unloaded_n) | rebuilding)
 
     def _loaded_force_low_step(self, mu_inst: float, x: float) -> bool:
         """One sample of :meth:`_loaded_force_low`."""
         if self._loaded_window_n == 0:
             return False
         loaded = abs(mu_inst) >= self.cfg.loaded_mu
-        total = self._loaded_sum.step(mu_inst - self._lateral_gain * x if loaded else 0.0)
+        total = self._loaded_sum.step(mu_inst - self.lateral_gain * x if loaded else 0.0)
         count = self._loaded_count.step(1.0 if loaded else 0.0)
         full = self._since_reset + 1 >= self._loaded_window_n
         return full and count > 0 and total < self.cfg.threshold_mu * count
@@ -496,7 +519,7 @@ class FrictionEstimator:
         if self._loaded_window_n == 0:
             return np.zeros(n, dtype=bool)
         loaded = np.abs(mu_inst) >= self.cfg.loaded_mu
-        lateral = mu_inst - self._lateral_gain * x
+        lateral = mu_inst - self.lateral_gain * x
         total = self._loaded_sum.run(np.where(loaded, lateral, 0.0))
         count = self._loaded_count.run(loaded.astype(float))
         full = self._since_reset + np.arange(1, n + 1) >= self._loaded_window_n
