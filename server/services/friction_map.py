@@ -19,7 +19,7 @@ from sqlalchemy.orm import Session
 
 from server.errors import FieldProblem, InvalidInputError
 from server.schemas.fields import INT8_MAX
-from server.services.piece_state import PIECE_AGG_SQL, buckets_for
+from server.services.piece_state import buckets_for, piece_agg_sql
 
 BBox = tuple[float, float, float, float]
 
@@ -48,7 +48,7 @@ _UNOBSERVED = (
 
 _PIECES_SQL = f"""
 WITH pcs AS (SELECT p.id FROM road_pieces p WHERE {_PIECE_FILTER}),
-{PIECE_AGG_SQL}
+{{agg}}
 SELECT '[' || coalesce(string_agg(
     p.feature_head || CASE WHEN agg.piece_id IS NULL THEN CAST(:unobserved AS text) ELSE concat(
         ',"latest_mu":', agg.latest_mu, ',"min_mu":', agg.min_mu,
@@ -76,12 +76,13 @@ def pieces_features_json(
     observed_only: bool = False,
 ) -> str:
     """The pieces' GeoJSON features (a JSON array, as text)."""
+    buckets = buckets_for(session, window.since, window.until)
     return str(
         session.execute(
-            text(_PIECES_SQL),
+            text(_PIECES_SQL.replace("{agg}", piece_agg_sql(buckets))),
             {
                 **_bbox_params(bbox),
-                **buckets_for(session, window.since, window.until).params(),
+                **buckets.params(),
                 "route": route_id,
                 "observed_only": observed_only,
                 "unobserved": _UNOBSERVED,

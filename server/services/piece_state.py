@@ -129,9 +129,6 @@ buckets AS (
     UNION ALL
     SELECT piece_id, n, min_mu, treated, last_t FROM road_piece_days
     WHERE day >= :d0 AND day < :d1
-    UNION ALL
-    SELECT piece_id, n, min_mu, treated, last_t FROM road_piece_since
-    WHERE day = CAST(:s0 AS timestamptz)
 ),
 grouped AS (
     SELECT b.piece_id, min(b.min_mu) AS min_mu, sum(b.n) AS n, bool_or(b.treated) AS treated,
@@ -152,7 +149,36 @@ agg AS (
     ) h ON true
 )"""
 """Per piece of the query's ``pcs`` (a CTE with ``id``): min μ, count, treated, and the
-latest observation (time, μ, truck) in the window; parameters from :class:`Buckets`."""
+latest observation (time, μ, truck) in the window; parameters from :class:`Buckets`
+(``s0`` None: a window that is not live)."""
+
+LIVE_PIECE_AGG_SQL = """
+agg AS (
+    SELECT g.piece_id, g.min_mu, g.n, g.treated, l.last_t, l.last_mu AS latest_mu,
+           l.last_truck_id AS truck_id
+    FROM (
+        SELECT b.piece_id, min(b.min_mu) AS min_mu, sum(b.n) AS n,
+               bool_or(b.treated) AS treated
+        FROM (
+            SELECT piece_id, n, min_mu, treated FROM road_piece_hours
+            WHERE hour >= :h0 AND hour < :h1
+            UNION ALL
+            SELECT piece_id, n, min_mu, treated FROM road_piece_since WHERE day = :s0
+        ) b JOIN pcs ON pcs.id = b.piece_id
+        GROUP BY b.piece_id
+    ) g JOIN road_piece_latest l ON l.piece_id = g.piece_id
+)"""
+""":data:`PIECE_AGG_SQL` for a live window (``s0`` set): its hours before ``s0`` and one
+``road_piece_since`` row per piece, and the window's latest observation is the piece's
+latest of all (nothing is stored after the window), so no time is compared, no hour row
+looked up, and the statement is small enough to plan quickly."""
+
+
+def piece_agg_sql(buckets: Buckets) -> str:
+    """The ``agg`` CTE(s) that read the window ``buckets``: :data:`LIVE_PIECE_AGG_SQL` for
+    a live window, else :data:`PIECE_AGG_SQL`."""
+    return PIECE_AGG_SQL if buckets.s0 is None else LIVE_PIECE_AGG_SQL
+
 
 LINE_AGG_SQL = """
 line_worst AS (
@@ -166,7 +192,7 @@ line_worst AS (
     ORDER BY pcs.route_id, pcs.grp, agg.latest_mu NULLS LAST, agg.last_t DESC
 )"""
 """Per generalised line (``pcs``: its pieces' ``id`` with the line's ``route_id``, ``grp``
-and ``geom``; ``agg`` from :data:`PIECE_AGG_SQL`) its worst piece, in one pass: ``latest_mu``
+and ``geom``; ``agg`` from :func:`piece_agg_sql`) its worst piece, in one pass: ``latest_mu``
 the lowest latest μ of its pieces, with that reading's time and truck; ``min_mu`` the
 lowest μ; ``treated`` only when material landed on every observed piece; ``piece_id`` its
 first piece, ``pieces`` how many it joins."""
@@ -216,9 +242,12 @@ SELECT piece_id, day, n, min_mu, treated, last_t FROM (
     LEFT JOIN road_piece_days d ON d.piece_id = k.piece_id AND d.day = g.day
     WINDOW w AS (PARTITION BY k.piece_id ORDER BY g.day DESC ROWS UNBOUNDED PRECEDING)
 ) s WHERE n IS NOT NULL
+ORDER BY day, piece_id
 """
 """per piece of ``{pieces}`` and retained day: the aggregate of its days from then on
-(days in UTC: generated as timestamps without a zone, whatever the session's zone)"""
+(days in UTC: generated as timestamps without a zone, whatever the session's zone); in
+(day, piece) order, so the rows a live window reads (one day's) are inserted side by side
+instead of one per heap page"""
 _INSERT_SINCE = "INSERT INTO road_piece_since (piece_id, day, n, min_mu, treated, last_t) "
 _PRUNE_SINCE = f"DELETE FROM road_piece_since WHERE day < {_RETAINED_SINCE}"
 

@@ -26,8 +26,8 @@ from server.services import treated
 from server.services.friction_map import BBox, Window
 from server.services.piece_state import (
     LINE_AGG_SQL,
-    PIECE_AGG_SQL,
     buckets_for,
+    piece_agg_sql,
     pieces_per_line,
     shape_zoom,
 )
@@ -50,7 +50,7 @@ pcs AS (
     SELECT sh.piece_id AS id, sh.geom FROM road_piece_shapes sh, env
     WHERE sh.zoom = {{shape_zoom}} AND sh.geom && env.e3857
 ),
-{PIECE_AGG_SQL},
+{{agg}},
 mvt AS (
     SELECT ST_AsMVTGeom(pcs.geom, env.e3857, {EXTENT}, 64, true) AS geom,
            pcs.id AS piece_id, p.route_id, agg.latest_mu, agg.min_mu,
@@ -74,7 +74,7 @@ pcs AS (
     JOIN road_pieces p ON p.route_id = lines.route_id
      AND p.seq >= lines.grp * {{per_line}} AND p.seq < (lines.grp + 1) * {{per_line}}
 ),
-{PIECE_AGG_SQL},
+{{agg}},
 {LINE_AGG_SQL},
 mvt AS (
     SELECT ST_AsMVTGeom(w.geom, env.e3857, {EXTENT}, 64, true) AS geom,
@@ -210,7 +210,7 @@ def tile(
         mvt = session.execute(text(_TREATED_TILE), {**params, "rows": rows}).scalar_one()
         out += bytes(mvt or b"")
     if "pieces" in layers:
-        buckets = buckets_for(session, window.since, window.until).params()
+        buckets = buckets_for(session, window.since, window.until)
         # the zoom inline (an int), so the planner takes that zoom's partial index
         if z < GENERALISED_ZOOMS:
             sql = _LINES_TILE.replace("{zoom}", str(int(z))).replace(
@@ -218,7 +218,8 @@ def tile(
             )
         else:
             sql = _PIECES_TILE.replace("{shape_zoom}", str(int(shape_zoom(z))))
-        out += bytes(session.execute(text(sql), {**params, **buckets}).scalar_one() or b"")
+        sql = sql.replace("{agg}", piece_agg_sql(buckets))
+        out += bytes(session.execute(text(sql), {**params, **buckets.params()}).scalar_one() or b"")
     if "observations" in layers:
         if z >= RAW_ZOOM:
             sql, extra = _OBS_RAW_TILE, {}
