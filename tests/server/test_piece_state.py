@@ -211,6 +211,24 @@ def _worst(pieces: list[dict]) -> dict:
     }
 
 
+def _far_tile_equals_the_history(session: Session, z: int, window: Window) -> list[dict]:
+    """Assert the far tile over the route shows, per generalised line, the worst of its
+    pieces by the history query; return its lines."""
+    seq = dict(session.execute(text("SELECT id, seq FROM road_pieces")).tuples().all())
+    per_line = piece_state.pieces_per_line(z)
+    x, y = tile_of(*ORIGIN, z)
+    lines = decode(tiles.tile(session, z, x, y, window, ("pieces",)))["pieces"]
+    groups: dict[int, list[dict]] = {}
+    for f in _legacy_tile(session, z, x, y, window):  # the whole route is in the tile
+        groups.setdefault(seq[f["piece_id"]] // per_line, []).append(f)
+    expected = sorted((_worst(g) for g in groups.values()), key=lambda f: f["piece_id"])
+    got = sorted(
+        ({k: v for k, v in f.items() if k != "_type"} for f in lines), key=lambda f: f["piece_id"]
+    )
+    assert got == expected, (z, window)
+    return lines
+
+
 def test_far_tiles_draw_generalised_lines_with_the_worst_of_their_pieces(
     session: Session, history: dict
 ) -> None:
@@ -219,16 +237,7 @@ def test_far_tiles_draw_generalised_lines_with_the_worst_of_their_pieces(
         per_line = piece_state.pieces_per_line(z)
         x, y = tile_of(*ORIGIN, z)
         for window in _windows():
-            lines = decode(tiles.tile(session, z, x, y, window, ("pieces",)))["pieces"]
-            groups: dict[int, list[dict]] = {}
-            for f in _legacy_tile(session, z, x, y, window):  # the whole route is in the tile
-                groups.setdefault(seq[f["piece_id"]] // per_line, []).append(f)
-            expected = sorted((_worst(g) for g in groups.values()), key=lambda f: f["piece_id"])
-            got = sorted(
-                ({k: v for k, v in f.items() if k != "_type"} for f in lines),
-                key=lambda f: f["piece_id"],
-            )
-            assert got == expected, (z, window)
+            lines = _far_tile_equals_the_history(session, z, window)
             assert len(lines) == -(-20 // per_line)  # 20 pieces: 3 lines at z10, 5 at z11
         # the generalised lines land within one tile unit of the pieces' full lines
         far = session.execute(
@@ -329,6 +338,58 @@ def test_a_route_edit_rebuilds_the_shapes(
         piece_state.FULL_ZOOM + 1
     )
     assert lines() == sum(-(-10 // k) for k in per_zoom)  # 10 pieces now: 15 lines
+
+
+def test_answers_after_a_route_edit_equal_the_history_query(
+    client: TestClient, accounts: Accounts, session: Session, history: dict
+) -> None:
+    # the route bends east after 300 m: its last pieces are new, some unobserved, the first
+    # ones keep runs of several days; the edit re-queues the runs near the route
+    lon, lat = lonlat_at(np.array([0.0, 300.0, 500.0]), np.array([0.0, 0.0, 200.0]))
+    r = client.patch(
+        f"/api/v1/routes/{history['id']}",
+        json={
+            "geometry": {
+                "type": "LineString",
+                "coordinates": [[float(a), float(b)] for a, b in zip(lon, lat, strict=True)],
+            }
+        },
+        headers=accounts.headers(Role.OPERATOR),
+    )
+    assert r.status_code == 200, r.text
+    assert client.get("/api/v1/maps/pieces", headers=accounts.headers(Role.SUPERVISOR)).is_success
+    session.rollback()
+    seen = unseen = 0
+    for window in _windows():
+        new = json.loads(friction_map.pieces_features_json(session, window, None))
+        assert new == _legacy(session, window), window
+        seen += sum(f["properties"]["observations"] > 0 for f in new)
+        unseen += sum(f["properties"]["observations"] == 0 for f in new)
+        x, y = tile_of(*ORIGIN, 12)
+        got = decode(tiles.tile(session, 12, x, y, window, ("pieces",)))["pieces"]
+        key = lambda f: f["piece_id"]  # noqa: E731
+        assert sorted(got, key=key) == sorted(_legacy_tile(session, 12, x, y, window), key=key)
+        lines = _far_tile_equals_the_history(session, 10, window)
+        assert len(lines) == -(-len(new) // piece_state.pieces_per_line(10)), window
+    assert seen > 20 and unseen > 20
+
+
+def test_a_live_window_reads_one_day_of_since_rows_written_side_by_side(
+    session: Session, history: dict
+) -> None:
+    """The refresh writes a piece's ``road_piece_since`` rows in (day, piece) order, so the
+    rows of one day (what a live window reads) lie together in the table."""
+    run_id = session.execute(text("SELECT id FROM runs ORDER BY started_at DESC LIMIT 1")).scalar()
+    map_refresh.refresh_run(session, run_id, 0.4)
+    rows = session.execute(
+        text(
+            "SELECT day, piece_id FROM road_piece_since "
+            "WHERE xmin::text = txid_current()::text ORDER BY ctid"
+        )
+    ).all()
+    assert len({d for d, _ in rows}) > 5 and len({p for _, p in rows}) > 5
+    assert rows == sorted(rows)
+    session.rollback()
 
 
 def test_window_buckets_cover_the_hours_once() -> None:
