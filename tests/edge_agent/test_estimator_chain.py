@@ -236,6 +236,8 @@ def test_a_wheel_hopping_on_ice_is_not_muted_by_the_unloaded_gate() -> None:
     muted = est.run(r["t"], r["force"], r["acc_vert"], r["acc_lat"], r["acc_long"])
     assert not [sw for sw in muted.decisions if sw.on and sw.t - r["t"][0] < 6.6]
     _assert_low_streams_like_chunks(r, EstimatorConfig(), [0, 60, 124, 1500, 1530, 1560])
+
+
 def test_a_wheel_in_the_air_reading_below_zero_is_unloaded() -> None:
     """The calibration's map puts the load cell's zero a few hundredths off: a wheel in the
     air that reads -0.06 is as unloaded as one that reads 0 (the gate is one-sided)."""
