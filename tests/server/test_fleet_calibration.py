@@ -42,6 +42,11 @@ def drive_fleet(
     headers = {w.name: accounts.headers(Role.TRUCK, w.name) for w in wheels}
     for k in rounds:
         drive_round(client, headers, wheels, START + timedelta(hours=k), k, **kw)
+    # every run's map state, not what a request's refresh budget got through (it is time,
+    # and a loaded machine gets through fewer runs)
+    app = client.app
+    with app.state.session_factory() as session:  # type: ignore[attr-defined]
+        map_refresh.refresh_pending(session, app.state.settings.mu_threshold)  # type: ignore[attr-defined]
 
 
 def calibration(client: TestClient, accounts: Accounts, **params: str) -> dict[str, Any]:
