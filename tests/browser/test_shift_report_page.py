@@ -34,17 +34,20 @@ def test_shift_report_prints_at_desk_and_phone_sizes(
     log_in(page, live_server, seeded_with_route.users["supervisor"])
     page.goto(live_server.url("/pages/shift-report.html"))
     expect(page.get_by_role("heading", name="Proof of treatment: shift report")).to_be_visible()
-    # the run's route section: the browser tests' routes all lie on the seeded track, and
-    # a stretch is reported under the one route its observations were snapped to
-    # (which route depends on the other tests' routes there: the name is not checked)
+    # the run's route sections: the browser tests' routes all lie on the seeded track, and
+    # a stretch is reported under every route whose road it is on, so each of them lists
+    # the run's two stretches (how many routes depends on the other tests: not checked)
     headings = page.get_by_role("heading", level=2).all_inner_texts()
     assert [h for h in headings if h != "Trucks"], headings
-    low = page.locator("table.low-mu tbody tr")
-    expect(low).to_have_count(2)
-    untreated = page.locator('tr[data-status="untreated"]')
-    expect(untreated).to_have_count(1)
+    sections = page.locator("section.route").filter(has=page.locator("table.low-mu"))
+    expect(sections.first).to_be_visible()
+    for k in range(sections.count()):
+        section = sections.nth(k)
+        expect(section.locator("table.low-mu tbody tr")).to_have_count(2)
+        expect(section.locator('tr[data-status="untreated"]')).to_have_count(1)
+        expect(section.locator('tr[data-status="treated"]')).to_have_count(1)
+    untreated = sections.first.locator('tr[data-status="untreated"]')
     expect(untreated).to_be_visible()
-    expect(page.locator('tr[data-status="treated"]')).to_have_count(1)
     # a segment pass of that route (its kind depends on the route, as above: the seeded
     # route's automatic curve alone, another test's route its stop sign)
     segment = page.locator("table.segments tbody tr").first
