@@ -5,7 +5,6 @@ material laid, where, and what an always-on applicator would have used
 
 from __future__ import annotations
 
-from datetime import UTC, datetime, timedelta
 from typing import Any
 
 from sqlalchemy import text
@@ -14,6 +13,7 @@ from sqlalchemy.orm import Session
 from server.errors import InvalidInputError
 from server.services import material
 from server.services.friction_map import Window
+from server.services.utc_buckets import ceil_utc, floor_utc
 
 _SQL = """
 WITH h AS (
@@ -56,12 +56,7 @@ def _figures(
 def _whole_hours(window: Window) -> Window:
     """The window as the hourly aggregates read it: from the hour ``since`` falls in to the
     end of the hour ``until`` falls in."""
-
-    def floor(t: datetime) -> datetime:
-        return t.astimezone(UTC).replace(minute=0, second=0, microsecond=0)
-
-    end = floor(window.until)
-    return Window(floor(window.since), end if end == window.until else end + timedelta(hours=1))
+    return Window(floor_utc(window.since), ceil_utc(window.until))
 
 
 def fleet_figures(session: Session, window: Window, threshold: float) -> dict[str, Any]:

@@ -47,6 +47,7 @@ from server.services import observation_cells, piece_state
 from server.services import slippery_spots as spots_logic
 from server.services.alerts import triggers as alert_triggers
 from server.services.route_geometry import LocalProjection
+from server.services.utc_buckets import floor_utc
 
 log = logging.getLogger(__name__)
 
@@ -239,10 +240,6 @@ def refresh_run(session: Session, run_id: int, threshold: float) -> None:
     observation_cells.update_run(session, run_id)
 
 
-def _hour(t: datetime) -> datetime:
-    return t.astimezone(UTC).replace(minute=0, second=0, microsecond=0)
-
-
 def _store_spots(
     session: Session,
     run_id: int,
@@ -286,7 +283,7 @@ def _store_spots(
                 "wkt": wkt,
             }
         )
-        h = _hour(t_start)
+        h = floor_utc(t_start)
         lm, tm = low.get(h, (0.0, 0.0))
         low[h] = (lm + st.length_m, tm + cov.treated_m)
     if rows:
@@ -317,7 +314,7 @@ def _store_hour_stats(
     step[step > MAX_STEP_M] = 0.0
     dist: dict[datetime, float] = {}
     for t, d in zip(run.t, step.tolist(), strict=True):
-        h = _hour(t)
+        h = floor_utc(t)
         dist[h] = dist.get(h, 0.0) + d
     for h in low_by_hour:
         dist.setdefault(h, 0.0)

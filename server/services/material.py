@@ -28,7 +28,7 @@ import logging
 import time
 from collections import defaultdict
 from dataclasses import dataclass
-from datetime import UTC, datetime, timedelta
+from datetime import datetime, timedelta
 from typing import Any
 
 import numpy as np
@@ -43,6 +43,7 @@ from server.models.material import TruckSpreadRate
 from server.schemas.material import SpreadRateIn, SpreadRateOut
 from server.services import exports, material_tally, passes
 from server.services.friction_map import Window
+from server.services.utc_buckets import HOUR, ceil_utc, floor_utc
 
 UNSPECIFIED = "unspecified"
 """material name of passes with neither a set rate nor a truck material"""
@@ -142,7 +143,6 @@ def _rate_tables(session: Session, truck_ids: list[int]) -> dict[int, _RateTable
 _LENGTHS = material_tally.SUMS[:6]
 _MASSES = material_tally.SUMS[6:]
 _SUMS = material_tally.SUMS
-HOUR = timedelta(hours=1)
 
 
 @dataclass
@@ -181,15 +181,6 @@ Key = tuple[int, int, str]
 """(truck id, route id or -1, material)"""
 
 
-def _floor_hour(t: datetime) -> datetime:
-    return t.astimezone(UTC).replace(minute=0, second=0, microsecond=0)
-
-
-def _ceil_hour(t: datetime) -> datetime:
-    h = _floor_hour(t)
-    return h if h == t else h + HOUR
-
-
 def _tally_run(
     rp: passes.RunPass, window: Window, rates: _RateTable | None
 ) -> list[material_tally.Part]:
@@ -197,7 +188,7 @@ def _tally_run(
     to the sums of its hour, route and material; see the module docstring."""
     s, run = rp.s, rp.run
     t0 = run.t[0]
-    first = _floor_hour(t0)
+    first = floor_utc(t0)
     hour_s = [(first - t0).total_seconds()]
     while hour_s[-1] <= run.t_s[-1]:
         hour_s.append(hour_s[-1] + 3600.0)
@@ -293,7 +284,7 @@ def tally_run(session: Session, run_id: int, threshold: float) -> bool:
     rp = passes.run_pass(session, run_id, threshold)
     parts: list[material_tally.Part] = []
     if rp is not None:
-        whole = Window(_floor_hour(rp.run.t[0]), _floor_hour(rp.run.t[-1]) + HOUR)
+        whole = Window(floor_utc(rp.run.t[0]), floor_utc(rp.run.t[-1]) + HOUR)
         rates = _rate_tables(session, [rp.run.truck_id]).get(rp.run.truck_id)
         parts = _tally_run(rp, whole, rates)
     material_tally.store(session, run_id, state, parts)
@@ -330,14 +321,14 @@ def _parts(
     stale = set(
         material_tally.stale(session, threshold, since=since, until=until, truck_id=truck_id)
     )
-    a, b = _ceil_hour(since), _floor_hour(until)
+    a, b = ceil_utc(since), floor_utc(until)
     stored = material_tally.read(
-        session, _floor_hour(since), _ceil_hour(until), truck_id=truck_id, exclude=stale
+        session, floor_utc(since), ceil_utc(until), truck_id=truck_id, exclude=stale
     )
     if a > b:  # since and until in the same hour, neither on it
-        edges = [(Window(since, until), _floor_hour(since))]
+        edges = [(Window(since, until), floor_utc(since))]
     else:
-        edges = [(Window(since, a), _floor_hour(since))] if since < a else []
+        edges = [(Window(since, a), floor_utc(since))] if since < a else []
         edges += [(Window(b, until), b)] if b < until else []
     parts = [p for p in stored if a <= p.hour < b]
     counted = stale | {p.run_id for p in stored}

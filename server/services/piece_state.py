@@ -32,17 +32,16 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass
-from datetime import UTC, datetime, timedelta
+from datetime import datetime
 
 from sqlalchemy import text
 from sqlalchemy.orm import Session
 
 from server.models.road_pieces import GENERALISED_ZOOMS, SHAPE_ZOOMS
+from server.services.utc_buckets import DAY, HOUR, ceil_utc, floor_utc
 
 FULL_ZOOM = SHAPE_ZOOMS - 1
 """tiles from this zoom on use the pieces' lines unsimplified (``road_piece_shapes``)"""
-_HOUR = timedelta(hours=1)
-_DAY = timedelta(days=1)
 SINCE_DAYS = 32
 """``road_piece_since`` keeps the days from this many days before today (UTC) on: enough
 for a 30-day window starting mid-day"""
@@ -84,22 +83,10 @@ class Buckets:
         return {k: getattr(self, k) for k in ("h0", "h1", "h2", "h3", "d0", "d1", "s0")}
 
 
-def _floor(t: datetime, unit: timedelta) -> datetime:
-    t = t.astimezone(UTC)
-    if unit == _DAY:
-        return t.replace(hour=0, minute=0, second=0, microsecond=0)
-    return t.replace(minute=0, second=0, microsecond=0)
-
-
-def _ceil(t: datetime, unit: timedelta) -> datetime:
-    f = _floor(t, unit)
-    return f if f == t else f + unit
-
-
 def window_buckets(since: datetime, until: datetime) -> Buckets:
     """The hour and day buckets of the window ``[since, until)`` widened to whole hours."""
-    h_start, h_end = _floor(since, _HOUR), _ceil(until, _HOUR)
-    d_start, d_end = _ceil(h_start, _DAY), _floor(h_end, _DAY)
+    h_start, h_end = floor_utc(since, HOUR), ceil_utc(until, HOUR)
+    d_start, d_end = ceil_utc(h_start, DAY), floor_utc(h_end, DAY)
     if d_start >= d_end:  # no whole day: hours only
         return Buckets(h_start, h_end, h_end, h_end, h_end, h_end)
     return Buckets(h_start, d_start, d_end, h_end, d_start, d_end)
@@ -113,7 +100,7 @@ def buckets_for(session: Session, since: datetime, until: datetime) -> Buckets:
     at or after its last hour) whose first day boundary is retained, the hours up to
     that boundary and ``road_piece_since`` from it; else :func:`window_buckets`."""
     b = window_buckets(since, until)
-    first_day = _ceil(b.h0, _DAY)
+    first_day = ceil_utc(b.h0, DAY)
     if first_day >= b.h3:
         return b  # no day boundary inside: hours only
     last_hour, retained = session.execute(_LIVE).one()
@@ -276,7 +263,7 @@ def update(session: Session, keys: Iterable[tuple[int, datetime]]) -> None:
         ),
         hours,
     )
-    day_pairs = sorted({(p, _floor(h, _DAY)) for p, h in pairs})
+    day_pairs = sorted({(p, floor_utc(h, DAY)) for p, h in pairs})
     days = {"pieces": [p for p, _ in day_pairs], "days": [d for _, d in day_pairs]}
     session.execute(
         text(
