@@ -363,7 +363,7 @@ class FrictionEstimator:
         # the force says nothing about mu while the wheel is unloaded or the force is
         # rebuilding after a landing (DetectorBank; _recently_unloaded), unless the loaded
         # samples' force itself reads below the threshold (a wheel hopping on ice)
-        says_low = self._loaded_force_low_step(mu_inst, x)
+        says_low = self._loaded_force_low_step(mu_inst, contact)
         unloaded = (
             self._since_unloaded < self._unloaded_n or rise > self.cfg.rebuild_rise_mu
         ) and not says_low
@@ -434,7 +434,7 @@ class FrictionEstimator:
             rolling[sl] = roll | ~ok_v[sl] | self._force_says_rolling(mu_inst)
             warm = self._since_reset + np.arange(1, hi - lo + 1) > self._warm_n
             contact = mu_inst - self.lateral_gain * x[sl]  # the tyre's share, as step
-            unloaded = self._recently_unloaded(contact) & ~self._loaded_force_low(mu_inst, x[sl])
+            unloaded = self._recently_unloaded(contact) & ~self._loaded_force_low(mu_inst, contact)
             self._since_reset += hi - lo
             fb = ~ok[sl] if self.fallback is not None else None
             states = self.detector.run(mu[sl], level, fb, unloaded)
@@ -494,21 +494,22 @@ class FrictionEstimator:
             self._since_unloaded = int(since[-1])
         return np.asarray((since < self._unloaded_n) | rebuilding)
 
-    def _loaded_force_low_step(self, mu_inst: float, x: float) -> bool:
+    def _loaded_force_low_step(self, mu_inst: float, contact: float) -> bool:
         """One sample of :meth:`_loaded_force_low`."""
         if self._loaded_window_n == 0:
             return False
         loaded = abs(mu_inst) >= self.cfg.loaded_mu
-        total = self._loaded_sum.step(mu_inst - self.lateral_gain * x if loaded else 0.0)
+        total = self._loaded_sum.step(contact if loaded else 0.0)
         count = self._loaded_count.step(1.0 if loaded else 0.0)
         full = self._since_reset + 1 >= self._loaded_window_n
         return full and count > 0 and total < self.cfg.threshold_mu * count
 
-    def _loaded_force_low(self, mu_inst: np.ndarray, x: np.ndarray) -> np.ndarray:
+    def _loaded_force_low(self, mu_inst: np.ndarray, contact: np.ndarray) -> np.ndarray:
         """Per sample: does the force itself say mu is below the threshold? (as step)
 
-        The mean of the force (mu units, the calibrated steering share out) over the
-        samples of the last ``loaded_window_s`` where the wheel is loaded (``loaded_mu``).
+        The mean of ``contact`` (the force in mu units without the wheel's lateral
+        inertia, as in :meth:`_recently_unloaded`) over the samples of the last
+        ``loaded_window_s`` where the wheel is loaded (``|mu_inst|`` >= ``loaded_mu``).
         A landing on dry road dips the fast estimate, not the force of the loaded
         samples around it (0.8 and more on dry road, whatever the load swing); a wheel
         hopping on ice reads ice whenever it touches. So the unloaded-wheel gate holds
@@ -519,8 +520,7 @@ class FrictionEstimator:
         if self._loaded_window_n == 0:
             return np.zeros(n, dtype=bool)
         loaded = np.abs(mu_inst) >= self.cfg.loaded_mu
-        lateral = mu_inst - self.lateral_gain * x
-        total = self._loaded_sum.run(np.where(loaded, lateral, 0.0))
+        total = self._loaded_sum.run(np.where(loaded, contact, 0.0))
         count = self._loaded_count.run(loaded.astype(float))
         full = self._since_reset + np.arange(1, n + 1) >= self._loaded_window_n
         return np.asarray(full & (count > 0) & (total < self.cfg.threshold_mu * count))

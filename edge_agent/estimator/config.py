@@ -57,9 +57,8 @@ class EstimatorConfig:
     # the threshold: a wheel hopping on ice, not a landing on dry road (0: no lift)
     loaded_window_s: float = 0.5
     loaded_mu: float = 0.1  # a sample counts as loaded when its |force| (mu units) is above
-    rebuild_rise_mu: float = (
-        0.3  # nor while the force rose more than this (a landing's rebuild) ...
-    )
+    # nor while the force rose more than this (a landing's rebuild) ...
+    rebuild_rise_mu: float = 0.3
     rebuild_window_s: float = 0.04  # ... above its minimum over this last stretch
     report_memory_s: float = 1.0  # averaging of the reported mu between detected changes
     threshold_mu: float = MU_THRESHOLD_DEFAULT
